@@ -1,0 +1,108 @@
+"""``python -m labkit bench``: speed benchmarks, each against its reference peer.
+
+A benchmark is a function registered with :func:`benchmark`; it measures labkit and
+the reference library in the same run and returns :class:`Measurement` objects. The
+printed ratio is what the targets of the issues are stated in, so a slower or faster
+machine moves both sides alike.
+
+Benchmarks live in their own modules of this package (``labkit.bench.sim``,
+``labkit.bench.vision``, ...), listed in :data:`MODULES`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+__all__ = ["Measurement", "benchmark", "best_time", "run", "MODULES"]
+
+#: Modules that register benchmarks when imported; a module that is not built yet is
+#: simply not listed.
+MODULES: list[str] = []
+
+_REGISTRY: dict[str, Callable[[], list["Measurement"]]] = {}
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One printed line of a benchmark.
+
+    Attributes
+    ----------
+    name : str
+        What was measured.
+    value : float
+        The measured number, in ``unit``.
+    unit : str
+        Unit of ``value`` (``"x"`` for a ratio).
+    target : str
+        The target as stated in the issue, e.g. ``">= 1000 x"``; empty for a plain
+        reading.
+    met : bool or None
+        Whether ``value`` meets ``target``; ``None`` for a plain reading.
+    """
+
+    name: str
+    value: float
+    unit: str
+    target: str = ""
+    met: bool | None = None
+
+    def line(self) -> str:
+        verdict = {True: "met", False: "NOT met", None: ""}[self.met]
+        target = f"target {self.target}" if self.target else ""
+        return f"  {self.name:<58s} {self.value:>12.4g} {self.unit:<10s} {target:<18s} {verdict}"
+
+
+def benchmark(name: str):
+    """Register a benchmark function under ``name`` (a decorator)."""
+
+    def register(func):
+        if name in _REGISTRY:
+            raise ValueError(f"benchmark {name!r} is registered twice")
+        _REGISTRY[name] = func
+        return func
+
+    return register
+
+
+def best_time(func: Callable[[], object], repeat: int = 5, number: int = 1) -> float:
+    """Best wall-clock time of ``number`` calls of ``func``, over ``repeat`` tries, in s per call."""
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        for _ in range(number):
+            func()
+        best = min(best, (time.perf_counter() - start) / number)
+    return best
+
+
+def available() -> list[str]:
+    """Names of the registered benchmarks (importing :data:`MODULES` first)."""
+    for module in MODULES:
+        importlib.import_module(module)
+    return list(_REGISTRY)
+
+
+def run(names: list[str] | None = None, out=print) -> list[Measurement]:
+    """Run the named benchmarks (all when ``names`` is empty) and print their lines.
+
+    Raises
+    ------
+    KeyError
+        If a name is not a registered benchmark.
+    """
+    known = available()
+    names = names or known
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise KeyError(f"unknown benchmark(s) {unknown}; available: {known}")
+    results = []
+    for name in names:
+        out(f"{name}:")
+        for m in _REGISTRY[name]():
+            out(m.line())
+            results.append(m)
+    return results
