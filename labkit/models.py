@@ -1,0 +1,355 @@
+"""Transfer-function models of the 1-DOF loop: the arm, the ALTER low level, the reduced model.
+
+The chain of one cartesian coordinate (paper §3.1, Fig. 2; §4.1, Figs. 6-7):
+
+1. The PC program runs every ``T1`` = 28 ms. It adds the increment ``u_k`` it receives
+   from the visual level to the destination it keeps (the integrator of §3.1, because
+   the visual level is a velocity loop) and sends the new destination
+   ``p_k = p_{k-1} + u_k`` in the same cycle.
+2. VAL-II hands ``p_k`` to the servos 37.5 ms after the start of the cycle: a pure
+   transport delay ``d``.
+3. The arm follows the destination through ``G_arm(s) = 1/((1+τ1 s)(1+τ2 s))`` (eq. 1).
+
+python-control has no pure delay in discrete design, so the delay is handled here by
+**state augmentation** (not by a Padé approximation): writing ``d = m·T1 + ε`` with
+``m = floor(d/T1)`` and ``0 <= ε < T1``, during the tick interval ``[jT1, (j+1)T1)`` the
+servos hold ``p_{j-m-1}`` for the first ``ε`` seconds and ``p_{j-m}`` for the rest. The
+discrete state carries the arm's continuous state at the tick and the last ``m + 1``
+destinations; the arm is propagated exactly across both sub-intervals with matrix
+exponentials. The result is exact at the ticks (it equals the modified z-transform of
+the delayed arm, times ``z/(z-1)``).
+
+Sign convention: positions in metres along the coordinate, increments in metres per
+tick; the camera position ``x_c`` is the arm's output.
+
+The paper writes the low level as ``G_robot(z) = G_arm(z)/(z-1)``; its reduced model
+``(4z+1)/(z(z-1))`` at ``T2 = 5·T1`` is what the chain above gives when the integrator
+accumulates and sends in the same cycle (``z/(z-1)``) and ``G_arm(z)`` includes the
+37.5 ms delay: the first four of the five increments of a T2 period reach the servos
+within that period (at 37.5, 65.5, 93.5 and 121.5 ms) and the fifth at 149.5 ms, in the
+next one. :func:`reduced_plant` with ``exact=True`` derives the exact numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from numbers import Integral
+
+import control
+import numpy as np
+from scipy.linalg import expm
+
+from labkit import params
+
+__all__ = [
+    "G_arm",
+    "AlterLowLevel",
+    "check_n",
+    "reduced_plant",
+    "paper_reduced_plant",
+    "design_plant",
+]
+
+
+def check_n(n) -> int:
+    """Validate the rate ratio ``n = T2/T1`` (an integer in 3…9, §3.2) and return it.
+
+    Raises
+    ------
+    TypeError
+        If ``n`` is not an integer (a bool or a float such as 5.0 is refused).
+    ValueError
+        If ``n`` is outside ``params.N_MIN … params.N_MAX``.
+    """
+    if isinstance(n, bool) or not isinstance(n, Integral):
+        raise TypeError(f"n = T2/T1 must be an integer, got {n!r} ({type(n).__name__})")
+    if not params.N_MIN <= n <= params.N_MAX:
+        raise ValueError(
+            f"n = T2/T1 must be in {params.N_MIN}…{params.N_MAX} (paper §3.2), got {n}"
+        )
+    return int(n)
+
+
+def _check_time(name: str, value, allow_zero: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number of seconds, got {value!r}") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        need = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{name} must be a finite, {need} number of seconds, got {value!r}")
+    return v
+
+
+def G_arm(tau1: float = params.TAU1, tau2: float = params.TAU2) -> control.TransferFunction:
+    """The arm's response to a new destination, eq. (1): ``1/((1+τ1 s)(1+τ2 s))``.
+
+    Parameters
+    ----------
+    tau1, tau2 : float
+        Time constants in s (default 3 ms and 5 ms, eq. 1).
+
+    Returns
+    -------
+    control.TransferFunction
+        Continuous-time, unit DC gain (metres of motion per metre of destination).
+    """
+    tau1 = _check_time("tau1", tau1)
+    tau2 = _check_time("tau2", tau2)
+    return control.tf([1.0], [tau1 * tau2, tau1 + tau2, 1.0])
+
+
+@dataclass(frozen=True)
+class AlterLowLevel:
+    """The ALTER low level of one coordinate: integrator, transport delay and arm (Fig. 2).
+
+    Parameters
+    ----------
+    T1 : float
+        Low-level period in s (28 ms, §3.1).
+    delay : float
+        Transport delay from the start of a cycle to the servos, in s (37.5 ms, §3.1).
+    tau1, tau2 : float
+        Time constants of ``G_arm`` in s (eq. 1).
+
+    Notes
+    -----
+    The arm's continuous state is ``[x, dx/dt]`` (position in m, velocity in m/s) with
+    ``τ1 τ2 x'' + (τ1+τ2) x' + x = r``, ``r`` the destination the servos hold.
+    The discrete state at tick ``j`` (before the increment ``u_j`` is added) is
+    ``[x, dx/dt, p_{j-1}, p_{j-2}, …, p_{j-m-1}]``.
+    """
+
+    T1: float = params.T1
+    delay: float = params.ALTER_DELAY
+    tau1: float = params.TAU1
+    tau2: float = params.TAU2
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "T1", _check_time("T1", self.T1))
+        object.__setattr__(self, "delay", _check_time("delay", self.delay, allow_zero=True))
+        object.__setattr__(self, "tau1", _check_time("tau1", self.tau1))
+        object.__setattr__(self, "tau2", _check_time("tau2", self.tau2))
+
+    # --- the delay split d = m*T1 + eps ------------------------------------------------
+    @property
+    def m(self) -> int:
+        """Whole T1 periods in the delay."""
+        return int(math.floor(self.delay / self.T1 + 1e-12))
+
+    @property
+    def eps(self) -> float:
+        """Fractional part of the delay, in s (``0 <= eps < T1``)."""
+        return max(self.delay - self.m * self.T1, 0.0)
+
+    @property
+    def n_states(self) -> int:
+        """Size of the discrete state: 2 arm states and ``m + 1`` destinations."""
+        return 2 + self.m + 1
+
+    # --- the arm in continuous time -----------------------------------------------------
+    @property
+    def A_arm(self) -> np.ndarray:
+        """Continuous arm matrix (2×2) for the state ``[x, dx/dt]``."""
+        t12, ts = self.tau1 * self.tau2, self.tau1 + self.tau2
+        return np.array([[0.0, 1.0], [-1.0 / t12, -ts / t12]])
+
+    @property
+    def B_arm(self) -> np.ndarray:
+        """Continuous arm input vector (2,) for the destination ``r`` in m."""
+        return np.array([0.0, 1.0 / (self.tau1 * self.tau2)])
+
+    C_arm = np.array([1.0, 0.0])
+
+    def arm_step(self, tau) -> tuple[np.ndarray, np.ndarray]:
+        """Exact arm propagation over ``tau`` seconds with the destination held.
+
+        Parameters
+        ----------
+        tau : float or array_like, shape (k,)
+            Durations in s, each ``>= 0``.
+
+        Returns
+        -------
+        Phi : ndarray, shape (2, 2) or (k, 2, 2)
+            ``exp(A tau)``.
+        Gamma : ndarray, shape (2,) or (k, 2)
+            ``∫_0^tau exp(A s) ds · B``: the response to a held unit destination.
+        """
+        taus = np.atleast_1d(np.asarray(tau, dtype=float))
+        if np.any(taus < 0) or not np.all(np.isfinite(taus)):
+            raise ValueError("arm_step needs finite, non-negative durations")
+        M = np.zeros((3, 3))
+        M[:2, :2] = self.A_arm
+        M[:2, 2] = self.B_arm
+        E = np.array([expm(M * t) for t in taus])
+        Phi, Gamma = E[:, :2, :2], E[:, :2, 2]
+        if np.ndim(tau) == 0:
+            return Phi[0], Gamma[0]
+        return Phi, Gamma
+
+    # --- the discrete model at T1 -------------------------------------------------------
+    @cached_property
+    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C, D)`` of the exact discrete model at T1 (input u in m/tick, output x_c in m)."""
+        m, eps, T1 = self.m, self.eps, self.T1
+        N = self.n_states
+        Phi_T, _ = self.arm_step(T1)
+        Phi_b, Gam_b = self.arm_step(T1 - eps)  # second sub-interval, holds p_{j-m}
+        _, Gam_a = self.arm_step(eps)  # first sub-interval, holds p_{j-m-1}
+        A = np.zeros((N, N))
+        B = np.zeros(N)
+        # arm: x+ = Phi(T1) x + Phi(T1-eps) Gamma(eps) p_{j-m-1} + Gamma(T1-eps) p_{j-m}
+        A[:2, :2] = Phi_T
+        A[:2, 2 + m] += Phi_b @ Gam_a  # q_{m+1} = p_{j-m-1}
+        if m == 0:
+            # p_j = p_{j-1} + u_j reaches the servos within this interval
+            A[:2, 2] += Gam_b
+            B[:2] += Gam_b
+        else:
+            A[:2, 2 + m - 1] += Gam_b  # q_m = p_{j-m}
+        # integrator: q1+ = q1 + u ; buffer shifts
+        A[2, 2] = 1.0
+        B[2] = 1.0
+        for i in range(3, N):
+            A[i, i - 1] = 1.0
+        C = np.zeros(N)
+        C[0] = 1.0
+        return A, B, C, np.zeros(1)
+
+    def discrete(self) -> control.StateSpace:
+        """The low level at T1 as a python-control state-space system (``dt = T1``).
+
+        Input: the increment ``u_k`` from the visual level, in m per tick. Output: the
+        camera (arm) position at the tick, in m.
+        """
+        A, B, C, D = self.matrices
+        return control.ss(A, B.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), dt=self.T1)
+
+    def resampled(self, n: int) -> control.StateSpace:
+        """The low level seen at ``T2 = n·T1`` with the increment held for ``n`` ticks.
+
+        This is the exact single-rate equivalent (lifting): ``A2 = A^n``,
+        ``B2 = (A^{n-1} + … + A + I) B``.
+        """
+        n = check_n(n)
+        A, B, C, D = self.matrices
+        A2 = np.linalg.matrix_power(A, n)
+        B2 = sum(np.linalg.matrix_power(A, i) for i in range(n)) @ B
+        return control.ss(A2, B2.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), dt=n * self.T1)
+
+
+def _z_tf(num, den, dt) -> control.TransferFunction:
+    return control.tf(np.asarray(num, float), np.asarray(den, float), dt)
+
+
+def paper_reduced_plant(n: int = params.N_EXPERIMENT) -> control.TransferFunction:
+    """The paper's rounded reduced model ``((n-1)z + 1)/(z(z-1))`` at ``T2 = n·T1`` (§4.1).
+
+    For ``n = 5`` this is ``(4z+1)/(z(z-1))``.
+    """
+    n = check_n(n)
+    return _z_tf([n - 1, 1], [1, -1, 0], n * params.T1)
+
+
+def _trim_tf(sys: control.TransferFunction, tol: float = 1e-13) -> control.TransferFunction:
+    """Drop numerically-zero leading numerator terms and common powers of z.
+
+    The lifted model's polynomials come out of ``ss2tf`` with round-off-sized leading
+    coefficients and common ``z`` factors (poles at the origin cancelled by zeros at the
+    origin); removing exactly those leaves the same input-output map.
+    """
+    num = np.asarray(sys.num[0][0], float)
+    den = np.asarray(sys.den[0][0], float)
+    scale = max(np.max(np.abs(num)), np.max(np.abs(den)))
+    num = np.where(np.abs(num) < tol * scale, 0.0, num)
+    den = np.where(np.abs(den) < tol * scale, 0.0, den)
+    num = np.trim_zeros(num, "f")
+    den = np.trim_zeros(den, "f")
+    # cancel common trailing zeros: z^k factors on both sides
+    while len(num) > 1 and len(den) > 1 and num[-1] == 0.0 and den[-1] == 0.0:
+        num, den = num[:-1], den[:-1]
+    lead = den[0]
+    return _z_tf(num / lead, den / lead, sys.dt)
+
+
+def reduced_plant(
+    n: int = params.N_EXPERIMENT,
+    exact: bool = False,
+    *,
+    low_level: AlterLowLevel | None = None,
+) -> control.TransferFunction:
+    """The single-rate model of the low level at ``T2 = n·T1`` (§4.1, Fig. 7).
+
+    Parameters
+    ----------
+    n : int
+        Rate ratio ``T2/T1``, 3…9 (§3.2).
+    exact : bool
+        ``False`` (default): the paper's rounded form ``((n-1)z+1)/(z(z-1))``.
+        ``True``: the exact resampling of the chain of :class:`AlterLowLevel`
+        (integrator, transport delay, arm), derived by lifting its T1 model.
+    low_level : AlterLowLevel, optional
+        The chain to resample when ``exact=True`` (default: the paper's numbers); use it
+        to study a different delay or arm.
+
+    Returns
+    -------
+    control.TransferFunction
+        Input: the increment per T1 tick, held over the T2 period (m/tick). Output: the
+        camera position at the T2 instants (m). ``dt = n·T1``.
+    """
+    n = check_n(n)
+    if not exact:
+        if low_level is not None:
+            raise ValueError("low_level is used only with exact=True; the paper's form is fixed")
+        return paper_reduced_plant(n)
+    low_level = low_level or AlterLowLevel()
+    return _trim_tf(control.ss2tf(low_level.resampled(n)))
+
+
+def design_plant(
+    n: int = params.N_EXPERIMENT,
+    exact: bool = False,
+    lens_gain_ratio: float = 1.0,
+    *,
+    low_level: AlterLowLevel | None = None,
+) -> control.TransferFunction:
+    """The plant controller design works on: vision delay, lens-gain ratio, reduced model.
+
+    ``P(z) = (K_l / K̂_l) · z^{-1} · G'_robot(z)`` (Fig. 3 reduced as in Fig. 7): the
+    image grabbed at one T2 instant is processed during one T2 period (§3.2), and the
+    lens gain ``K_l`` and its estimate ``K̂_l`` cancel only when the estimate is right.
+
+    Parameters
+    ----------
+    n : int
+        Rate ratio ``T2/T1``, 3…9.
+    exact : bool
+        Use the exact resampled model instead of the paper's rounded one.
+    lens_gain_ratio : float
+        ``K_l / K̂_l`` (1 when the lens gain is known exactly); must be finite and > 0.
+    low_level : AlterLowLevel, optional
+        Passed to :func:`reduced_plant` (``exact=True`` only).
+
+    Returns
+    -------
+    control.TransferFunction
+        From the controller output (m/tick) to the estimated relative position the
+        controller sees (m), ``dt = n·T1``. For ``n = 5`` and the defaults:
+        ``(4z+1)/(z^3 - z^2)``.
+    """
+    try:
+        ratio = float(lens_gain_ratio)
+    except (TypeError, ValueError):
+        raise TypeError(f"lens_gain_ratio must be a number, got {lens_gain_ratio!r}") from None
+    if not math.isfinite(ratio) or ratio <= 0:
+        raise ValueError(f"lens_gain_ratio K_l/K̂_l must be finite and > 0, got {lens_gain_ratio!r}")
+    G = reduced_plant(n, exact=exact, low_level=low_level)
+    delay = _z_tf([1], [1, 0], G.dt)
+    num = np.asarray((ratio * G * delay).num[0][0], float)
+    den = np.asarray((G * delay).den[0][0], float)
+    return _z_tf(num, den, G.dt)
