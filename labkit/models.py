@@ -33,7 +33,7 @@ next one. :func:`reduced_plant` with ``exact=True`` derives the exact numbers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from numbers import Integral
 
@@ -126,7 +126,6 @@ class AlterLowLevel:
     delay: float = params.ALTER_DELAY
     tau1: float = params.TAU1
     tau2: float = params.TAU2
-    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "T1", _check_time("T1", self.T1))

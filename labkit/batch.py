@@ -1,0 +1,318 @@
+"""Batch mode of the multirate simulator: many parameter sets at once, vectorised.
+
+The same loop as :func:`labkit.sim.simulate` (same timing, same exact lifted maps,
+same speed limit), stepped once per T2 for a whole batch with numpy. Parameter sets
+that share ``n`` and the transport delay share their lifted matrices and are stepped
+together as one group; the controllers are linear difference equations (§3.3), one
+coefficient row per set.
+
+Used for stability and performance maps: gains × lens-gain error × delay × n.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from labkit import params
+from labkit.models import AlterLowLevel, check_n
+from labkit.motion import as_motion
+from labkit.sim import lifted
+
+__all__ = ["BatchGroup", "BatchResult", "controller_coefficients", "simulate_batch"]
+
+
+def controller_coefficients(controllers, size: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Difference-equation coefficients of a batch of linear controllers.
+
+    Parameters
+    ----------
+    controllers : array_like of float, or sequence of controllers
+        Proportional gains, shape (B,); or objects with ``to_tf()`` (any linear
+        controller of :mod:`labkit.controllers`) or with ``b`` and ``a`` attributes.
+    size : int, optional
+        Batch size to broadcast a single gain or controller to.
+
+    Returns
+    -------
+    b : ndarray, shape (B, nb)
+        ``[b0, b1, …]`` per set (zero-padded).
+    a : ndarray, shape (B, na)
+        ``[a1, a2, …]`` per set, the paper's sign: ``u_k = Σ a_i u_{k-i} + Σ b_i e_{k-i}``.
+    """
+    if isinstance(controllers, (int, float, np.ndarray, np.floating, np.integer)) or (
+        isinstance(controllers, (list, tuple)) and all(isinstance(c, (int, float, np.floating, np.integer)) for c in controllers)
+    ):
+        gains = np.atleast_1d(np.asarray(controllers, dtype=float))
+        if gains.ndim != 1:
+            raise ValueError(f"gains must be 1-D, got shape {gains.shape}")
+        if size is not None and gains.size == 1:
+            gains = np.full(size, gains[0])
+        if not np.all(np.isfinite(gains)):
+            raise ValueError("gains must be finite")
+        return gains[:, None], np.zeros((gains.size, 0))
+    if not isinstance(controllers, (list, tuple)):
+        controllers = [controllers]
+    rows_b, rows_a = [], []
+    for c in controllers:
+        if hasattr(c, "to_tf"):
+            tf = c.to_tf()
+            num = np.atleast_1d(np.asarray(tf.num[0][0], float))
+            den = np.atleast_1d(np.asarray(tf.den[0][0], float))
+            if abs(den[0]) < 1e-300:
+                raise ValueError(f"controller {c!r} is not causal (leading denominator zero)")
+            # pad to a common length in z^-1: num and den as polynomials in z
+            order = max(len(num), len(den)) - 1
+            if len(num) > len(den):
+                raise ValueError(f"controller {c!r} is not causal (more zeros than poles)")
+            num = np.concatenate([np.zeros(order + 1 - len(num)), num]) / den[0]
+            den = den / den[0]
+            rows_b.append(num)
+            rows_a.append(-den[1:])
+        elif hasattr(c, "b") and hasattr(c, "a"):
+            rows_b.append(np.asarray(c.b, float))
+            rows_a.append(np.asarray(c.a, float))
+        else:
+            raise TypeError(
+                "batch controllers must be gains or linear controllers with to_tf() "
+                f"(labkit.controllers); got {type(c).__name__}"
+            )
+    nb = max(len(r) for r in rows_b)
+    na = max(len(r) for r in rows_a)
+    b = np.zeros((len(rows_b), nb))
+    a = np.zeros((len(rows_a), na))
+    for i, (rb, ra) in enumerate(zip(rows_b, rows_a)):
+        b[i, : len(rb)] = rb
+        a[i, : len(ra)] = ra
+    if size is not None and b.shape[0] == 1:
+        b, a = np.repeat(b, size, 0), np.repeat(a, size, 0)
+    if not (np.all(np.isfinite(b)) and np.all(np.isfinite(a))):
+        raise ValueError("controller coefficients must be finite")
+    return b, a
+
+
+@dataclass(frozen=True)
+class BatchGroup:
+    """The parameter sets of a batch that share ``n`` and the delay.
+
+    Attributes
+    ----------
+    index : ndarray of int, shape (G,)
+        Positions of these sets in the batch.
+    n : int
+        ``T2/T1``.
+    delay : float
+        Transport delay in s.
+    t2 : ndarray, shape (J,)
+        T2 instants in s.
+    x_c2 : ndarray, shape (G, J)
+        Camera position at the T2 instants, m.
+    command2 : ndarray, shape (G, J)
+        Controller output before the speed limit, m/tick.
+    """
+
+    index: np.ndarray
+    n: int
+    delay: float
+    t2: np.ndarray
+    x_c2: np.ndarray
+    command2: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Result of :func:`simulate_batch`.
+
+    Attributes
+    ----------
+    size : int
+        Number of parameter sets ``B``.
+    ticks : int
+        Simulated T1 ticks per set.
+    n, delay, lens_gain_ratio : ndarray, shape (B,)
+        The parameters of each set.
+    groups : list of BatchGroup
+        The signals, by group.
+    diverged : ndarray of bool, shape (B,)
+        Sets whose camera position left ``divergence_bound`` or overflowed: an
+        unstable loop (their signals are what the model gives, growing without bound).
+    source : str
+        Always ``"simulation"``.
+    """
+
+    size: int
+    ticks: int
+    n: np.ndarray
+    delay: np.ndarray
+    lens_gain_ratio: np.ndarray
+    groups: list
+    diverged: np.ndarray
+    source: str = "simulation"
+
+    def camera(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(t2, x_c2)`` of parameter set ``i``."""
+        for g in self.groups:
+            hit = np.nonzero(g.index == i)[0]
+            if hit.size:
+                return g.t2, g.x_c2[hit[0]]
+        raise IndexError(f"parameter set {i} is not in this batch of {self.size}")
+
+    def final_error(self, reference: float) -> np.ndarray:
+        """``reference - x_c`` at the last T2 instant of each set, shape (B,)."""
+        out = np.empty(self.size)
+        for g in self.groups:
+            out[g.index] = reference - g.x_c2[:, -1]
+        return out
+
+
+def _broadcast(name, value, size, cast=float):
+    arr = np.atleast_1d(np.asarray(value))
+    if arr.ndim != 1 or (arr.size != 1 and size is not None and arr.size != size):
+        raise ValueError(f"{name} must be a scalar or have one value per parameter set ({size}), got shape {arr.shape}")
+    return arr
+
+
+def simulate_batch(
+    x_o,
+    controllers,
+    n=params.N_EXPERIMENT,
+    ticks: int = 1000,
+    *,
+    lens_gain_ratio=1.0,
+    delay=params.ALTER_DELAY,
+    desired: float = 0.0,
+    speed_limit: float | None = None,
+    low_level: AlterLowLevel | None = None,
+    divergence_bound: float = 1e6,
+) -> BatchResult:
+    """Simulate many parameter sets of the multirate loop at once.
+
+    Parameters
+    ----------
+    x_o : ObjectMotion, float or (t, x)
+        Object motion, shared by all sets (see :func:`labkit.sim.simulate`).
+    controllers : array_like or sequence
+        Proportional gains, shape (B,), or linear controllers (see
+        :func:`controller_coefficients`).
+    n : int or array_like of int, shape (B,)
+        ``T2/T1`` of each set, 3…9.
+    ticks : int
+        T1 ticks to simulate (each set covers at least this many, in whole T2 periods).
+    lens_gain_ratio : float or array_like, shape (B,)
+        ``K_l/K̂_l`` of each set, > 0.
+    delay : float or array_like, shape (B,)
+        Transport delay of each set in s (default 37.5 ms, §3.1).
+    desired : float
+        Desired relative position ``ĉx_o^d`` in m.
+    speed_limit : float, optional
+        Software speed limit in m/s, shared.
+    low_level : AlterLowLevel, optional
+        T1 and the arm's time constants (its delay is replaced by ``delay``).
+    divergence_bound : float
+        ``|x_c|`` in m beyond which a set is reported diverged.
+
+    Returns
+    -------
+    BatchResult
+    """
+    base = low_level or AlterLowLevel()
+    b, a = controller_coefficients(controllers)
+    sizes = {len(b)}
+    n_arr = _broadcast("n", n, None)
+    r_arr = _broadcast("lens_gain_ratio", lens_gain_ratio, None).astype(float)
+    d_arr = _broadcast("delay", delay, None).astype(float)
+    sizes |= {x.size for x in (n_arr, r_arr, d_arr)}
+    sizes.discard(1)
+    if len(sizes) > 1:
+        raise ValueError(f"parameter arrays have inconsistent lengths {sorted(sizes)}")
+    B = sizes.pop() if sizes else 1
+    if b.shape[0] == 1 and B > 1:
+        b, a = np.repeat(b, B, 0), np.repeat(a, B, 0)
+    n_arr = np.broadcast_to(n_arr, (B,)).copy()
+    r_arr = np.broadcast_to(r_arr, (B,)).copy()
+    d_arr = np.broadcast_to(d_arr, (B,)).copy()
+    for v in np.unique(n_arr):
+        check_n(int(v) if float(v).is_integer() else v)
+    n_arr = n_arr.astype(int)
+    if not np.all(np.isfinite(r_arr)) or np.any(r_arr <= 0):
+        raise ValueError("lens_gain_ratio K_l/K̂_l must be finite and > 0 for every set")
+    if not np.all(np.isfinite(d_arr)) or np.any(d_arr < 0):
+        raise ValueError("delay must be finite and >= 0 s for every set")
+    if isinstance(ticks, bool) or not isinstance(ticks, (int, np.integer)) or ticks < 1:
+        raise ValueError(f"ticks must be a positive integer, got {ticks!r}")
+    u_max = None
+    if speed_limit is not None:
+        if not (math.isfinite(float(speed_limit)) and speed_limit > 0):
+            raise ValueError(f"speed_limit must be finite and > 0 m/s, got {speed_limit!r}")
+        u_max = float(speed_limit) * base.T1
+    desired = float(desired)
+    motion = as_motion(x_o)
+
+    groups = []
+    diverged = np.zeros(B, dtype=bool)
+    keys = np.unique(np.stack([n_arr.astype(float), d_arr]), axis=1).T
+    for n_g, d_g in keys:
+        n_g = int(n_g)
+        idx = np.nonzero((n_arr == n_g) & (d_arr == d_g))[0]
+        ll = AlterLowLevel(T1=base.T1, delay=float(d_g), tau1=base.tau1, tau2=base.tau2)
+        lift = lifted(ll, n_g)
+        J = -(-ticks // n_g)
+        t2 = np.arange(J) * n_g * base.T1
+        xo = motion(t2)
+        if not np.all(np.isfinite(xo)):
+            raise ValueError("object motion is not finite at some T2 instant")
+        g_b, g_a, ratio = b[idx], a[idx], r_arr[idx]
+        x_c2, cmd2, div = _run_group(lift, g_b, g_a, ratio, xo, desired, u_max, divergence_bound)
+        diverged[idx] = div
+        groups.append(BatchGroup(index=idx, n=n_g, delay=float(d_g), t2=t2, x_c2=x_c2, command2=cmd2))
+    return BatchResult(
+        size=B, ticks=int(ticks), n=n_arr, delay=d_arr, lens_gain_ratio=r_arr,
+        groups=groups, diverged=diverged,
+    )
+
+
+def _run_group(lift, b, a, ratio, xo, desired, u_max, bound):
+    """Step one group of sets through all its T2 periods (see :func:`labkit.sim.simulate`)."""
+    G, J = b.shape[0], xo.size
+    N = lift.A2.shape[0]
+    A2 = lift.A2
+    B2 = lift.B2[:, None]
+    nb, na = b.shape[1], a.shape[1]
+    # states as rows of an (N, G) array: one BLAS product per period, contiguous rows
+    X = np.zeros((N, G))
+    Xn = np.empty_like(X)
+    pending = np.zeros(G)
+    e_hist = np.zeros((max(nb - 1, 0), G))
+    u_hist = np.zeros((na, G))
+    b0 = b[:, 0].copy()
+    b_rest = np.ascontiguousarray(b[:, 1:].T)
+    a_t = np.ascontiguousarray(a.T)
+    x_c2 = np.empty((J, G))
+    cmd2 = np.empty((J, G))
+    u = np.empty(G)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for j in range(J):
+            xc = X[0]
+            x_c2[j] = xc
+            np.multiply(b0, pending, out=u)
+            if nb > 1:
+                u += (b_rest * e_hist).sum(axis=0)
+                e_hist[1:] = e_hist[:-1]
+                e_hist[0] = pending
+            if na:
+                u += (a_t * u_hist).sum(axis=0)
+                u_hist[1:] = u_hist[:-1]
+                u_hist[0] = u
+            # the image grabbed now is processed during this period
+            pending = ratio * (xo[j] - xc) - desired
+            cmd2[j] = u
+            if u_max is not None:
+                np.clip(u, -u_max, u_max, out=u)
+            np.matmul(A2, X, out=Xn)
+            Xn += B2 * u
+            X, Xn = Xn, X
+    x_c2, cmd2 = x_c2.T, cmd2.T
+    diverged = ~np.all(np.isfinite(x_c2), axis=1) | np.any(np.abs(x_c2) > bound, axis=1)
+    return x_c2, cmd2, diverged
