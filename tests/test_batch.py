@@ -1,0 +1,64 @@
+"""labkit.batch: the vectorised simulator gives the single-run simulator's answers."""
+
+import numpy as np
+import pytest
+
+from labkit import batch, controllers, motion, sim
+from labkit.models import AlterLowLevel
+
+
+def test_each_set_equals_a_single_run():
+    gains = [0.03, 0.05, 0.08, 0.05, 0.05]
+    n = [5, 5, 5, 3, 9]
+    ratio = [1.0, 1.2, 0.8, 1.0, 1.0]
+    delay = [0.0375, 0.0375, 0.0425, 0.0325, 0.0375]
+    r = batch.simulate_batch(motion.ramp(0.05), gains, n=n, ticks=400, lens_gain_ratio=ratio, delay=delay)
+    assert r.size == 5 and r.source == "simulation"
+    for i in range(5):
+        single = sim.simulate(
+            motion.ramp(0.05), gains[i], n=n[i], duration=400 * 0.028,
+            lens_gain=1000.0, lens_gain_estimate=1000.0 / ratio[i],
+            low_level=AlterLowLevel(delay=delay[i]),
+        )
+        t2, x_c2 = r.camera(i)
+        k = min(t2.size, single.t2.size)
+        assert np.allclose(t2[:k], single.t2[:k])
+        assert np.max(np.abs(x_c2[:k] - single.x_c2[:k])) < 1e-12
+
+
+def test_difference_equation_controllers_and_speed_limit():
+    c = [controllers.DifferenceEquation([0.12, -0.06], [0.4], 0.14), controllers.proportional(0.05, 0.14)]
+    r = batch.simulate_batch(1.0, c, ticks=300, speed_limit=0.3)
+    for i in range(2):
+        single = sim.simulate(1.0, c[i], duration=300 * 0.028, speed_limit=0.3)
+        assert np.max(np.abs(r.camera(i)[1] - single.x_c2)) < 1e-12
+
+
+def test_unstable_sets_are_flagged_not_hidden():
+    r = batch.simulate_batch(1.0, [0.05, 0.5], ticks=1000)
+    assert r.diverged.tolist() == [False, True]
+    assert abs(r.final_error(1.0)[0]) < 1e-6
+
+
+def test_controller_coefficients_match_transfer_function():
+    c = controllers.DifferenceEquation([0.3, 0.1, -0.05], [0.5, -0.1], 0.14)
+    b, a = batch.controller_coefficients([c])
+    assert np.allclose(b[0], c.b) and np.allclose(a[0], c.a)
+
+
+@pytest.mark.parametrize("kw, exc", [
+    (dict(n=[5, 11]), ValueError),
+    (dict(n=[5.5, 5]), TypeError),
+    (dict(lens_gain_ratio=[1.0, -1.0]), ValueError),
+    (dict(delay=[0.03, np.nan]), ValueError),
+    (dict(n=[5, 5, 5]), ValueError),
+    (dict(ticks=0), ValueError),
+])
+def test_bad_batches_are_refused(kw, exc):
+    with pytest.raises(exc):
+        batch.simulate_batch(1.0, [0.05, 0.06], **kw)
+
+
+def test_bad_controller_in_batch():
+    with pytest.raises(TypeError, match="batch controllers"):
+        batch.simulate_batch(1.0, [object()])

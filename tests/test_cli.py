@@ -1,0 +1,41 @@
+"""The command line: python -m labkit params / bench."""
+
+import subprocess
+import sys
+
+from labkit import bench, cli
+
+
+def test_params_command_prints_the_constants(capsys):
+    assert cli.main(["params"]) == 0
+    out = capsys.readouterr().out
+    assert "T1" in out and "0.028" in out and "§3.1" in out
+
+
+def test_bench_lists_and_refuses_unknown(capsys):
+    assert cli.main(["bench", "--list"]) == 0
+    assert "sim" in capsys.readouterr().out.split()
+    assert cli.main(["bench", "no-such-bench"]) == 2
+    assert "unknown benchmark" in capsys.readouterr().err
+
+
+def test_measurement_line_shows_target_verdict():
+    assert "NOT met" in bench.Measurement("x", 1.0, "x", ">= 2 x", False).line()
+    assert bench.Measurement("x", 3.0, "x", ">= 2 x", True).line().rstrip().endswith("met")
+
+
+def test_module_entry_point_runs():
+    out = subprocess.run([sys.executable, "-m", "labkit", "params"], capture_output=True, text=True, check=True)
+    assert "ALTER_DELAY" in out.stdout
+
+
+def test_benchmark_peer_builds_the_same_loop():
+    # The python-control peer of `python -m labkit bench sim` must simulate the same
+    # loop, or the ratio it prints compares different things.
+    from labkit import sim
+    from labkit.bench.sim import python_control_loop
+
+    t2, x_c2 = python_control_loop(K=0.08, n=5, ticks=100)
+    ours = sim.simulate(1.0, 0.08, n=5, duration=100 * 0.028)
+    assert abs(x_c2[-1] - ours.x_c2[x_c2.size - 1]) < 1e-9
+    assert abs(x_c2 - ours.x_c2[: x_c2.size]).max() < 1e-9

@@ -1,0 +1,35 @@
+"""The README's two commands, and .ci/run running the test command verbatim."""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def commands():
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"```sh\n(.+?)\n```", text)
+
+
+def test_readme_gives_the_lab_and_the_test_command():
+    cmds = commands()
+    lab = [c for c in cmds if "jupyter lab notebooks/" in c]
+    test = [c for c in cmds if c.endswith("python -m pytest")]
+    assert len(lab) == 1 and len(test) == 1
+    for c in lab + test:
+        assert "pip install -q -r environment.txt" in c and c.startswith("python3 -m venv .venv")
+
+
+def test_ci_runs_the_readme_test_command_verbatim():
+    test = next(c for c in commands() if c.endswith("python -m pytest"))
+    lines = [l for l in (ROOT / ".ci" / "run").read_text().splitlines() if l and not l.startswith("#")]
+    assert lines[-1] == test
+    assert "set -euo pipefail" in lines
+
+
+def test_environment_installs_labkit_and_the_tools():
+    req = (ROOT / "environment.txt").read_text()
+    for pkg in ["jupyterlab", "numpy", "scipy", "control", "matplotlib", "opencv-python-headless",
+                "ipywidgets", "pyserial", "pytest", "nbval", "hypothesis"]:
+        assert re.search(rf"^{re.escape(pkg)}[><=~]", req, re.M), pkg
+    assert re.search(r"^-e \.$", req, re.M)
