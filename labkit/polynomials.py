@@ -1,0 +1,267 @@
+"""Polynomial algebra for controller design: the Diophantine equation ``a·x + b·y = c``.
+
+python-control has no polynomial (input-output) design, so this module is written by
+hand: pole placement (:func:`labkit.controllers.pole_placement`) reduces to one linear
+system, the Sylvester matrix of the plant's denominator and numerator.
+
+Conventions
+-----------
+Polynomials are 1-D arrays of real coefficients in **descending** powers of ``z``
+(numpy's ``np.polyval`` order): ``[1, -1, 0, 0]`` is ``z^3 - z^2``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "CommonFactorError",
+    "DiophantineSolution",
+    "as_poly",
+    "poly_from_roots",
+    "sylvester_matrix",
+    "solve_diophantine",
+]
+
+#: Smallest singular value of the (column-scaled) Sylvester matrix, relative to its
+#: largest, below which ``a`` and ``b`` are treated as sharing a factor. At 1e-10 the
+#: solution would lose more than ten of float64's sixteen digits.
+COPRIME_RTOL = 1e-10
+
+#: Relative size below which a leading coefficient counts as zero when trimming.
+TRIM_RTOL = 1e-14
+
+
+class CommonFactorError(ValueError):
+    """``a`` and ``b`` share a root, so ``a·x + b·y = c`` has no solution for a general ``c``.
+
+    Attributes
+    ----------
+    roots : ndarray of complex
+        The (near-)common roots found, one per shared factor.
+    """
+
+    def __init__(self, message: str, roots):
+        super().__init__(message)
+        self.roots = np.asarray(roots, dtype=complex)
+
+
+@dataclass(frozen=True)
+class DiophantineSolution:
+    """The solution of ``a·x + b·y = c`` (coefficients in descending powers of z).
+
+    Attributes
+    ----------
+    x : ndarray, shape (deg_x + 1,)
+        Coefficients of ``x``.
+    y : ndarray, shape (deg_y + 1,)
+        Coefficients of ``y``.
+    residual : float
+        ``max |a·x + b·y - c|`` over the coefficients, divided by ``max |c|``.
+    condition : float
+        2-norm condition number of the Sylvester matrix that was solved (after
+        scaling its columns to unit norm): how many digits the solve can lose.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    residual: float
+    condition: float
+
+
+def as_poly(p, name: str = "polynomial") -> np.ndarray:
+    """Validate a real polynomial and strip its zero leading coefficients.
+
+    Parameters
+    ----------
+    p : array_like, shape (k,)
+        Coefficients in descending powers.
+    name : str
+        Used in error messages.
+
+    Returns
+    -------
+    ndarray, shape (deg + 1,)
+        Float coefficients with a non-zero leading one (``[0.]`` for the zero polynomial).
+
+    Raises
+    ------
+    TypeError
+        If ``p`` is not a 1-D sequence of real numbers.
+    ValueError
+        If it is empty or has non-finite coefficients.
+    """
+    try:
+        arr = np.asarray(p, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a 1-D sequence of real coefficients, got {p!r}") from None
+    arr = np.atleast_1d(arr)
+    if arr.ndim != 1 or arr.size == 0:
+        raise TypeError(f"{name} must be a non-empty 1-D sequence of coefficients, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} has non-finite coefficients: {arr.tolist()}")
+    scale = np.max(np.abs(arr))
+    if scale == 0:
+        return np.zeros(1)
+    nz = np.nonzero(np.abs(arr) > TRIM_RTOL * scale)[0]
+    return arr[nz[0]:].copy()
+
+
+def poly_from_roots(roots) -> np.ndarray:
+    """The monic real polynomial with the given roots.
+
+    Parameters
+    ----------
+    roots : array_like of complex, shape (k,)
+        The roots, repeated as often as their multiplicity. Complex roots must come in
+        conjugate pairs (each with the same multiplicity as its conjugate).
+
+    Returns
+    -------
+    ndarray, shape (k + 1,)
+        Real coefficients in descending powers, leading coefficient 1.
+
+    Raises
+    ------
+    ValueError
+        If a root is not finite, or a complex root has no conjugate partner.
+    """
+    r = np.atleast_1d(np.asarray(roots, dtype=complex))
+    if r.ndim != 1:
+        raise ValueError(f"roots must be a 1-D sequence, got shape {r.shape}")
+    if not np.all(np.isfinite(r)):
+        raise ValueError(f"roots must be finite, got {r.tolist()}")
+    scale = max(1.0, float(np.max(np.abs(r)))) if r.size else 1.0
+    tol = 1e-9 * scale
+    cplx = r[np.abs(r.imag) > tol]
+    unmatched = list(cplx)
+    while unmatched:
+        z = unmatched.pop(0)
+        partner = [i for i, w in enumerate(unmatched) if abs(w - np.conj(z)) <= tol]
+        if not partner:
+            raise ValueError(
+                f"complex root {z:.6g} has no conjugate partner; a real controller needs "
+                "complex poles in conjugate pairs (give both {z:.4g} and its conjugate)"
+            )
+        unmatched.pop(partner[0])
+    return np.real(np.poly(r)) if r.size else np.ones(1)
+
+
+def sylvester_matrix(a, b, deg_x: int, deg_y: int) -> np.ndarray:
+    """The matrix of the linear map ``(x, y) -> a·x + b·y``.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (deg_a + 1,), (deg_b + 1,)
+        Coefficients in descending powers.
+    deg_x, deg_y : int
+        Degrees of the unknown polynomials ``x`` and ``y``.
+
+    Returns
+    -------
+    ndarray, shape (N + 1, deg_x + deg_y + 2)
+        With ``N = max(deg_a + deg_x, deg_b + deg_y)``. Row ``i`` holds the coefficient
+        of ``z^(N - i)``; the first ``deg_x + 1`` columns multiply ``x``'s coefficients,
+        the rest ``y``'s (both in descending powers).
+    """
+    a = as_poly(a, "a")
+    b = as_poly(b, "b")
+    if deg_x < 0 or deg_y < 0:
+        raise ValueError(f"degrees must be non-negative, got deg_x={deg_x}, deg_y={deg_y}")
+    da, db = len(a) - 1, len(b) - 1
+    N = max(da + deg_x, db + deg_y)
+    M = np.zeros((N + 1, deg_x + deg_y + 2))
+    # column j of the x block: a times z^(deg_x - j), placed so its top power is N - row
+    for j in range(deg_x + 1):
+        top = N - (da + deg_x - j)
+        M[top: top + da + 1, j] = a
+    for j in range(deg_y + 1):
+        top = N - (db + deg_y - j)
+        M[top: top + db + 1, deg_x + 1 + j] = b
+    return M
+
+
+def _near_common_roots(a, b) -> np.ndarray:
+    """Roots of ``a`` closest to a root of ``b``: those within 1e-3 (relative), else the nearest."""
+    if len(a) < 2 or len(b) < 2:
+        return np.zeros(0, dtype=complex)
+    ra, rb = np.roots(a), np.roots(b)
+    dist = np.array([np.min(np.abs(rb - z)) / max(1.0, abs(z)) for z in ra])
+    close = ra[dist <= 1e-3]
+    return close if close.size else ra[[int(np.argmin(dist))]]
+
+
+def solve_diophantine(a, b, c, deg_x: int, deg_y: int) -> DiophantineSolution:
+    """Solve ``a·x + b·y = c`` for polynomials ``x`` of degree ``deg_x`` and ``y`` of ``deg_y``.
+
+    The coefficients of both sides are matched power by power (the Sylvester system).
+    The system must be square and non-singular: ``deg_x + deg_y + 2`` unknowns,
+    ``N + 1`` equations with ``N = max(deg_a + deg_x, deg_b + deg_y)`` and ``c`` of
+    degree at most ``N``. It is non-singular exactly when ``a`` and ``b`` have no common
+    root and ``deg_x = deg_b - 1 + k``, ``deg_y = deg_a - 1 + k'`` are large enough;
+    for pole placement, :func:`labkit.controllers.pole_placement` picks the degrees.
+
+    Parameters
+    ----------
+    a, b, c : array_like
+        Real coefficients in descending powers of z.
+    deg_x, deg_y : int
+        Degrees of the unknowns.
+
+    Returns
+    -------
+    DiophantineSolution
+
+    Raises
+    ------
+    ValueError
+        If the degrees do not give a square system or ``c`` is of too high a degree.
+    CommonFactorError
+        If ``a`` and ``b`` share a root (the Sylvester matrix is singular, or so close
+        to singular that the answer would be meaningless).
+    """
+    a = as_poly(a, "a")
+    b = as_poly(b, "b")
+    c = as_poly(c, "c")
+    if not np.any(a) or not np.any(b):
+        raise ValueError("a and b must both be non-zero polynomials")
+    M = sylvester_matrix(a, b, deg_x, deg_y)
+    rows, cols = M.shape
+    if rows != cols:
+        raise ValueError(
+            f"a·x + b·y = c with deg x = {deg_x}, deg y = {deg_y} gives {rows} equations "
+            f"for {cols} unknowns; choose degrees with deg a + deg x = deg b + deg y + 1 "
+            "(or equal) so that the system is square"
+        )
+    if len(c) > rows:
+        raise ValueError(
+            f"c has degree {len(c) - 1} but a·x + b·y has degree at most {rows - 1} "
+            "for these degrees of x and y; raise the degrees or lower deg c"
+        )
+    rhs = np.zeros(rows)
+    rhs[rows - len(c):] = c
+    # column scaling makes the rank test independent of how a and b are normalised
+    norms = np.linalg.norm(M, axis=0)
+    Ms = M / norms
+    s = np.linalg.svd(Ms, compute_uv=False)
+    condition = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+    if s[-1] <= COPRIME_RTOL * s[0]:
+        common = _near_common_roots(a, b)
+        where = (
+            ", ".join(f"{z:.6g}" for z in common) if common.size else "no single root pair found"
+        )
+        raise CommonFactorError(
+            "a and b share a factor (the Sylvester matrix is singular to working precision, "
+            f"condition {condition:.3g}); near-common roots: {where}. A pole or zero that "
+            "cancels cannot be moved by feedback: remove the common factor from the plant "
+            "first (e.g. control.minreal(plant, tol)) and place its root among the "
+            "requested poles if it is stable",
+            common,
+        )
+    sol = np.linalg.solve(Ms, rhs) / norms
+    x, y = sol[: deg_x + 1], sol[deg_x + 1:]
+    resid = M @ sol - rhs
+    residual = float(np.max(np.abs(resid)) / max(np.max(np.abs(rhs)), np.finfo(float).tiny))
+    return DiophantineSolution(x=x, y=y, residual=residual, condition=condition)
