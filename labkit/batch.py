@@ -11,12 +11,12 @@ Used for stability and performance maps: gains × lens-gain error × delay × n.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from labkit import params
+from labkit._checks import number
 from labkit.models import AlterLowLevel, check_n
 from labkit.motion import as_motion
 from labkit.sim import lifted
@@ -242,12 +242,9 @@ def simulate_batch(
         raise ValueError("delay must be finite and >= 0 s for every set")
     if isinstance(ticks, bool) or not isinstance(ticks, (int, np.integer)) or ticks < 1:
         raise ValueError(f"ticks must be a positive integer, got {ticks!r}")
-    u_max = None
-    if speed_limit is not None:
-        if not (math.isfinite(float(speed_limit)) and speed_limit > 0):
-            raise ValueError(f"speed_limit must be finite and > 0 m/s, got {speed_limit!r}")
-        u_max = float(speed_limit) * base.T1
-    desired = float(desired)
+    v_max = number("speed_limit", speed_limit, minimum=0.0, strict=True, unit="m/s", allow_none=True)
+    u_max = None if v_max is None else v_max * base.T1
+    desired = number("desired relative position", desired, unit="m")
     motion = as_motion(x_o)
 
     groups = []

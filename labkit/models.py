@@ -42,6 +42,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from labkit import params
+from labkit._checks import number
 
 __all__ = [
     "G_arm",
@@ -73,14 +74,7 @@ def check_n(n) -> int:
 
 
 def _check_time(name: str, value, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number of seconds, got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        need = "non-negative" if allow_zero else "positive"
-        raise ValueError(f"{name} must be a finite, {need} number of seconds, got {value!r}")
-    return v
+    return number(name, value, minimum=0.0, strict=not allow_zero, unit="s")
 
 
 def G_arm(tau1: float = params.TAU1, tau2: float = params.TAU2) -> control.TransferFunction:
@@ -341,12 +335,7 @@ def design_plant(
         controller sees (m), ``dt = n·T1``. For ``n = 5`` and the defaults:
         ``(4z+1)/(z^3 - z^2)``.
     """
-    try:
-        ratio = float(lens_gain_ratio)
-    except (TypeError, ValueError):
-        raise TypeError(f"lens_gain_ratio must be a number, got {lens_gain_ratio!r}") from None
-    if not math.isfinite(ratio) or ratio <= 0:
-        raise ValueError(f"lens_gain_ratio K_l/K̂_l must be finite and > 0, got {lens_gain_ratio!r}")
+    ratio = number("lens_gain_ratio K_l/K̂_l", lens_gain_ratio, minimum=0.0, strict=True)
     G = reduced_plant(n, exact=exact, low_level=low_level)
     delay = _z_tf([1], [1, 0], G.dt)
     num = np.asarray((ratio * G * delay).num[0][0], float)

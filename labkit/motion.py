@@ -6,22 +6,17 @@ times ``t`` in s (any shape). The object is at rest at 0 before ``t0``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from labkit._checks import number
 
 __all__ = ["ObjectMotion", "Step", "Ramp", "Sinusoid", "Samples", "step", "ramp", "sinusoid", "samples", "as_motion"]
 
 
 def _finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
+    return number(name, value)
 
 
 class ObjectMotion:

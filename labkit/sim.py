@@ -33,6 +33,7 @@ from functools import lru_cache
 import numpy as np
 
 from labkit import params
+from labkit._checks import number
 from labkit.controllers import proportional
 from labkit.models import AlterLowLevel, check_n
 from labkit.motion import ObjectMotion, as_motion
@@ -175,18 +176,6 @@ class SimResult:
         return plot_multirate(self, ax=ax, title=title)
 
 
-def _positive(name, value, allow_none=False):
-    if value is None and allow_none:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    return v
-
-
 def simulate(
     x_o,
     controller,
@@ -251,23 +240,15 @@ def simulate(
     T2 = n * T1
     motion: ObjectMotion = as_motion(x_o)
     controller = check_controller(controller, T2)
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError):
-        raise TypeError(f"duration must be a number of seconds, got {duration!r}") from None
-    if not math.isfinite(duration) or duration <= 0:
-        raise ValueError(f"duration must be a finite, positive number of seconds, got {duration!r}")
-    K_l = _positive("lens_gain", lens_gain)
-    K_hat = K_l if lens_gain_estimate is None else _positive("lens_gain_estimate", lens_gain_estimate)
-    v_max = _positive("speed_limit", speed_limit, allow_none=True)
-    desired = float(desired)
-    if not math.isfinite(desired):
-        raise ValueError(f"desired relative position must be finite, got {desired!r}")
+    duration = number("duration", duration, minimum=0.0, strict=True, unit="s")
+    K_l = number("lens_gain", lens_gain, minimum=0.0, strict=True, unit="px/m")
+    K_hat = K_l if lens_gain_estimate is None else number(
+        "lens_gain_estimate", lens_gain_estimate, minimum=0.0, strict=True, unit="px/m")
+    v_max = number("speed_limit", speed_limit, minimum=0.0, strict=True, unit="m/s", allow_none=True)
+    desired = number("desired relative position", desired, unit="m")
     if not (isinstance(points_per_tick, (int, np.integer)) and points_per_tick >= 1):
         raise ValueError(f"points_per_tick must be a positive integer, got {points_per_tick!r}")
-    noise_px = float(noise_px)
-    if not math.isfinite(noise_px) or noise_px < 0:
-        raise ValueError(f"noise_px must be >= 0, got {noise_px!r}")
+    noise_px = number("noise_px", noise_px, minimum=0.0, unit="px")
     if noise_px > 0 and not isinstance(rng, np.random.Generator):
         raise TypeError("pixel noise needs rng, a numpy.random.Generator")
 
