@@ -187,14 +187,19 @@ class DifferenceEquation:
             us.insert(0, u)
         return u
 
-    def to_tf(self) -> control.TransferFunction:
-        """The controller as a python-control transfer function at ``dt``."""
+    def _z_polys(self) -> tuple[np.ndarray, np.ndarray]:
+        """Numerator and denominator in descending powers of z, both of the order's degree."""
         order = max(len(self._b) - 1, len(self._a))
         num = np.zeros(order + 1)
         num[: len(self._b)] = self._b
         den = np.zeros(order + 1)
         den[0] = 1.0
         den[1: len(self._a) + 1] = -np.asarray(self._a)
+        return num, den
+
+    def to_tf(self) -> control.TransferFunction:
+        """The controller as a python-control transfer function at ``dt``."""
+        num, den = self._z_polys()
         return control.tf(num, den, self.dt)
 
     def __repr__(self) -> str:
@@ -237,10 +242,14 @@ def characteristic_polynomial(controller, plant) -> np.ndarray:
     ``control.feedback`` (which need not cancel anything, but also need not keep the
     factors in a form that is easy to compare).
     """
-    C = controller if isinstance(controller, control.TransferFunction) else controller.to_tf()
-    C = _check_discrete_siso(C, "controller")
     P = _check_discrete_siso(plant)
-    Bq, Pc = _num_den(C)
+    if isinstance(controller, DifferenceEquation):
+        # from the coefficients, so that a pole of the controller at z = 0 that
+        # python-control would drop along with a zero numerator is kept
+        Bq, Pc = controller._z_polys()
+    else:
+        C = controller if isinstance(controller, control.TransferFunction) else controller.to_tf()
+        Bq, Pc = _num_den(_check_discrete_siso(C, "controller"))
     B, A = _num_den(P)
     chi = np.polyadd(np.polymul(A, Pc), np.polymul(B, Bq))
     chi = as_poly(chi, "characteristic polynomial")

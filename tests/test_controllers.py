@@ -1,0 +1,139 @@
+"""labkit.controllers: the difference equation, P design and its criteria (§3.3, §4.2)."""
+
+import math
+
+import control
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+from scipy.signal import lfilter
+
+from labkit import controllers as C
+from labkit import models, params
+
+
+def test_step_returns_python_float_and_matches_its_transfer_function():
+    rng = np.random.default_rng(1)
+    de = C.DifferenceEquation([0.3, -0.1, 0.05], [0.4, -0.2], dt=0.14)
+    e = rng.normal(size=50)
+    u = [de.step(x) for x in e]
+    assert all(type(v) is float for v in u)
+    ref = control.forced_response(de.to_tf(), np.arange(50) * 0.14, e).outputs
+    np.testing.assert_allclose(u, ref, atol=1e-12)
+
+
+def test_reset_forgets_the_past():
+    de = C.DifferenceEquation([1.0, 1.0], [0.5])
+    first = [de.step(x) for x in (1.0, 0.0, 0.0)]
+    de.reset()
+    assert [de.step(x) for x in (1.0, 0.0, 0.0)] == first
+
+
+def test_paper_sign_convention():
+    # u_k = a1 u_{k-1} + b0 e_k: an impulse gives b0, a1 b0, a1^2 b0, ...
+    de = C.DifferenceEquation([2.0], [0.5])
+    assert [de.step(x) for x in (1.0, 0.0, 0.0)] == [2.0, 1.0, 0.5]
+
+
+def test_from_tf_round_trip():
+    tf = control.tf([0.2, 0.1], [1.0, -0.3, 0.02], 0.14)
+    de = C.DifferenceEquation.from_tf(tf)
+    # (0.2 z + 0.1)/(z^2 - 0.3 z + 0.02) = (0.2 z^-1 + 0.1 z^-2)/(1 - 0.3 z^-1 + 0.02 z^-2)
+    np.testing.assert_allclose(de.b, [0.0, 0.2, 0.1])
+    np.testing.assert_allclose(de.a, [0.3, -0.02])
+    assert de.dt == 0.14
+
+
+def test_from_tf_refuses_improper_and_continuous():
+    with pytest.raises(ValueError, match="improper"):
+        C.DifferenceEquation.from_tf(control.tf([1, 0, 0], [1, 0.5], 0.1))
+    with pytest.raises(ValueError, match="discrete"):
+        C.DifferenceEquation.from_tf(control.tf([1], [1, 1]))
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_step_refuses_non_finite_error(bad):
+    with pytest.raises(ValueError, match="finite"):
+        C.proportional(0.05).step(bad)
+
+
+def test_bad_construction():
+    with pytest.raises(ValueError, match="dt"):
+        C.DifferenceEquation([1.0], dt=0)
+    with pytest.raises(ValueError, match="finite"):
+        C.DifferenceEquation([math.nan])
+    with pytest.raises(TypeError):
+        C.proportional("0.05")
+
+
+def test_ultimate_gain_of_the_design_plant_matches_jury():
+    # (ultimate_gain stops at spectral radius 1 - 1e-9, hence rel=1e-7)
+    # z^3 - z^2 + 4K z + K: Jury's |a0^2 - 1| > |a0 a2 - a1| gives 1 - K^2 > 5K,
+    # so K_u = (sqrt(29) - 5)/2; for the delay-free z^2 + (4K-1) z + K, chi(-1) = 2 - 3K.
+    assert C.ultimate_gain(models.design_plant(5)) == pytest.approx((math.sqrt(29) - 5) / 2, rel=1e-7)
+    assert C.ultimate_gain(models.reduced_plant(5)) == pytest.approx(2 / 3, rel=1e-7)
+
+
+def _overshoot_pct(K):
+    """Independent step overshoot of K·P/(1+K·P), P = (4z+1)/(z^3-z^2), by lfilter."""
+    y = lfilter([0, 0, 4 * K, K], [1, -1, 4 * K, K], np.ones(600))
+    return 100 * (y.max() - 1)
+
+
+def test_best_gain_is_the_papers_005_on_a_0005_grid():
+    K = C.best_proportional_gain(models.design_plant(5), resolution=0.005)
+    assert K == pytest.approx(params.K_BEST, abs=1e-12)
+
+
+def test_best_gain_on_the_default_grid_is_within_its_resolution_of_005():
+    sweep = C.sweep_proportional(models.design_plant(5))
+    assert sweep.resolution == pytest.approx(0.001)
+    assert abs(sweep.best() - params.K_BEST) <= sweep.resolution + 1e-12
+
+
+def test_default_criterion_is_the_largest_grid_gain_with_at_most_1pct_overshoot():
+    # IAE falls with K up to ~0.07 on this plant, so the IAE-best gain under the 1 %
+    # overshoot cap is the last grid point below the K where overshoot reaches 1 %.
+    K_cap = brentq(lambda K: _overshoot_pct(K) - 1.0, 0.045, 0.06)
+    expected = math.floor(K_cap / 0.001) * 0.001
+    assert C.best_proportional_gain(models.design_plant(5)) == pytest.approx(expected, abs=1e-9)
+
+
+def test_spectral_radius_criterion_finds_the_breakaway_gain():
+    # the slowest pole is fastest where two real poles meet: a double root of
+    # z^3 - z^2 + 4Kz + K, i.e. a zero of the cubic's discriminant
+    def disc(K):
+        a, b, c, d = 1.0, -1.0, 4 * K, K
+        return 18 * a * b * c * d - 4 * b**3 * d + b**2 * c**2 - 4 * a * c**3 - 27 * a**2 * d**2
+
+    K_break = brentq(disc, 0.03, 0.06)
+    K = C.best_proportional_gain(models.design_plant(5), "spectral_radius")
+    assert abs(K - K_break) <= 0.001
+
+
+def test_criteria_move_the_gain_the_documented_way():
+    sweep = C.sweep_proportional(models.design_plant(5))
+    k = {c: sweep.best(c) for c in C.CRITERIA}
+    # overshoot-free and breakaway gains are the gentlest; error integrals accept overshoot
+    assert k["spectral_radius"] < k["fastest_without_overshoot"] <= k["settling_time"]
+    assert k["settling_time"] < k["itae"] < k["iae"] < k["ise"]
+    assert _overshoot_pct(k["iae"]) > 5
+
+
+def test_unknown_criterion_and_empty_feasible_set():
+    with pytest.raises(ValueError, match="unknown criterion"):
+        C.best_proportional_gain(models.design_plant(5), "fastest")
+    with pytest.raises(ValueError, match="no gain"):
+        C.best_proportional_gain(models.design_plant(5), gains=[0.1, 0.12])
+
+
+def test_sweep_reports_unstable_gains_as_unstable():
+    sweep = C.sweep_proportional(models.design_plant(5), gains=[0.05, 0.3])
+    assert sweep.metrics[0].stable and not sweep.metrics[1].stable
+    assert sweep.metrics[1].settling_time is None
+    assert sweep.spectral_radius[1] > 1
+
+
+def test_closed_loop_refuses_mismatched_dt():
+    with pytest.raises(ValueError, match="dt"):
+        C.closed_loop(C.proportional(0.05, dt=0.1), models.design_plant(5))

@@ -1,0 +1,156 @@
+"""Pole placement by the Diophantine equation (eq. 2), checked independently."""
+
+import control
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from labkit import controllers as C
+from labkit import metrics, models
+from labkit.polynomials import CommonFactorError, poly_from_roots, solve_diophantine, sylvester_matrix
+
+
+def test_eq2_coefficients_match_the_hand_derivation():
+    # (z^3 - z^2)(z^2 + p1 z + p2) + (4z + 1)(q0 z^2 + q1 z + q2) = (z - 0.1)^5
+    #   = z^5 - 0.5 z^4 + 0.1 z^3 - 0.01 z^2 + 0.0005 z - 0.00001
+    # z^0: q2 = -1e-5;  z^1: q1 + 4 q2 = 5e-4 -> q1 = 5.4e-4;  z^4: p1 - 1 = -0.5
+    # z^3: p2 - p1 + 4 q0 = 0.1;  z^2: -p2 + q0 + 4 q1 = -0.01 -> p2 = q0 + 0.01216,
+    # so 5 q0 = 0.58784.
+    pp = C.pole_placement(models.design_plant(5), [0.1] * 5)
+    q0 = 0.58784 / 5
+    np.testing.assert_allclose(pp.q, [q0, 5.4e-4, -1e-5], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(pp.p, [1.0, 0.5, q0 + 0.01216], rtol=1e-12)
+    assert (pp.p1, pp.p2) == pytest.approx((0.5, q0 + 0.01216), rel=1e-12)
+
+
+def test_eq2_structure_and_closed_loop_polynomial():
+    P = models.design_plant(5)
+    tf = C.pole_placement(P, [0.1] * 5).to_tf()
+    num, den = np.asarray(tf.num[0][0]), np.asarray(tf.den[0][0])
+    assert len(num) == 3 and len(den) == 3 and den[0] == 1.0  # (q0 + q1 z^-1 + q2 z^-2)/(1 + p1 z^-1 + p2 z^-2)
+    chi = C.characteristic_polynomial(tf, P)
+    np.testing.assert_allclose(chi, np.poly([0.1] * 5), rtol=0, atol=1e-9)
+
+
+def test_sylvester_solve_matches_a_symbolic_solve():
+    z = sp.symbols("z")
+    p1, p2, q0, q1, q2 = sp.symbols("p1 p2 q0 q1 q2")
+    A, B = z**3 - z**2, 4 * z + 1
+    Acl = (z - sp.Rational(1, 10)) ** 5
+    eqs = sp.Poly(sp.expand(A * (z**2 + p1 * z + p2) + B * (q0 * z**2 + q1 * z + q2) - Acl), z).all_coeffs()
+    sol = sp.solve(eqs, [p1, p2, q0, q1, q2], dict=True)[0]
+    num = solve_diophantine([1, -1, 0, 0], [4, 1], np.poly([0.1] * 5), 2, 2)
+    np.testing.assert_allclose(num.x, [1.0, float(sol[p1]), float(sol[p2])], rtol=1e-12)
+    np.testing.assert_allclose(num.y, [float(sol[q0]), float(sol[q1]), float(sol[q2])], rtol=1e-10, atol=1e-16)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_sylvester_matrix_is_the_product_map(seed):
+    rng = np.random.default_rng(seed)
+    a, b = rng.normal(size=4), rng.normal(size=3)
+    x, y = rng.normal(size=3), rng.normal(size=4)
+    M = sylvester_matrix(a, b, 2, 3)
+    np.testing.assert_allclose(M @ np.concatenate([x, y]), np.polyadd(np.polymul(a, x), np.polymul(b, y)), atol=1e-12)
+
+
+def _roots(draw, k, lo=-0.95, hi=0.95):
+    """k real roots, or conjugate pairs, inside (lo, hi) × (lo, hi)."""
+    out = []
+    while len(out) < k:
+        if k - len(out) >= 2 and draw(st.booleans()):
+            re = draw(st.floats(lo, hi))
+            im = draw(st.floats(0.05, 0.6))
+            out += [complex(re, im), complex(re, -im)]
+        else:
+            out.append(complex(draw(st.floats(lo, hi)), 0))
+    return out
+
+
+@st.composite
+def plant_and_poles(draw):
+    n = draw(st.integers(1, 4))
+    m = draw(st.integers(0, n - 1))
+    # plant poles may be unstable or integrating; zeros may be non-minimum-phase
+    a_roots = _roots(draw, n, -1.5, 1.5)
+    b_roots = _roots(draw, m, -2.0, 2.0)
+    # keep zeros away from poles, or the problem is (nearly) the common-factor case
+    for zb in b_roots:
+        for za in a_roots:
+            if abs(zb - za) < 0.2:
+                from hypothesis import assume
+
+                assume(False)
+    gain = draw(st.floats(0.2, 5.0)) * draw(st.sampled_from([-1, 1]))
+    integral = draw(st.booleans())
+    extra = draw(st.integers(0, 1))
+    k = 2 * n - 1 + int(integral) + extra
+    poles = _roots(draw, k, -0.9, 0.9)
+    A = np.real(np.poly(a_roots))
+    B = gain * np.real(np.poly(b_roots)) if b_roots else np.array([gain])
+    return control.tf(B, A, 0.14), poles, integral
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(plant_and_poles())
+def test_property_closed_loop_polynomial_is_the_requested_one(case):
+    P, poles, integral = case
+    ctl = C.pole_placement(P, poles, integral=integral)
+    tf = ctl.to_tf()
+    num, den = np.asarray(tf.num[0][0]), np.asarray(tf.den[0][0])
+    assert len(np.trim_zeros(num, "f")) <= len(den)  # causal
+    if integral:
+        assert abs(np.polyval(den, 1.0)) < 1e-9  # the integrator is in the controller
+    chi = C.characteristic_polynomial(ctl, P)
+    want = poly_from_roots(poles)
+    scale = max(1.0, np.max(np.abs(want)), ctl.condition * 1e-12)
+    np.testing.assert_allclose(chi, want, atol=1e-8 * scale, rtol=0)
+
+
+def test_integral_design_removes_the_ramp_error():
+    P = models.design_plant(5)
+    plain = C.pole_placement(P, [0.1] * 5)
+    integ = C.pole_placement(P, [0.1] * 6, integral=True)
+    m0 = metrics.loop_ramp_metrics(C.closed_loop(plain, P), slope=0.01)
+    m1 = metrics.loop_ramp_metrics(C.closed_loop(integ, P), slope=0.01)
+    assert m0.steady_state_error > 1e-4
+    assert m1.steady_state_error == 0.0 and m1.settled
+
+
+def test_more_poles_than_minimal_give_a_proper_controller():
+    P = models.design_plant(5)
+    ctl = C.pole_placement(P, [0.2] * 7)
+    np.testing.assert_allclose(C.characteristic_polynomial(ctl, P), np.poly([0.2] * 7), atol=1e-9)
+
+
+def test_biproper_plant():
+    P = control.tf([1.0, -0.5], [1.0, -0.9], 0.1)
+    ctl = C.pole_placement(P, [0.3])
+    np.testing.assert_allclose(C.characteristic_polynomial(ctl, P), [1.0, -0.3], atol=1e-12)
+
+
+def test_common_factor_is_refused_with_its_root():
+    # (z - 0.5) in numerator and denominator: that mode cannot be moved
+    P = control.tf(np.polymul([1, -0.5], [4, 1]), np.polymul([1, -0.5], [1, -1, 0, 0]), 0.14)
+    with pytest.raises(CommonFactorError, match="share a factor") as info:
+        C.pole_placement(P, [0.1] * 7)
+    assert np.min(np.abs(info.value.roots - 0.5)) < 1e-6
+
+
+@pytest.mark.parametrize(
+    "poles, match",
+    [([0.1] * 4, "at least 5"), ([0.1, 0.1, 0.1, 0.2 + 0.1j, 0.3], "conjugate"), ([0.1] * 4 + [np.nan], "finite")],
+)
+def test_ill_posed_requests(poles, match):
+    with pytest.raises(ValueError, match=match):
+        C.pole_placement(models.design_plant(5), poles)
+
+
+def test_bad_plants():
+    with pytest.raises(ValueError, match="discrete"):
+        C.pole_placement(control.tf([1], [1, 1]), [0.1])
+    with pytest.raises(ValueError, match="improper"):
+        C.pole_placement(control.tf([1, 0, 0], [1, 0.5], 0.1), [0.1])
+    with pytest.raises(TypeError):
+        C.pole_placement("plant", [0.1])
