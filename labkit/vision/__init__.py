@@ -1,0 +1,45 @@
+"""Image processing for the visual loop: camera model, synthetic images, spot and grid
+detection, the projected-centre correction, exposure compensation and tracking.
+
+The public API, re-exported here::
+
+    from labkit import vision
+    camera = vision.Camera.pal()                 # 768×576, 8 mm lens (assumptions)
+    target = vision.DotGrid()                    # 5×5 spots (§2.2)
+    frame = vision.render(camera, target, vision.target_pose(0.5, tilt=0.3), rng=rng, noise=2)
+    points = vision.detect_grid(frame.image, (5, 5))
+"""
+
+from labkit.vision.camera import Camera
+from labkit.vision.centre_correction import (
+    correct_centroids,
+    projected_centre_bias,
+    projected_spot_centroids,
+)
+from labkit.vision.grid import GridNotFound, detect_grid, grid_rotations, grid_spots, order_grid
+from labkit.vision.poses import random_target_pose, target_pose, tilt_of, twist_motion
+from labkit.vision.render import Frame, render, spot_coverage
+from labkit.vision.spots import Spots, detect_spots
+from labkit.vision.target import DotGrid
+
+__all__ = [
+    "Camera",
+    "DotGrid",
+    "Frame",
+    "GridNotFound",
+    "Spots",
+    "correct_centroids",
+    "detect_grid",
+    "detect_spots",
+    "grid_rotations",
+    "grid_spots",
+    "order_grid",
+    "projected_centre_bias",
+    "projected_spot_centroids",
+    "random_target_pose",
+    "render",
+    "spot_coverage",
+    "target_pose",
+    "tilt_of",
+    "twist_motion",
+]

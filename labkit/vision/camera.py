@@ -1,0 +1,307 @@
+"""The camera: a pinhole with lens distortion in OpenCV's model.
+
+Pixel coordinates ``(u, v)`` follow OpenCV: ``u`` to the right, ``v`` down, the centre
+of the top-left pixel at ``(0, 0)``. The camera frame has ``x`` right, ``y`` down and
+``z`` along the optical axis, in metres. A pose ``cam_H_obj`` is a 4×4 homogeneous
+transform taking object coordinates to camera coordinates (the paper's ᶜH_o).
+
+The distortion coefficients are OpenCV's, in OpenCV's order, so the output of
+``cv2.calibrateCamera`` plugs straight in::
+
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(...)
+    camera = Camera.from_opencv(K, dist, image_size=(width, height))
+
+Projection is written here in numpy (vectorised, also used by the renderer) and checked
+against ``cv2.projectPoints`` in the tests; the inverse (pixels to rays) uses
+``cv2.undistortPoints``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+__all__ = ["Camera", "PAL_WIDTH", "PAL_HEIGHT", "PIXEL_PITCH", "DEFAULT_FOCAL_LENGTH"]
+
+#: Image width, px. A PAL CCD digitised with square pixels gives 768×576; the paper's
+#: camera is a Pulnix CCD (§5) but its resolution is not stated: an assumption of issue 5.
+PAL_WIDTH = 768
+#: Image height, px (see :data:`PAL_WIDTH`).
+PAL_HEIGHT = 576
+#: Pixel pitch, m: a 1/2-inch CCD (6.4 mm wide) over 768 columns. Assumed, not in the paper.
+PIXEL_PITCH = 6.4e-3 / PAL_WIDTH
+#: Focal length of the default lens, m. An 8 mm lens, common on 1/2-inch CCDs; assumed,
+#: not in the paper.
+DEFAULT_FOCAL_LENGTH = 8e-3
+
+# OpenCV accepts 4, 5, 8, 12 or 14 coefficients; the last two forms (thin prism, tilted
+# sensor) are not modelled here, so a calibration with those flags is refused, not
+# silently truncated.
+_SUPPORTED_DIST_LENGTHS = (4, 5, 8)
+
+
+def _as_points(points, dim: int, name: str) -> np.ndarray:
+    arr = np.asarray(points, dtype=float)
+    if arr.ndim == 1 and arr.shape[0] == dim:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise ValueError(f"{name} must have shape (N, {dim}), got {np.shape(points)}")
+    return arr
+
+
+def _as_pose(pose, name: str = "pose") -> np.ndarray:
+    H = np.asarray(pose, dtype=float)
+    if H.shape != (4, 4):
+        raise ValueError(f"{name} must be a 4x4 homogeneous transform, got shape {H.shape}")
+    if not np.allclose(H[3], [0, 0, 0, 1]):
+        raise ValueError(f"{name} must have last row [0, 0, 0, 1], got {H[3]}")
+    return H
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera with OpenCV's lens distortion.
+
+    Parameters
+    ----------
+    fx, fy : float
+        Focal lengths, px.
+    cx, cy : float
+        Principal point, px.
+    width, height : int
+        Image size, px.
+    dist : tuple of float
+        OpenCV distortion coefficients ``(k1, k2, p1, p2[, k3[, k4, k5, k6]])``,
+        dimensionless; 4, 5 or 8 of them (all zero by default: no distortion).
+
+    Raises
+    ------
+    ValueError
+        If a focal length or the image size is not positive, or ``dist`` has a length
+        other than 4, 5 or 8.
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int = PAL_WIDTH
+    height: int = PAL_HEIGHT
+    dist: tuple = field(default=(0.0, 0.0, 0.0, 0.0, 0.0))
+
+    def __post_init__(self):
+        for name in ("fx", "fy"):
+            if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be a positive number of pixels, got {getattr(self, name)}")
+        if int(self.width) <= 0 or int(self.height) <= 0:
+            raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
+        dist = tuple(float(d) for d in np.ravel(self.dist))
+        if len(dist) not in _SUPPORTED_DIST_LENGTHS:
+            raise ValueError(
+                f"dist must hold 4, 5 or 8 OpenCV coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]]), "
+                f"got {len(dist)}; thin-prism and tilted-sensor models are not supported"
+            )
+        object.__setattr__(self, "dist", dist)
+        object.__setattr__(self, "width", int(self.width))
+        object.__setattr__(self, "height", int(self.height))
+
+    # --- construction -------------------------------------------------------------
+    @classmethod
+    def pal(cls, focal_length: float = DEFAULT_FOCAL_LENGTH, dist=(0.0, 0.0, 0.0, 0.0, 0.0)) -> "Camera":
+        """The default camera: a 768×576 PAL CCD with square 8.33 µm pixels.
+
+        Parameters
+        ----------
+        focal_length : float, optional
+            Lens focal length, m (default :data:`DEFAULT_FOCAL_LENGTH`, 8 mm).
+        dist : sequence of float, optional
+            OpenCV distortion coefficients.
+
+        Notes
+        -----
+        Every number here is an assumption (issue 5), not the paper's: the paper names
+        a Pulnix CCD camera and nothing more. The principal point is the image centre,
+        ``((W - 1) / 2, (H - 1) / 2)`` in OpenCV's pixel-centre convention.
+        """
+        f = focal_length / PIXEL_PITCH
+        return cls(f, f, (PAL_WIDTH - 1) / 2, (PAL_HEIGHT - 1) / 2, PAL_WIDTH, PAL_HEIGHT, tuple(dist))
+
+    @classmethod
+    def from_opencv(cls, camera_matrix, dist_coeffs, image_size) -> "Camera":
+        """A camera from OpenCV's calibration output.
+
+        Parameters
+        ----------
+        camera_matrix : array_like, shape (3, 3)
+            Intrinsic matrix K, px.
+        dist_coeffs : array_like, 4, 5 or 8 values
+            Distortion coefficients in OpenCV's order.
+        image_size : (int, int)
+            ``(width, height)``, px, as passed to ``cv2.calibrateCamera``.
+        """
+        K = np.asarray(camera_matrix, dtype=float)
+        if K.shape != (3, 3):
+            raise ValueError(f"camera_matrix must be 3x3, got {K.shape}")
+        if abs(K[0, 1]) > 1e-9 * abs(K[0, 0]):
+            raise ValueError("a skewed camera matrix (K[0, 1] != 0) is not supported")
+        width, height = image_size
+        return cls(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(width), int(height), tuple(np.ravel(dist_coeffs)))
+
+    # --- OpenCV views -------------------------------------------------------------
+    @property
+    def K(self) -> np.ndarray:
+        """The intrinsic matrix, shape (3, 3), px."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def dist_coeffs(self) -> np.ndarray:
+        """The distortion coefficients as OpenCV takes them, shape (n,)."""
+        return np.array(self.dist, dtype=float)
+
+    @property
+    def has_distortion(self) -> bool:
+        return any(d != 0.0 for d in self.dist)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(width, height)``, px."""
+        return (self.width, self.height)
+
+    # --- forward model ------------------------------------------------------------
+    def distort(self, normalised) -> np.ndarray:
+        """Apply the lens distortion to ideal normalised image coordinates.
+
+        Parameters
+        ----------
+        normalised : array_like, shape (N, 2)
+            ``(x/z, y/z)`` of points in the camera frame, dimensionless.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 2)
+            Distorted normalised coordinates (OpenCV's ``x''``, ``y''``).
+        """
+        xy = _as_points(normalised, 2, "normalised")
+        d = self.dist + (0.0,) * (8 - len(self.dist))
+        k1, k2, p1, p2, k3, k4, k5, k6 = d
+        x, y = xy[:, 0], xy[:, 1]
+        r2 = x * x + y * y
+        radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        return np.stack([xd, yd], axis=1)
+
+    def project(self, points_camera) -> np.ndarray:
+        """Project points given in the camera frame to pixels.
+
+        Parameters
+        ----------
+        points_camera : array_like, shape (N, 3)
+            Points in the camera frame, m; every ``z`` must be positive.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 2)
+            Pixel coordinates ``(u, v)``, px.
+
+        Raises
+        ------
+        ValueError
+            If a point is not in front of the camera.
+        """
+        P = _as_points(points_camera, 3, "points_camera")
+        z = P[:, 2]
+        if np.any(z <= 0):
+            raise ValueError(f"{int(np.sum(z <= 0))} point(s) are not in front of the camera (z <= 0)")
+        xy = P[:, :2] / z[:, None]
+        if self.has_distortion:
+            xy = self.distort(xy)
+        return np.stack([self.fx * xy[:, 0] + self.cx, self.fy * xy[:, 1] + self.cy], axis=1)
+
+    def project_object(self, points_object, cam_H_obj) -> np.ndarray:
+        """Project points of an object seen at pose ``cam_H_obj`` (ᶜH_o).
+
+        Parameters
+        ----------
+        points_object : array_like, shape (N, 3)
+            Points in the object frame, m.
+        cam_H_obj : array_like, shape (4, 4)
+            Object-to-camera transform.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 2)
+            Pixel coordinates, px.
+        """
+        H = _as_pose(cam_H_obj, "cam_H_obj")
+        P = _as_points(points_object, 3, "points_object")
+        return self.project(P @ H[:3, :3].T + H[:3, 3])
+
+    def world_to_screen(self, points_world, world_H_cam) -> np.ndarray:
+        """The paper's World-to-Screen module (Fig. 3 and 5, module (1)).
+
+        Parameters
+        ----------
+        points_world : array_like, shape (N, 3)
+            Points in the stationary world frame W, m.
+        world_H_cam : array_like, shape (4, 4)
+            Pose of the camera in W (ᵂH_c).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 2)
+            Where the points appear in the image, px.
+        """
+        H = _as_pose(world_H_cam, "world_H_cam")
+        return self.project_object(points_world, np.linalg.inv(H))
+
+    # --- inverse model ------------------------------------------------------------
+    def undistort_pixels(self, pixels) -> np.ndarray:
+        """Normalised ideal coordinates ``(x/z, y/z)`` of the rays through ``pixels``.
+
+        Parameters
+        ----------
+        pixels : array_like, shape (N, 2)
+            Pixel coordinates, px.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 2)
+            Normalised coordinates, dimensionless.
+
+        Notes
+        -----
+        ``cv2.undistortPoints`` iterates a fixed 5 times by default, which leaves an
+        error of a good fraction of a pixel near the corners of a strongly distorted
+        image; here it iterates to convergence (1e-12 in normalised units).
+        """
+        uv = _as_points(pixels, 2, "pixels")
+        if not self.has_distortion:
+            return np.stack([(uv[:, 0] - self.cx) / self.fx, (uv[:, 1] - self.cy) / self.fy], axis=1)
+        criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-12)
+        out = cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, self.dist_coeffs, criteria=criteria)
+        return out.reshape(-1, 2).astype(float)
+
+    # --- the 1-DOF special case ---------------------------------------------------
+    def lens_gain(self, depth: float) -> float:
+        """The paper's lens gain K_l (§3.2): pixels per metre of lateral motion.
+
+        A point on a plane parallel to the image, ``depth`` in front of the camera and
+        near the optical axis, moves ``fx / depth`` pixels per metre it moves along
+        ``x`` (pinhole, distortion neglected near the axis).
+
+        Parameters
+        ----------
+        depth : float
+            Distance of the plane from the camera centre, m.
+
+        Returns
+        -------
+        float
+            K_l, px/m.
+        """
+        if not np.isfinite(depth) or depth <= 0:
+            raise ValueError(f"depth must be a positive distance in metres, got {depth}")
+        return self.fx / float(depth)

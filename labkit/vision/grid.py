@@ -1,0 +1,253 @@
+"""Dot-grid detection: the template's spots, in grid order, or a reason why not.
+
+Order. Points come row by row, ``k = row * cols + col``, as the template numbers its
+spots (:class:`labkit.vision.DotGrid`), seen from the template's printed face (a camera
+cannot see it mirrored). The image alone cannot tell a 5×5 grid from itself turned a
+quarter turn, nor a rows×cols one from itself turned half a turn, so among those
+rotations the one returned is the one whose first spot (row 0, column 0) is nearest the
+image's top-left corner: the smallest ``u + v`` (then the smallest ``v``). With no
+rotation the first row is along the top and its first spot at the left. Matching to a
+template whose spots are told apart (a pose estimate, a tracker) is left to the caller.
+
+Method. The grid's four corners are the four sharpest turns of the convex hull of the
+spots; the homography that takes them to the corners of the integer lattice must then
+take *every* spot to within a third of a cell of a distinct lattice node, and a
+least-squares homography through all of them must fit as well. A wrong order cannot
+pass both: any other assignment puts some spot far from its node. So the answer is
+either right or a :class:`GridNotFound` that says which test failed.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from labkit.vision._checks import check_image, check_polarity, check_shape
+from labkit.vision.spots import Spots, detect_spots
+
+__all__ = ["GridNotFound", "detect_grid", "order_grid", "grid_rotations", "LATTICE_TOLERANCE"]
+
+#: Largest distance, in grid cells, between a spot mapped by the corner homography and
+#: its lattice node. Perspective is exact under a homography; the slack is for lens
+#: distortion and centroid errors. A third of a cell leaves any wrong node at least two
+#: thirds of a cell away.
+LATTICE_TOLERANCE = 0.33
+#: Largest residual, in cells, of the least-squares homography through all spots.
+FIT_TOLERANCE = 0.15
+
+
+class GridNotFound(Exception):
+    """No grid of the requested shape in the image.
+
+    Attributes
+    ----------
+    reason : str
+        Which test failed, in words.
+    n_spots : int
+        Spots found (after leaving out blobs unlike the others).
+    expected : int
+        ``rows * cols``.
+    at_border : int
+        Blobs left out because they touch the image border.
+    """
+
+    def __init__(self, reason: str, n_spots: int, expected: int, at_border: int = 0):
+        self.reason = reason
+        self.n_spots = n_spots
+        self.expected = expected
+        self.at_border = at_border
+        border = f", {at_border} more at the image border" if at_border else ""
+        super().__init__(f"{reason} (found {n_spots} spots{border}; a grid needs {expected})")
+
+
+def grid_rotations(shape) -> list[np.ndarray]:
+    """The re-orderings of a grid that its shape cannot tell apart (rotations only).
+
+    Parameters
+    ----------
+    shape : (int, int)
+        ``(rows, cols)``.
+
+    Returns
+    -------
+    list of numpy.ndarray, each shape (rows*cols,)
+        Index arrays ``p`` such that ``points[p]`` is the same grid, turned; the first
+        is the identity. Four for a square grid, two otherwise.
+    """
+    rows, cols = shape
+    k = np.arange(rows * cols).reshape(rows, cols)
+    if rows == cols:
+        return [np.rot90(k, i).ravel() for i in range(4)]
+    return [k.ravel(), k[::-1, ::-1].ravel()]
+
+
+def _hull_corners(points: np.ndarray) -> np.ndarray | None:
+    """Indices of the four sharpest turns of the convex hull, in the image's clockwise
+    order (row-major order on the screen: top-left, top-right, bottom-right, ...)."""
+    hull = cv2.convexHull(points.astype(np.float32), returnPoints=False).ravel()
+    if len(hull) < 4:
+        return None
+    p = points[hull]
+    # Shoelace sign with v pointing down: positive means clockwise on the screen.
+    area = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+    if area < 0:
+        hull, p = hull[::-1], p[::-1]
+    e_in = p - np.roll(p, 1, axis=0)
+    e_out = np.roll(p, -1, axis=0) - p
+    turn = np.arctan2(e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0],
+                      (e_in * e_out).sum(axis=1))
+    four = np.sort(np.argsort(-turn)[:4])
+    return hull[four]
+
+
+def _lattice_fit(points, corners, shape):
+    """Lattice indices of ``points`` if the homography from ``corners`` fits, else a reason."""
+    rows, cols = shape
+    target = np.array([[0, 0], [cols - 1, 0], [cols - 1, rows - 1], [0, rows - 1]], np.float32)
+    H = cv2.getPerspectiveTransform(points[corners].astype(np.float32), target)
+    q = cv2.perspectiveTransform(points.reshape(-1, 1, 2).astype(np.float64), H).reshape(-1, 2)
+    node = np.rint(q)
+    near = np.abs(q - node).max(axis=1) <= LATTICE_TOLERANCE
+    inside = (node[:, 0] >= 0) & (node[:, 0] < cols) & (node[:, 1] >= 0) & (node[:, 1] < rows)
+    on = near & inside
+    k = (node[on, 1] * cols + node[on, 0]).astype(int)
+    counts = np.bincount(k, minlength=rows * cols)
+    if counts.max(initial=0) > 1:
+        return None, "two spots fall on the same grid node"
+    if (counts == 0).any():
+        return None, (f"{int((counts == 0).sum())} grid node(s) have no spot within "
+                      f"{LATTICE_TOLERANCE} cell of them")
+    order = np.empty(rows * cols, dtype=int)
+    order[k] = np.flatnonzero(on)
+    return order, ""
+
+
+def order_grid(points, shape) -> np.ndarray:
+    """Put spot positions in grid order.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        Spot centres, px, n >= rows*cols (extra points off the grid's nodes are allowed
+        when they do not lie on its outline).
+    shape : (int, int)
+        ``(rows, cols)``, each >= 2.
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows*cols,)
+        Indices into ``points``, in the order described in the module docstring.
+
+    Raises
+    ------
+    GridNotFound
+        With the test that failed.
+    """
+    rows, cols = check_shape(shape)
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"points must have shape (n, 2), got {pts.shape}")
+    need = rows * cols
+    if len(pts) < need:
+        raise GridNotFound("too few spots", len(pts), need)
+    corners = _hull_corners(pts)
+    if corners is None:
+        raise GridNotFound("the spots are collinear", len(pts), need)
+    order, why = None, ""
+    # The hull gives the corners in screen-clockwise order but not which one is (0, 0)
+    # nor, for rows != cols, which side is a row: two starts cover both.
+    for start in (0, 1):
+        order, why = _lattice_fit(pts, np.roll(corners, -start), (rows, cols))
+        if order is not None:
+            break
+    if order is None:
+        raise GridNotFound(f"the spots do not form a {rows}x{cols} grid: {why}", len(pts), need)
+    lattice = np.stack(np.divmod(np.arange(need), cols)[::-1], axis=1).astype(np.float64)
+    H, _ = cv2.findHomography(pts[order], lattice, 0)
+    if H is None:
+        raise GridNotFound("no homography fits the grid", len(pts), need)
+    fit = cv2.perspectiveTransform(pts[order].reshape(-1, 1, 2), H).reshape(-1, 2)
+    worst = np.abs(fit - lattice).max()
+    if worst > FIT_TOLERANCE:
+        raise GridNotFound(
+            f"the spots are not on a projected grid: a spot is {worst:.2f} cell off the "
+            f"best homography (tolerance {FIT_TOLERANCE})", len(pts), need)
+    best, key = order, None
+    for rot in grid_rotations((rows, cols)):
+        cand = order[rot]
+        first = pts[cand[0]]
+        k = (first[0] + first[1], first[1])
+        if key is None or k < key:
+            best, key = cand, k
+    return best
+
+
+def _prune(spots: Spots, need: int) -> Spots:
+    """Leave out blobs unlike the grid's spots when there are more than ``need``: far
+    from the median size, then far from every other spot."""
+    if len(spots) <= need:
+        return spots
+    a = spots.areas
+    med = np.median(a)
+    keep = (a > med / 4) & (a < med * 4)
+    if keep.sum() >= need:
+        spots = spots.take(keep)
+    if len(spots) > need:
+        c = spots.centroids
+        d = np.sqrt(((c[:, None] - c[None]) ** 2).sum(axis=2))
+        np.fill_diagonal(d, np.inf)
+        nn = d.min(axis=1)
+        keep = nn < 2.5 * np.median(nn)
+        if keep.sum() >= need:
+            spots = spots.take(keep)
+    return spots
+
+
+def grid_spots(image, shape, polarity: str = "dark", **spot_options) -> Spots:
+    """The grid's spots, in grid order (what :func:`detect_grid` returns, with sizes)."""
+    image = check_image(image)
+    check_polarity(polarity)
+    rows, cols = check_shape(shape)
+    need = rows * cols
+    spots = detect_spots(image, polarity, **spot_options)
+    if len(spots) == 0 and spots.image_contrast < 20:
+        raise GridNotFound(
+            f"the image has no contrast ({spots.image_contrast:.0f} grey levels between its darkest "
+            "and brightest parts): blank, saturated or unlit", 0, need)
+    spots = _prune(spots, need)
+    try:
+        order = order_grid(spots.centroids, (rows, cols))
+    except GridNotFound as exc:
+        raise GridNotFound(exc.reason, len(spots), need, spots.at_border) from None
+    return spots.take(order)
+
+
+def detect_grid(image, shape=(5, 5), polarity: str = "dark", **spot_options) -> np.ndarray:
+    """Find a rows×cols grid of spots and return their centroids in grid order.
+
+    Parameters
+    ----------
+    image : numpy.ndarray, shape (height, width), uint8
+        The grey image.
+    shape : (int, int)
+        ``(rows, cols)`` of the grid, each >= 2 (default the paper's 5×5, §2.2).
+    polarity : {"dark", "bright"}
+        Black spots on white or white on black.
+    **spot_options
+        Passed to :func:`labkit.vision.detect_spots` (``downsample``, ``min_area``, ...).
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows*cols, 2)
+        Subpixel centroids ``(u, v)``, px, row by row (see the module docstring for
+        which corner comes first).
+
+    Raises
+    ------
+    GridNotFound
+        If the spots found do not make such a grid; the message gives how many spots
+        were found and which test failed.
+    TypeError, ValueError
+        For an image that is not 2-D uint8, an empty image, or a bad shape.
+    """
+    return grid_spots(image, shape, polarity, **spot_options).centroids

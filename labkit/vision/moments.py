@@ -1,0 +1,209 @@
+"""Background-corrected intensity moments of spots, in windows, all at once.
+
+The one measurement behind spot detection and tracking. Around each spot a window is
+cut: the pixels within ``radius`` of its centre (the disc) carry the spot, those in the
+annulus from ``radius`` to ``radius + RING`` carry the background, which is fitted by a
+plane ``a + b x + c y`` so that an illumination gradient does not pull the centroid;
+pixels beyond are ignored, so a neighbouring spot may come as close as the annulus. The
+weights are ``background - image`` for dark spots (``image - background`` for bright
+ones), not clipped, so the noise stays zero-mean and the centroid is the centroid of the
+spot's light deficit: for a uniform spot, the area centroid of its image whatever the
+blur or the pixel sampling (both are symmetric kernels, which move no centroid).
+
+Everything is a single ``(n, P) @ (P, 9)`` product: the window pixels against a fixed
+matrix holding the disc's moment weights and the plane fit's least-squares weights. The
+matrix depends only on ``radius`` and is cached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+__all__ = ["WindowMoments", "window_moments", "ellipse_moments", "half_size", "RING"]
+
+#: Width of the background annulus, px: two pixels keep the plane fit's noise well below
+#: the disc's (its lever arm is the whole circumference).
+RING = 2
+
+
+def half_size(radius: int) -> int:
+    """Half-size, px, of the square window holding a disc of ``radius`` and its annulus."""
+    return int(radius) + RING
+
+
+def _grid(radius: int):
+    h = half_size(radius)
+    y, x = np.mgrid[-h:h + 1, -h:h + 1].astype(np.float64)
+    x, y = x.ravel(), y.ravel()
+    r2 = x * x + y * y
+    disc = r2 <= radius**2
+    bg = (r2 > radius**2) & (r2 <= (radius + RING) ** 2)
+    # Only the disc and the annulus are read: the square's corners would cost time and
+    # could hold a neighbour.
+    used = disc | bg
+    return h, x[used], y[used], disc[used], bg[used]
+
+
+@lru_cache(maxsize=128)
+def _moment_matrix(radius: int) -> np.ndarray:
+    h, x, y, disc, bg = _grid(radius)
+    d = disc.astype(np.float64)
+    A = np.stack([np.ones(bg.sum()), x[bg], y[bg]], axis=1)
+    fit = np.zeros((x.size, 3))
+    fit[bg] = np.linalg.pinv(A).T
+    M = np.stack([d, d * x, d * y, d * x * x, d * y * y, d * x * y], axis=1)
+    return np.ascontiguousarray(np.concatenate([M, fit], axis=1).astype(np.float32))
+
+
+@lru_cache(maxsize=128)
+def _disc_sums(radius: int) -> tuple[float, float]:
+    _, x, _, disc, _ = _grid(radius)
+    return float(disc.sum()), float((x[disc] ** 2).sum())
+
+
+@lru_cache(maxsize=256)
+def _offsets(radius: int, width: int) -> np.ndarray:
+    _, x, y, _, _ = _grid(radius)
+    return (y * width + x).astype(np.intp)
+
+
+@dataclass(frozen=True)
+class WindowMoments:
+    """Moments of the spots in ``n`` windows.
+
+    Attributes
+    ----------
+    centroids : numpy.ndarray, shape (n, 2)
+        Intensity-weighted centroids ``(u, v)``, px.
+    mass : numpy.ndarray, shape (n,)
+        Sum of the weights, grey levels × px (contrast × area for a uniform spot).
+    cov : numpy.ndarray, shape (n, 3)
+        Central second moments ``(uu, vv, uv)`` of the weights, px².
+    background : numpy.ndarray, shape (n,)
+        Fitted background level at the window centre, grey levels.
+    """
+
+    centroids: np.ndarray
+    mass: np.ndarray
+    cov: np.ndarray
+    background: np.ndarray
+
+    @property
+    def axes(self) -> np.ndarray:
+        """Eigenvalues ``(largest, smallest)`` of the second-moment matrix, shape (n, 2), px²."""
+        uu, vv, uv = self.cov.T
+        mean = (uu + vv) / 2
+        d = np.sqrt(np.maximum(((uu - vv) / 2) ** 2 + uv**2, 0.0))
+        return np.stack([mean + d, mean - d], axis=1)
+
+    @property
+    def angle(self) -> np.ndarray:
+        """Direction of the major axis, rad from the ``u`` axis towards ``v``, shape (n,)."""
+        uu, vv, uv = self.cov.T
+        return 0.5 * np.arctan2(2 * uv, uu - vv)
+
+    @property
+    def area(self) -> np.ndarray:
+        """Area of the uniform ellipse with the same second moments, shape (n,), px².
+
+        A blur of standard deviation ``s`` adds ``s²`` to both eigenvalues, so a blurred
+        spot reads slightly larger.
+        """
+        lam = np.maximum(self.axes, 0.0)
+        return 4 * np.pi * np.sqrt(lam[:, 0] * lam[:, 1])
+
+    @property
+    def roundness(self) -> np.ndarray:
+        """Minor over major axis of that ellipse, in [0, 1] (1: a circle), shape (n,)."""
+        lam = np.maximum(self.axes, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.sqrt(lam[:, 1] / lam[:, 0])
+        return np.nan_to_num(r, nan=0.0)
+
+
+def window_moments(image: np.ndarray, centres: np.ndarray, radius: int, dark: bool = True) -> WindowMoments:
+    """Moments of the spot around each integer ``centres`` position.
+
+    Parameters
+    ----------
+    image : numpy.ndarray, shape (height, width), uint8
+        C-contiguous grey image.
+    centres : numpy.ndarray, shape (n, 2), int
+        Window centres ``(u, v)``, px; each window must lie inside the image (the
+        caller checks: ``h <= u < width - h`` and likewise for ``v``, with
+        ``h = half_size(radius)``).
+    radius : int
+        Radius of the disc that holds the spot (and its blur), px.
+    dark : bool
+        Dark spots on a bright background (True) or the reverse.
+
+    Returns
+    -------
+    WindowMoments
+    """
+    width = image.shape[1]
+    c = np.asarray(centres, dtype=np.intp)
+    idx = (c[:, 1] * width + c[:, 0])[:, None] + _offsets(radius, width)[None, :]
+    S = image.ravel()[idx] @ _moment_matrix(radius)
+    npix, sxx = _disc_sums(radius)
+    a, b, cc = S[:, 6], S[:, 7], S[:, 8]
+    # Moments of the weights w = ±(plane - image) over the disc; the disc is symmetric,
+    # so the plane adds only these terms.
+    m0 = a * npix - S[:, 0]
+    mx = b * sxx - S[:, 1]
+    my = cc * sxx - S[:, 2]
+    mxx = a * sxx - S[:, 3]
+    myy = a * sxx - S[:, 4]
+    mxy = -S[:, 5]
+    if not dark:
+        m0, mx, my, mxx, myy, mxy = -m0, -mx, -my, -mxx, -myy, -mxy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dx = mx / m0
+        dy = my / m0
+        cov = np.stack([mxx / m0 - dx * dx, myy / m0 - dy * dy, mxy / m0 - dx * dy], axis=1)
+    cen = np.stack([c[:, 0] + dx, c[:, 1] + dy], axis=1)
+    return WindowMoments(cen.astype(np.float64), m0.astype(np.float64), cov.astype(np.float64),
+                         a.astype(np.float64))
+
+
+def ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: float, angle: float,
+                    dark: bool = True) -> WindowMoments | None:
+    """Moments of one spot over an elliptical disc, for spots too crowded for a round one.
+
+    Same weights as :func:`window_moments`, but the disc is an ellipse (semi-axes in
+    px, major axis at ``angle`` rad from the ``u`` axis towards ``v``) and the background
+    plane is fitted on the elliptical annulus ``RING`` px wider. Slower (one spot per
+    call); used when a tilted grid packs its spots closer than their long axes.
+
+    Returns
+    -------
+    WindowMoments or None
+        Moments of a single spot; None if the window leaves the image.
+    """
+    height, width = image.shape
+    cu, cv = int(round(centre[0])), int(round(centre[1]))
+    h = int(np.ceil(semi_major + RING))
+    if cu - h < 0 or cv - h < 0 or cu + h >= width or cv + h >= height:
+        return None
+    win = image[cv - h:cv + h + 1, cu - h:cu + h + 1].astype(np.float64)
+    y, x = np.mgrid[-h:h + 1, -h:h + 1].astype(np.float64)
+    c, s = np.cos(angle), np.sin(angle)
+    xr, yr = x * c + y * s, -x * s + y * c
+    disc = (xr / semi_major) ** 2 + (yr / semi_minor) ** 2 <= 1
+    ring = ~disc & ((xr / (semi_major + RING)) ** 2 + (yr / (semi_minor + RING)) ** 2 <= 1)
+    A = np.stack([np.ones(ring.sum()), x[ring], y[ring]], axis=1)
+    coef, *_ = np.linalg.lstsq(A, win[ring], rcond=None)
+    w = coef[0] + coef[1] * x[disc] + coef[2] * y[disc] - win[disc]
+    if not dark:
+        w = -w
+    xd, yd = x[disc], y[disc]
+    m0 = w.sum()
+    if m0 <= 0:
+        return None
+    dx, dy = (w * xd).sum() / m0, (w * yd).sum() / m0
+    cov = np.array([[(w * (xd - dx) ** 2).sum() / m0, (w * (yd - dy) ** 2).sum() / m0,
+                     (w * (xd - dx) * (yd - dy)).sum() / m0]])
+    return WindowMoments(np.array([[cu + dx, cv + dy]]), np.array([m0]), cov, np.array([coef[0]]))

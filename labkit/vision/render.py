@@ -1,0 +1,229 @@
+"""Synthetic camera images of a dot target, with known truth.
+
+What the camera would grab: the target's spots, anti-aliased by supersampling every
+pixel they touch (each sub-sample's ray is traced back through the lens model to the
+target plane), optionally smeared by the camera's motion during the exposure, blurred by
+the optics, lit unevenly, quantised to 8 bits and spoilt by noise drawn from the
+``numpy.random.Generator`` passed in.
+
+Timing convention: a frame's time stamp is the *end* of its exposure (when the CCD is
+read out and the vision loop can use it); ``pose`` and the true centres of a
+:class:`Frame` are at that instant, and the exposure covers the ``exposure`` seconds
+before it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from labkit.vision.camera import Camera, _as_pose
+from labkit.vision.poses import twist_motion
+from labkit.vision.target import DotGrid
+
+__all__ = ["Frame", "render", "spot_coverage", "WHITE", "BLACK"]
+
+#: Grey level of the white background, on a 0–255 scale. Assumed: a well exposed image
+#: with headroom below saturation.
+WHITE = 220.0
+#: Grey level of a black spot (assumed: printed black reflects about 14 % of white).
+BLACK = 30.0
+
+# Sub-sample spacing in time, px of image motion: finer than a quarter pixel makes the
+# smear indistinguishable from a continuous one at the accuracies measured here.
+_MOTION_STEP_PX = 0.25
+_MAX_TIME_SAMPLES = 400
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A rendered image and its truth.
+
+    Attributes
+    ----------
+    image : numpy.ndarray, shape (height, width), uint8
+        The grey image.
+    centres : numpy.ndarray, shape (n, 2)
+        True projections of the spot centres at the frame's time stamp, px, in the
+        target's order (row by row).
+    inside : numpy.ndarray, shape (n,), bool
+        Whether each spot lies wholly inside the image during the whole exposure.
+    pose : numpy.ndarray, shape (4, 4)
+        ᶜH_o at the time stamp.
+    """
+
+    image: np.ndarray
+    centres: np.ndarray
+    inside: np.ndarray
+    pose: np.ndarray
+
+
+def _spot_boxes(camera: Camera, target: DotGrid, pose: np.ndarray):
+    """Pixel boxes ``(x0, y0, x1, y1)`` (exclusive ends) around each spot, clipped."""
+    ring = target.boundaries(64).reshape(-1, 3)
+    P = ring @ pose[:3, :3].T + pose[:3, 3]
+    front = (P[:, 2] > 0).reshape(target.n, -1).all(axis=1)
+    boxes = np.zeros((target.n, 4), dtype=int)
+    inside = np.zeros(target.n, dtype=bool)
+    if front.any():
+        keep = np.repeat(front, 64)
+        uv = np.full((P.shape[0], 2), np.nan)
+        uv[keep] = camera.project(P[keep])
+        uv = uv.reshape(target.n, -1, 2)
+        lo = np.floor(np.nanmin(uv, axis=1)).astype(int) - 1
+        hi = np.ceil(np.nanmax(uv, axis=1)).astype(int) + 2
+        for i in np.flatnonzero(front):
+            inside[i] = lo[i, 0] >= 0 and lo[i, 1] >= 0 and hi[i, 0] <= camera.width and hi[i, 1] <= camera.height
+            x0, y0 = max(lo[i, 0], 0), max(lo[i, 1], 0)
+            x1, y1 = min(hi[i, 0], camera.width), min(hi[i, 1], camera.height)
+            if x1 > x0 and y1 > y0:
+                boxes[i] = (x0, y0, x1, y1)
+    return boxes, inside
+
+
+def spot_coverage(camera: Camera, target: DotGrid, pose, supersample: int = 4) -> np.ndarray:
+    """Fraction of each pixel covered by the spots, seen from ``pose``.
+
+    Parameters
+    ----------
+    camera : Camera
+    target : DotGrid
+    pose : array_like, shape (4, 4)
+        ᶜH_o.
+    supersample : int
+        Sub-samples per pixel along each axis (``supersample**2`` per pixel).
+
+    Returns
+    -------
+    numpy.ndarray, shape (height, width), float32
+        Coverage in [0, 1].
+    """
+    H = _as_pose(pose)
+    s = int(supersample)
+    if s < 1:
+        raise ValueError(f"supersample must be a positive integer, got {supersample}")
+    boxes, _ = _spot_boxes(camera, target, H)
+    spots = np.flatnonzero((boxes[:, 2] > boxes[:, 0]))
+    if spots.size == 0:
+        return np.zeros((camera.height, camera.width), dtype=np.float32)
+    flat, owner, us, vs = [], [], [], []
+    for i in spots:
+        x0, y0, x1, y1 = boxes[i]
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        flat.append((yy * camera.width + xx).ravel())
+        owner.append(np.full(xx.size, i))
+        us.append(xx.ravel())
+        vs.append(yy.ravel())
+    flat = np.concatenate(flat)
+    owner = np.concatenate(owner)
+    off = (np.arange(s) + 0.5) / s - 0.5
+    ox, oy = np.meshgrid(off, off)
+    u = (np.concatenate(us)[:, None] + ox.ravel()[None, :]).ravel()
+    v = (np.concatenate(vs)[:, None] + oy.ravel()[None, :]).ravel()
+    xy = camera.undistort_pixels(np.stack([u, v], axis=1))
+    # Ray (x, y, 1)·lam meets the plane n·X = n·t, with n the target's z axis.
+    R, t = H[:3, :3], H[:3, 3]
+    n = R[:, 2]
+    denom = xy[:, 0] * n[0] + xy[:, 1] * n[1] + n[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = (n @ t) / denom
+    X = np.stack([xy[:, 0] * lam, xy[:, 1] * lam, lam], axis=1) - t
+    obj = X @ R  # R^T (X - t), row-wise
+    c = target.centres()[np.repeat(owner, s * s)]
+    d2 = (obj[:, 0] - c[:, 0]) ** 2 + (obj[:, 1] - c[:, 1]) ** 2
+    hit = (d2 <= target.radius**2) & (lam > 0)
+    per_pixel = hit.reshape(-1, s * s).mean(axis=1)
+    cov = np.bincount(flat, weights=per_pixel, minlength=camera.width * camera.height).astype(np.float32)
+    np.minimum(cov, 1.0, out=cov)
+    return cov.reshape(camera.height, camera.width)
+
+
+def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | None = None,
+           noise: float = 0.0, blur: float = 0.0, white: float = WHITE, black: float = BLACK,
+           polarity: str = "dark", illumination=(0.0, 0.0), velocity=None, exposure: float = 0.0,
+           supersample: int = 4) -> Frame:
+    """Render a grey image of ``target`` seen by ``camera`` from ``pose``.
+
+    Parameters
+    ----------
+    camera : Camera
+    target : DotGrid
+    pose : array_like, shape (4, 4)
+        ᶜH_o at the frame's time stamp (the end of the exposure).
+    rng : numpy.random.Generator, optional
+        Needed when ``noise > 0``.
+    noise : float
+        Standard deviation of additive Gaussian noise, grey levels.
+    blur : float
+        Standard deviation of the optics' Gaussian blur, px.
+    white, black : float
+        Grey levels of the background and of the spots for ``polarity="dark"``;
+        swapped for ``"bright"`` (white spots on black).
+    illumination : (float, float)
+        Relative brightness change across the image width and height: the image is
+        multiplied by ``1 + gx (u - cx) / width + gy (v - cy) / height``.
+    velocity : array_like, shape (6,), optional
+        Camera twist ``(vx, vy, vz, wx, wy, wz)`` in its own frame, m/s and rad/s,
+        held during the exposure.
+    exposure : float
+        Exposure time, s; with ``velocity``, the image is the mean of the scene over
+        ``[-exposure, 0]``.
+    supersample : int
+        Sub-samples per pixel along each axis.
+
+    Returns
+    -------
+    Frame
+
+    Raises
+    ------
+    ValueError
+        For a negative noise, blur or exposure, an unknown polarity, or noise without
+        a generator.
+    """
+    H = _as_pose(pose)
+    if polarity not in ("dark", "bright"):
+        raise ValueError(f"polarity must be 'dark' or 'bright', got {polarity!r}")
+    if noise < 0 or blur < 0 or exposure < 0:
+        raise ValueError(f"noise, blur and exposure must be >= 0, got {noise}, {blur}, {exposure}")
+    if noise > 0 and not isinstance(rng, np.random.Generator):
+        raise TypeError("noise > 0 needs rng, a numpy.random.Generator")
+
+    poses = [H]
+    if velocity is not None and exposure > 0:
+        start = twist_motion(H, velocity, -exposure)
+        c = target.centres()
+        shift = np.max(np.linalg.norm(camera.project_object(c, start) - camera.project_object(c, H), axis=1))
+        steps = int(np.clip(np.ceil(shift / _MOTION_STEP_PX), 1, _MAX_TIME_SAMPLES))
+        taus = -exposure * (np.arange(steps) + 0.5) / steps
+        poses = [twist_motion(H, velocity, tau) for tau in taus]
+
+    cov = np.zeros((camera.height, camera.width), dtype=np.float32)
+    inside = np.ones(target.n, dtype=bool)
+    for P in poses:
+        cov += spot_coverage(camera, target, P, supersample)
+        inside &= _spot_boxes(camera, target, P)[1]
+    cov /= len(poses)
+    if blur > 0:
+        cov = cv2.GaussianBlur(cov, (0, 0), blur, borderType=cv2.BORDER_REPLICATE)
+
+    background, spot = (white, black) if polarity == "dark" else (black, white)
+    img = cov * np.float32(spot - background)
+    img += np.float32(background)
+    gx, gy = illumination
+    if gx or gy:
+        u = ((np.arange(camera.width) - camera.cx) / camera.width).astype(np.float32)
+        v = ((np.arange(camera.height) - camera.cy) / camera.height).astype(np.float32)
+        img *= 1.0 + np.float32(gx) * u[None, :] + np.float32(gy) * v[:, None]
+    if noise > 0:
+        img += np.float32(noise) * rng.standard_normal(img.shape, dtype=np.float32)
+    np.rint(img, out=img)
+    np.clip(img, 0, 255, out=img)
+    image = img.astype(np.uint8)
+    centres = np.full((target.n, 2), np.nan)
+    front = (target.centres() @ H[:3, :3].T + H[:3, 3])[:, 2] > 0
+    if front.any():
+        centres[front] = camera.project_object(target.centres()[front], H)
+    return Frame(image, centres, inside, H)

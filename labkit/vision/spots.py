@@ -1,0 +1,262 @@
+"""Spot detection: every dark (or bright) blob with a subpixel centroid.
+
+Two scales. Blobs are *found* on a copy of the image shrunk by area averaging (OpenCV's
+``INTER_AREA``: fast, and it averages the noise away), thresholded half-way between its
+darkest and brightest levels and labelled with ``cv2.connectedComponentsWithStats``.
+They are *measured* at full resolution: each blob's intensity-weighted centroid, from
+the background-corrected moments of :mod:`labkit.vision.moments`, computed for all blobs
+of a size class in one matrix product.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from labkit.vision._checks import check_image, check_polarity
+from labkit.vision.moments import RING, WindowMoments, ellipse_moments, window_moments
+
+__all__ = ["Spots", "detect_spots", "MIN_CONTRAST"]
+
+#: Smallest difference, grey levels, between the brightest and darkest parts of the
+#: shrunk image for it to hold any spot; below it the image is blank or saturated.
+#: Ten times the noise of a good CCD (≈2 grey levels); an assumption of this module.
+MIN_CONTRAST = 20.0
+
+#: Margin, px, between a spot's measured semi-major axis and the edge of the disc its
+#: moments are taken over: the blur's tail, 3σ for an optical blur of σ up to 1 px.
+DEFAULT_MARGIN = 3.0
+
+
+@dataclass(frozen=True)
+class Spots:
+    """The spots found in an image, in no particular order.
+
+    Attributes
+    ----------
+    centroids : numpy.ndarray, shape (n, 2)
+        Intensity-weighted centroids ``(u, v)``, px.
+    areas : numpy.ndarray, shape (n,)
+        Area of the uniform ellipse with the same second moments, px².
+    roundness : numpy.ndarray, shape (n,)
+        Minor over major axis of that ellipse (1: a circle).
+    contrast : numpy.ndarray, shape (n,)
+        Mean depth of the spot below (above, for bright spots) its background, grey levels.
+    semi_axis : numpy.ndarray, shape (n,)
+        Semi-major axis of the spot (with its blur), px: ``2·sqrt`` of the largest
+        second moment.
+    crowded : numpy.ndarray, shape (n,), bool
+        The spot's neighbours stood too close for the full measuring disc; its centroid
+        is less accurate.
+    at_border : int
+        Blobs left out because they touch the image border or lie too close to it
+        to be measured (a spot partly outside the image).
+    image_contrast : float
+        Brightest minus darkest level of the shrunk image, grey levels.
+    threshold : float
+        Grey level that separated blobs from background.
+    """
+
+    centroids: np.ndarray
+    areas: np.ndarray
+    roundness: np.ndarray
+    contrast: np.ndarray
+    semi_axis: np.ndarray
+    crowded: np.ndarray
+    at_border: int
+    image_contrast: float
+    threshold: float
+
+    def __len__(self) -> int:
+        return len(self.centroids)
+
+    def take(self, index) -> "Spots":
+        """The spots at ``index`` (an integer array or a boolean mask), in that order."""
+        return Spots(self.centroids[index], self.areas[index], self.roundness[index],
+                     self.contrast[index], self.semi_axis[index], self.crowded[index],
+                     self.at_border, self.image_contrast, self.threshold)
+
+
+def _shrink(image: np.ndarray, factor: int) -> np.ndarray:
+    small = image
+    f = factor
+    # Halving steps take OpenCV's fast integer INTER_AREA path; one direct resize by 4
+    # is several times slower here.
+    while f % 2 == 0 and f > 1:
+        small = cv2.resize(small, (small.shape[1] // 2, small.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        f //= 2
+    if f > 1:
+        small = cv2.resize(small, (small.shape[1] // f, small.shape[0] // f), interpolation=cv2.INTER_AREA)
+    return small
+
+
+def _empty(at_border: int, contrast: float, threshold: float) -> Spots:
+    z = np.zeros(0)
+    return Spots(np.zeros((0, 2)), z, z, z, z, np.zeros(0, bool), at_border, contrast, threshold)
+
+
+def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area: float = 12.0,
+                 max_area: float | None = None, min_roundness: float = 0.2, margin: float = DEFAULT_MARGIN) -> Spots:
+    """Find every spot in a grey image and measure it with subpixel accuracy.
+
+    Parameters
+    ----------
+    image : numpy.ndarray, shape (height, width), uint8
+        The grey image.
+    polarity : {"dark", "bright"}
+        Black spots on white (the paper's targets, §2) or white spots on black.
+    downsample : int
+        Shrink factor of the image in which blobs are found. Spots must stay at least
+        about two pixels across after it: 4 suits spots of 10 px and more, 2 spots of
+        5 px and more, 1 anything.
+    min_area, max_area : float
+        Blobs whose area, px² at full resolution, falls outside are left out (default
+        ``max_area``: a quarter of the image).
+    min_roundness : float
+        Blobs more elongated than this (minor/major axis) are left out: lines, edges,
+        merged spots.
+    margin : float
+        Pixels added around a spot's semi-major axis for the blur's tail (default
+        :data:`DEFAULT_MARGIN`, enough for a blur of σ ≤ 1 px; raise it for a more
+        blurred image).
+
+    Returns
+    -------
+    Spots
+        Possibly empty: a blank, saturated or low-contrast image holds no spots.
+
+    Raises
+    ------
+    TypeError
+        If the image is not a uint8 numpy array.
+    ValueError
+        If it is not 2-D, is empty, or is smaller than the shrink factor; for an unknown
+        polarity or a non-positive ``downsample``.
+    """
+    image = check_image(image)
+    dark = check_polarity(polarity)
+    f = int(downsample)
+    if f < 1:
+        raise ValueError(f"downsample must be a positive integer, got {downsample}")
+    height, width = image.shape
+    if height < 4 * f or width < 4 * f:
+        raise ValueError(f"image {width}x{height} is too small for downsample={f}")
+    if max_area is None:
+        max_area = width * height / 4
+
+    small = _shrink(image, f)
+    lo, hi, _, _ = cv2.minMaxLoc(small)
+    if hi - lo < MIN_CONTRAST:
+        return _empty(0, hi - lo, np.nan)
+    threshold = (lo + hi) / 2
+    kind = cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY
+    _, binary = cv2.threshold(small, threshold, 255, kind)
+    n, _, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(binary, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    stats = stats[1:]
+    if len(stats) == 0:
+        return _empty(0, hi - lo, threshold)
+    x, y, w, hgt, area = stats.T
+    sh, sw = small.shape
+    keep = (area * f * f >= min_area * 0.25) & (area * f * f <= max_area)
+    # Fill ratio of the bounding box: π/4 for an ellipse; lines and rings fill less.
+    keep &= area >= 0.3 * w * hgt
+    touching = (x == 0) | (y == 0) | (x + w == sw) | (y + hgt == sh)
+    at_border = int(np.sum(keep & touching))
+    keep &= ~touching
+    if not keep.any():
+        return _empty(at_border, hi - lo, threshold)
+    x, y, w, hgt = x[keep], y[keep], w[keep], hgt[keep]
+    # A shrunk pixel i covers full-resolution pixels f·i .. f·i + f - 1.
+    centre = np.stack([(x + w / 2) * f - 0.5, (y + hgt / 2) * f - 0.5], axis=1)
+    extent = np.maximum(w, hgt) * f / 2
+
+    # Pass 1: around the coarse centre, a disc wide enough for the coarse extent's and
+    # centre's errors (f/2 each) but short of the neighbours.
+    r1 = np.minimum(np.ceil(extent + f), _room(centre, extent) - RING)
+    m1, ok = _measure(image, centre, r1, dark)
+    at_border += int(np.sum(~ok))
+    if not ok.any():
+        return _empty(at_border, hi - lo, threshold)
+    m1 = _take(m1, ok)
+    extent, centre = extent[ok], m1.centroids
+    # Pass 2: re-centred on the first centroid, the disc fitted to the spot's measured
+    # semi-major axis (2·sqrt of the largest second moment) plus the blur's tail.
+    semi = np.where(m1.mass > 0, 2 * np.sqrt(np.maximum(m1.axes[:, 0], 0)), extent)
+    semi = np.minimum(np.nan_to_num(semi, nan=extent), 2 * extent + f)
+    room = _room(centre, semi) - RING
+    want = np.ceil(semi + margin)
+    r2 = np.minimum(want, room)
+    m2, ok = _measure(image, centre, r2, dark)
+    at_border += int(np.sum(~ok))
+    m2 = _take(m2, ok)
+    crowded = (want > room)[ok]
+    semi = semi[ok]
+    if crowded.any():
+        m2, semi = _refine_crowded(image, m2, semi, crowded, margin, dark)
+
+    centroids, mass, area_px, roundness = m2.centroids, m2.mass, m2.area, m2.roundness
+    with np.errstate(divide="ignore", invalid="ignore"):
+        contrast = mass / area_px
+    good = (mass > 0) & np.isfinite(centroids).all(axis=1) & (area_px >= min_area) & (area_px <= max_area)
+    good &= roundness >= min_roundness
+    return Spots(centroids[good], area_px[good], roundness[good], contrast[good], semi[good],
+                 crowded[good], at_border, float(hi - lo), float(threshold))
+
+
+def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds: int = 3):
+    """Re-measure crowded spots over elliptical discs fitted to their own shape; a
+    round disc small enough to miss the neighbours cuts the spot's long axis off, so
+    the ellipse grows from that first, short estimate over a few rounds."""
+    cen, mass, cov, bg = m.centroids.copy(), m.mass.copy(), m.cov.copy(), m.background.copy()
+    semi = semi.copy()
+    for i in np.flatnonzero(crowded):
+        cur = WindowMoments(cen[i:i + 1], mass[i:i + 1], cov[i:i + 1], bg[i:i + 1])
+        for _ in range(rounds):
+            lam = np.maximum(cur.axes[0], 0.0)
+            a, b = 2 * np.sqrt(lam)
+            new = ellipse_moments(image, cur.centroids[0], a + margin, max(b, 1.0) + margin,
+                                  float(cur.angle[0]), dark)
+            if new is None:
+                break
+            cur = new
+        cen[i], mass[i], cov[i], bg[i] = cur.centroids[0], cur.mass[0], cur.cov[0], cur.background[0]
+        semi[i] = 2 * np.sqrt(max(cur.axes[0, 0], 0.0))
+    return WindowMoments(cen, mass, cov, bg), semi
+
+
+def _room(centre: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """Distance, px, from each spot's centre to the nearest neighbour's edge, less a
+    pixel and a half for that edge's blur."""
+    if len(centre) < 2:
+        return np.full(len(centre), np.inf)
+    d = np.sqrt(((centre[:, None, :] - centre[None, :, :]) ** 2).sum(axis=2)) - size[None, :]
+    np.fill_diagonal(d, np.inf)
+    return np.floor(d.min(axis=1) - 1.5)
+
+
+def _measure(image, centre, radius, dark):
+    """Window moments at the rounded ``centre`` for every spot, grouped by disc radius;
+    spots whose window would leave the image, or whose disc would be empty, are not ok."""
+    height, width = image.shape
+    n = len(centre)
+    radius = np.maximum(radius, 1).astype(int)
+    ic = np.rint(centre).astype(int)
+    h = radius + RING
+    ok = (ic[:, 0] >= h) & (ic[:, 0] < width - h) & (ic[:, 1] >= h) & (ic[:, 1] < height - h)
+    cen = np.full((n, 2), np.nan)
+    mass = np.zeros(n)
+    cov = np.zeros((n, 3))
+    bg = np.zeros(n)
+    for r in np.unique(radius[ok]):
+        sel = ok & (radius == r)
+        m = window_moments(image, ic[sel], int(r), dark)
+        cen[sel], mass[sel], cov[sel], bg[sel] = m.centroids, m.mass, m.cov, m.background
+    return WindowMoments(cen, mass, cov, bg), ok
+
+
+def _take(m: WindowMoments, sel) -> WindowMoments:
+    return WindowMoments(m.centroids[sel], m.mass[sel], m.cov[sel], m.background[sel])
+
+
