@@ -7,6 +7,10 @@ params
 bench [NAME ...]
     Run the speed benchmarks (all, or the named ones) and print ratios against the
     reference libraries measured in the same run.
+reproduce [--json] [--figures DIR]
+    Print the paper's controller results (§4) as the code reproduces them, paper values
+    beside ours; ``--json`` prints the same as JSON, ``--figures DIR`` also writes
+    Fig. 4-, 7- and 8-style PNGs.
 """
 
 from __future__ import annotations
@@ -39,6 +43,23 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    import json
+
+    from labkit import reproduce
+
+    rep = reproduce.reproduce()
+    if args.json:
+        print(json.dumps(reproduce.as_json(rep), indent=2))
+    else:
+        print(reproduce.format_text(rep))
+    sys.stdout.flush()
+    if args.figures:
+        for path in reproduce.write_figures(rep, args.figures):
+            print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m labkit", description="labkit command line")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -50,6 +71,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("names", nargs="*", help="benchmarks to run (default: all)")
     p.add_argument("--list", action="store_true", help="list the benchmarks and exit")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("reproduce", help="print the paper's controller results as reproduced here")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the text table")
+    p.add_argument("--figures", metavar="DIR", help="also write Fig. 4-, 7- and 8-style PNGs into DIR")
+    p.set_defaults(func=_cmd_reproduce)
     return parser
 
 

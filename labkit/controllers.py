@@ -51,6 +51,7 @@ __all__ = [
     "smith_predictor",
     "PID",
     "pid",
+    "tune_pid",
     "closed_loop",
     "ultimate_gain",
     "characteristic_polynomial",
@@ -879,3 +880,58 @@ class PID:
 def pid(Kp=0.0, Ki=0.0, Kd=0.0, dt=DEFAULT_DT, Tf=0.0, u_min=None, u_max=None) -> PID:
     """A discrete PID with anti-windup (see :class:`PID`)."""
     return PID(Kp, Ki, Kd, dt, Tf, u_min, u_max)
+
+
+def tune_pid(
+    plant,
+    Kp,
+    Ki=(0.0,),
+    Kd=(0.0,),
+    *,
+    Tf: float = 0.0,
+    max_overshoot: float = 1.0,
+) -> PID:
+    """The PID of a gain grid with the smallest step IAE whose overshoot is at most ``max_overshoot``.
+
+    The same criterion as :func:`best_proportional_gain`'s default, over a grid of
+    ``(Kp, Ki, Kd)``: every combination is put in unit feedback with ``plant`` (no
+    saturation) and its step response measured with :func:`labkit.metrics.loop_step_metrics`.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction
+        Discrete SISO plant the PID acts on (for a PID + Smith design: the delay-free
+        model).
+    Kp, Ki, Kd : sequence of float
+        Grid values (units as in :class:`PID`).
+    Tf : float
+        Derivative filter time constant, s.
+    max_overshoot : float
+        Overshoot limit, percent.
+
+    Returns
+    -------
+    PID
+        At the plant's ``dt``, without limits.
+
+    Raises
+    ------
+    ValueError
+        If no combination gives a stable loop within the overshoot limit.
+    """
+    P = _check_discrete_siso(plant)
+    dt = float(P.dt)
+    best, best_iae = None, math.inf
+    for kp in np.atleast_1d(Kp):
+        for ki in np.atleast_1d(Ki):
+            for kd in np.atleast_1d(Kd):
+                c = PID(float(kp), float(ki), float(kd), dt, Tf)
+                m = _metrics.loop_step_metrics(control.feedback(c.to_tf() * P, 1))
+                if m.stable and m.settled and m.overshoot <= max_overshoot and m.iae < best_iae:
+                    best, best_iae = c, m.iae
+    if best is None:
+        raise ValueError(
+            f"no PID of the grid keeps the overshoot within {max_overshoot} %; widen the grid "
+            "(smaller Kp) or relax max_overshoot"
+        )
+    return best

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
+from scipy.signal import lfilter
 
 __all__ = [
     "SETTLING_BAND",
@@ -281,6 +282,10 @@ def _check_loop(T) -> control.TransferFunction:
         raise ValueError("the closed loop must be SISO")
     if not control.isdtime(T, strict=True):
         raise ValueError("the closed loop must be a discrete-time system (dt > 0)")
+    if isinstance(T, control.TransferFunction):
+        num = np.trim_zeros(np.asarray(T.num[0][0], float), "f")
+        if len(num) > len(np.asarray(T.den[0][0])):
+            raise ValueError("the closed loop is improper (deg num > deg den): it cannot be simulated causally")
     return T
 
 
@@ -335,10 +340,23 @@ def _loop_step(T, amplitude=1.0, duration=None):
         return None, None, StepMetrics.unstable()
     n = _n_samples(T, duration)
     t = np.arange(n) * T.dt
-    _, y = control.step_response(T, timepts=t)
-    y = amplitude * np.asarray(y, dtype=float).ravel()
+    y = amplitude * _filter(T, np.ones(n))
     y_final = amplitude * float(np.real(control.dcgain(T)))
     return t, y, _step_from(t, y, float(amplitude), y_final, True)
+
+
+def _filter(T, u) -> np.ndarray:
+    """Response of a discrete SISO system from rest to the samples ``u``.
+
+    Same numbers as ``control.forced_response``; scipy's ``lfilter`` runs the
+    difference equation in C, which matters when a sweep simulates hundreds of loops
+    of up to :data:`MAX_SAMPLES` samples.
+    """
+    T = control.tf(T) if isinstance(T, control.StateSpace) else T
+    num = np.asarray(T.num[0][0], float)
+    den = np.asarray(T.den[0][0], float)
+    num = np.concatenate([np.zeros(len(den) - len(num)), num]) if len(num) < len(den) else num
+    return lfilter(num, den, u)
 
 
 def loop_ramp_metrics(T, slope: float = 1.0, duration: float | None = None) -> RampMetrics:
@@ -384,8 +402,7 @@ def loop_ramp_metrics(T, slope: float = 1.0, duration: float | None = None) -> R
         ss = 0.0
     n = _n_samples(T, duration)
     t = np.arange(n) * dt
-    _, y = control.forced_response(T, timepts=t, inputs=slope * t)
-    y = np.asarray(y, dtype=float).ravel()
+    y = _filter(T, slope * t)
     e = slope * t - y
     emax = float(np.max(np.abs(e)))
     settled = math.isfinite(ss) and abs(e[-1] - ss) <= SETTLING_BAND * max(emax, abs(ss))

@@ -1,0 +1,461 @@
+"""``python -m labkit reproduce``: the paper's controller results (§4) as this code reproduces them.
+
+:func:`reproduce` computes, for ``T2 = 5·T1``:
+
+1. the reduced model: the paper's ``(4z+1)/(z(z-1))`` beside the exact resampling;
+2. the best proportional gain by :func:`labkit.controllers.best_proportional_gain`
+   (and what the other criteria give);
+3. the pole-placement controller of eq. (2) for ``(z - 0.1)^5``: ``q0, q1, q2, p1, p2``,
+   the closed loop's characteristic polynomial and poles;
+4. the step metrics of P, pole placement, P + Smith and PID + Smith, on the reduced
+   model (T2 samples) and on the multirate simulator (continuous camera position).
+
+The paper gives numbers only for K, the poles and the structure of eq. (2); for the
+responses it gives statements (§4.2), printed beside our numbers.
+
+Design choices that are ours, not the paper's (the paper does not say how it tuned
+them): the Smith predictor's primary gain and the PID are tuned on the delay-free
+model by the same criterion as the P gain (smallest IAE with at most 1 % overshoot).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import control
+import numpy as np
+
+from labkit import controllers as C
+from labkit import metrics, models, motion, params, sim
+
+__all__ = ["Check", "ControllerResult", "Reproduction", "reproduce", "format_text", "as_json", "write_figures"]
+
+#: Step of the object position used for the responses, m. The paper does not give
+#: its amplitude; without the speed limit the loop is linear, so it only scales.
+STEP_AMPLITUDE = 0.05
+
+#: Length of the simulated responses, s (every design settles within 2 s).
+DURATION = 4.2
+
+#: PID grid for the PID + Smith design: Kp in (m/tick)/m, Ki in 1/s, Kd in s.
+PID_GRID = dict(Kp=np.round(np.arange(0.05, 0.301, 0.01), 3), Ki=(0.0, 0.01, 0.02, 0.05), Kd=(0.0, 0.005, 0.01, 0.02))
+
+
+@dataclass(frozen=True)
+class ControllerResult:
+    """One controller of §4.2 and its step metrics.
+
+    Attributes
+    ----------
+    name : str
+    design : str
+        How it was designed, in one line.
+    reduced : StepMetrics
+        On the paper's reduced model, T2 samples of the camera position.
+    multirate : StepMetrics
+        On the multirate simulator, continuous camera position.
+    paper : str
+        What §4.2 says about it.
+    """
+
+    name: str
+    design: str
+    reduced: metrics.StepMetrics
+    multirate: metrics.StepMetrics
+    paper: str
+    controller: object = field(repr=False, compare=False, default=None)
+
+
+@dataclass(frozen=True)
+class Check:
+    """One statement of the paper and whether our numbers agree with it.
+
+    Attributes
+    ----------
+    statement : str
+        What the paper says (§4.2).
+    test : str
+        The quantitative reading of it that is tested.
+    agrees : bool
+    evidence : str
+        The numbers, reduced model and multirate model.
+    """
+
+    statement: str
+    test: str
+    agrees: bool
+    evidence: str
+
+
+def _checks(res: dict, T2: float) -> list:
+    pp, ps, pid = res["pole placement"], res["P + Smith"], res["PID + Smith"]
+    out = []
+    ts = [(m.settling_time, n.settling_time) for m, n in ((pp.reduced, ps.reduced), (pp.multirate, ps.multirate))]
+    ok = all(a is not None and b is not None and abs(a - b) <= 2 * T2 for a, b in ts)
+    out.append(Check(
+        "P + Smith reaches the reference after approximately the same time as pole placement",
+        "2 % settling times within two T2 periods of each other",
+        ok,
+        f"pole placement {ts[0][0]:.2f} s vs P + Smith {ts[0][1]:.2f} s (reduced); "
+        f"{ts[1][0]:.2f} s vs {ts[1][1]:.2f} s (multirate)",
+    ))
+    os_ = [(pp.reduced.overshoot, ps.reduced.overshoot), (pp.multirate.overshoot, ps.multirate.overshoot)]
+    ok = all(0 < b <= 5 and b > a for a, b in os_)
+    out.append(Check(
+        "a slight overshoot can be appreciated with P + Smith",
+        "P + Smith overshoots by more than pole placement, and by at most 5 %",
+        ok,
+        f"overshoot pole placement {os_[0][0]:.2f} % vs P + Smith {os_[0][1]:.2f} % (reduced); "
+        f"{os_[1][0]:.2f} % vs {os_[1][1]:.2f} % (multirate)",
+    ))
+    tsp = [(ps.reduced.settling_time, pid.reduced.settling_time), (ps.multirate.settling_time, pid.multirate.settling_time)]
+    ok = all(b is None or b > a - T2 for a, b in tsp)
+    out.append(Check(
+        "PID + Smith: no significant improvement",
+        "PID + Smith does not settle more than one T2 sooner than P + Smith",
+        ok,
+        f"settling P + Smith {tsp[0][0]:.2f} s vs PID + Smith {tsp[0][1]:.2f} s (reduced); "
+        f"{tsp[1][0]:.2f} s vs {tsp[1][1]:.2f} s (multirate), where PID + Smith overshoots "
+        f"{pid.multirate.overshoot:.1f} % between the T2 samples",
+    ))
+    return out
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """Everything :func:`reproduce` computed (see the module docstring).
+
+    Attributes
+    ----------
+    n : int
+    T2 : float
+        s.
+    paper_plant, exact_plant : tuple of list
+        ``(num, den)`` of the reduced model ``G'_robot``, descending powers of z.
+    best_gain : float
+        By the default criterion.
+    gain_resolution : float
+        Sweep spacing.
+    gains_by_criterion : dict
+        ``criterion -> gain``.
+    pole_placement : dict
+        ``q0, q1, q2, p1, p2``.
+    characteristic_polynomial : list of float
+        ``A·P + B·Q`` of the pole-placement loop, monic.
+    characteristic_error : float
+        Max coefficient difference from ``(z - 0.1)^5``.
+    closed_loop_poles : list of complex
+        Numerical roots of that polynomial (a five-fold root is ill-conditioned: they
+        scatter by ~1e-3 around 0.1 although the coefficients agree to 1e-15).
+    smith_gain : float
+        Primary gain of P + Smith.
+    pid : dict
+        ``Kp, Ki, Kd`` of PID + Smith.
+    controllers : list of ControllerResult
+    checks : list of Check
+        The §4.2 statements, each tested against our numbers.
+    """
+
+    n: int
+    T2: float
+    paper_plant: tuple
+    exact_plant: tuple
+    best_gain: float
+    gain_resolution: float
+    gains_by_criterion: dict
+    pole_placement: dict
+    characteristic_polynomial: list
+    characteristic_error: float
+    closed_loop_poles: list
+    smith_gain: float
+    pid: dict
+    controllers: list
+    checks: list
+
+
+def _coeffs(tf):
+    return (np.asarray(tf.num[0][0], float).tolist(), np.asarray(tf.den[0][0], float).tolist())
+
+
+def _exact_reduced(n):
+    # the exact resampled model keeps a round-off-sized z factor in numerator and
+    # denominator (1e-11, 7e-13); minreal cancels exactly that pair
+    return control.minreal(models.reduced_plant(n, exact=True), tol=1e-8, verbose=False)
+
+
+def reproduce(n: int = params.N_EXPERIMENT) -> Reproduction:
+    """Compute the §4 results for ``T2 = n·T1`` (the paper: ``n = 5``).
+
+    Returns
+    -------
+    Reproduction
+    """
+    n = models.check_n(n)
+    P = models.design_plant(n)
+    G = models.reduced_plant(n)
+    T2 = float(P.dt)
+
+    sweep = C.sweep_proportional(P)
+    by_crit = {c: sweep.best(c) for c in C.CRITERIA}
+    K = by_crit["fastest_without_overshoot"]
+
+    pp = C.pole_placement(P, [params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
+    chi = C.characteristic_polynomial(pp, P)
+    want = np.poly([params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
+    chi_err = float(np.max(np.abs(chi - want))) if chi.shape == want.shape else math.inf
+
+    K_s = C.best_proportional_gain(G)
+    pid_primary = C.tune_pid(G, **PID_GRID)
+
+    designs = [
+        ("P (paper K)", f"K = {params.K_BEST:g} (§4.2)", C.proportional(params.K_BEST, T2),
+         f"K = {params.K_BEST:g} gives the best P response"),
+        ("P (our K)", f"K = {K:g}, best by {'fastest_without_overshoot'!r}", C.proportional(K, T2),
+         f"K = {params.K_BEST:g} gives the best P response"),
+        ("pole placement", "eq. (2), closed loop (z - 0.1)^5", pp,
+         "designed for (z - 0.1)^5; compared with P in Fig. 8"),
+        ("P + Smith", f"K = {K_s:g} tuned on the delay-free model, model G', delay 1 T2",
+         C.smith_predictor(C.proportional(K_s, T2), G, 1),
+         "reaches the reference in about the same time as pole placement; slight overshoot"),
+        ("PID + Smith",
+         f"Kp = {pid_primary.Kp:g}, Ki = {pid_primary.Ki:g} 1/s, Kd = {pid_primary.Kd:g} s "
+         "tuned on the delay-free model",
+         C.smith_predictor(pid_primary, G, 1),
+         "no significant improvement"),
+    ]
+    results = []
+    for name, design, ctl, paper in designs:
+        red = metrics.loop_step_metrics(C.closed_loop(ctl, P), amplitude=STEP_AMPLITUDE)
+        r = sim.simulate(motion.step(STEP_AMPLITUDE), ctl, n=n, duration=DURATION)
+        mr = metrics.step_metrics(r.t, r.x_c, amplitude=STEP_AMPLITUDE)
+        results.append(ControllerResult(name, design, red, mr, paper, ctl))
+
+    return Reproduction(
+        n=n,
+        T2=T2,
+        paper_plant=_coeffs(G),
+        exact_plant=_coeffs(_exact_reduced(n)),
+        best_gain=K,
+        gain_resolution=float(sweep.resolution),
+        gains_by_criterion=by_crit,
+        pole_placement=dict(q0=float(pp.q[0]), q1=float(pp.q[1]), q2=float(pp.q[2]), p1=pp.p1, p2=pp.p2),
+        characteristic_polynomial=chi.tolist(),
+        characteristic_error=chi_err,
+        closed_loop_poles=[complex(p) for p in np.roots(chi)],
+        smith_gain=K_s,
+        pid=dict(Kp=pid_primary.Kp, Ki=pid_primary.Ki, Kd=pid_primary.Kd),
+        controllers=results,
+        checks=_checks({c.name: c for c in results}, T2),
+    )
+
+
+def _poly_str(c, var="z"):
+    deg = len(c) - 1
+    terms = []
+    for i, v in enumerate(c):
+        p = deg - i
+        if abs(v) < 1e-12:
+            continue
+        mon = "" if p == 0 else (var if p == 1 else f"{var}^{p}")
+        if p > 0 and abs(abs(v) - 1) < 1e-12:
+            coef = "-" if v < 0 else ""
+        else:
+            coef = f"{v:.4g}"
+        terms.append(f"{coef}{mon}")
+    return " + ".join(terms).replace("+ -", "- ") or "0"
+
+
+def _fmt(v, unit="", digits=3):
+    if v is None:
+        return "—"
+    return f"{v:.{digits}f}{unit}"
+
+
+def format_text(rep: Reproduction) -> str:
+    """The reproduction as a plain-text report, paper values beside ours."""
+    L = []
+    L.append(f"Reproduction of §4 (T2 = {rep.n}·T1 = {rep.T2:g} s)")
+    L.append("")
+    L.append("Reduced model G'_robot(z) (§4.1)")
+    L.append(f"  paper : ({_poly_str(rep.paper_plant[0])}) / ({_poly_str(rep.paper_plant[1])})")
+    L.append(f"  exact : ({_poly_str(rep.exact_plant[0])}) / ({_poly_str(rep.exact_plant[1])})"
+             "   (resampled integrator + 37.5 ms delay + G_arm)")
+    L.append("  design plant: vision delay z^-1 times the paper's model")
+    L.append("")
+    L.append("Best proportional gain (§4.2)")
+    L.append(f"  paper : K = {params.K_BEST:g}")
+    L.append(f"  ours  : K = {rep.best_gain:g}  (smallest IAE with <= 1 % overshoot, grid {rep.gain_resolution:g})")
+    others = ", ".join(f"{c} {k:g}" for c, k in rep.gains_by_criterion.items() if c != "fastest_without_overshoot")
+    L.append(f"  other criteria: {others}")
+    L.append("")
+    pp = rep.pole_placement
+    L.append("Pole placement, eq. (2): (q0 + q1 z^-1 + q2 z^-2)/(1 + p1 z^-1 + p2 z^-2)")
+    L.append("  paper : structure of eq. (2), closed-loop poles (z - 0.1)^5 (no coefficients given)")
+    L.append(f"  ours  : q0 = {pp['q0']:.6g}, q1 = {pp['q1']:.6g}, q2 = {pp['q2']:.6g}, "
+             f"p1 = {pp['p1']:.6g}, p2 = {pp['p2']:.6g}")
+    L.append(f"  closed loop A·P + B·Q = {_poly_str(rep.characteristic_polynomial)}")
+    L.append(f"  max |coefficient - (z - 0.1)^5| = {rep.characteristic_error:.2e}")
+    poles = ", ".join(f"{p.real:.4f}{p.imag:+.4f}j" for p in rep.closed_loop_poles)
+    L.append(f"  its roots (numerically, a 5-fold root scatters): {poles}")
+    L.append("")
+    L.append(f"Step responses (x_o step of {STEP_AMPLITUDE:g} m): reduced model (T2 samples) | multirate model (continuous x_c)")
+    hdr = f"  {'controller':<15s} {'rise s':>7s} {'settle s':>8s} {'OS %':>6s} {'IAE mm·s':>8s} | {'rise s':>7s} {'settle s':>8s} {'OS %':>6s} {'IAE mm·s':>8s}"
+    L.append(hdr)
+    for c in rep.controllers:
+        row = f"  {c.name:<15s}"
+        for m in (c.reduced, c.multirate):
+            iae = None if m.iae is None else 1000 * m.iae
+            row += (f" {_fmt(m.rise_time):>7s} {_fmt(m.settling_time, digits=2):>8s} "
+                    f"{_fmt(m.overshoot, digits=2):>6s} {_fmt(iae, digits=2):>8s}")
+            if m is c.reduced:
+                row += " |"
+        L.append(row)
+    L.append("")
+    L.append("What the paper says, and the design used here")
+    for c in rep.controllers:
+        L.append(f"  {c.name:<15s} paper: {c.paper}")
+        L.append(f"  {'':<15s} ours : {c.design}")
+    L.append("")
+    L.append("The paper's statements, checked")
+    for c in rep.checks:
+        L.append(f"  [{'agrees' if c.agrees else 'DIFFERS'}] {c.statement}")
+        L.append(f"           test: {c.test}")
+        L.append(f"           ours: {c.evidence}")
+    return "\n".join(L)
+
+
+def _metrics_dict(m):
+    return {k: v for k, v in asdict(m).items()}
+
+
+def as_json(rep: Reproduction) -> dict:
+    """The reproduction as JSON-ready data (complex poles as ``[re, im]``)."""
+    return {
+        "n": rep.n,
+        "T2_s": rep.T2,
+        "reduced_model": {
+            "paper": {"num": rep.paper_plant[0], "den": rep.paper_plant[1]},
+            "exact": {"num": rep.exact_plant[0], "den": rep.exact_plant[1]},
+        },
+        "best_gain": {"paper": float(params.K_BEST), "ours": rep.best_gain,
+                      "criterion": "fastest_without_overshoot", "resolution": rep.gain_resolution,
+                      "by_criterion": rep.gains_by_criterion},
+        "pole_placement": {
+            "paper": {"poles": [float(params.POLE_PLACEMENT_POLE)] * int(params.POLE_PLACEMENT_MULTIPLICITY)},
+            "ours": rep.pole_placement,
+            "characteristic_polynomial": rep.characteristic_polynomial,
+            "characteristic_error": rep.characteristic_error,
+            "closed_loop_poles": [[p.real, p.imag] for p in rep.closed_loop_poles],
+        },
+        "smith_gain": rep.smith_gain,
+        "pid": rep.pid,
+        "step_amplitude_m": STEP_AMPLITUDE,
+        "controllers": [
+            {"name": c.name, "design": c.design, "paper": c.paper,
+             "reduced": _metrics_dict(c.reduced), "multirate": _metrics_dict(c.multirate)}
+            for c in rep.controllers
+        ],
+        "checks": [asdict(c) for c in rep.checks],
+    }
+
+
+class _HeldCommand:
+    """An open-loop 'controller' that returns the same increment whatever the error."""
+
+    def __init__(self, u):
+        self.u = float(u)
+
+    def reset(self):
+        pass
+
+    def step(self, error):
+        return self.u
+
+
+def write_figures(rep: Reproduction, directory) -> list[Path]:
+    """Write Fig. 4-, 7- and 8-style PNGs into ``directory`` (created if missing).
+
+    fig4_validation.png
+        P control with K = 0.04 and 0.08 (Fig. 4): the multirate model's continuous
+        camera position and its T2 samples beside the reduced model's. The paper's robot
+        traces are not available, so this compares the two models, not model and robot.
+    fig7_reduced_model.png
+        The reduced model against the chain it approximates (Fig. 7): the response to a
+        held increment of 1 mm/tick, paper's ``(4z+1)/(z(z-1))``, the exact resampling
+        and the continuous multirate motion.
+    fig8_controllers.png
+        Closed-loop step responses of the four controllers (Fig. 8), multirate model
+        (lines) and reduced model (markers).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from importlib import resources
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    style = resources.files("labkit") / "styles" / "labkit.mplstyle"
+    n, T2 = rep.n, rep.T2
+    P = models.design_plant(n)
+    written = []
+    with resources.as_file(style) as sp, plt.style.context(str(sp)):
+        # Fig. 4
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+        for ax, K in zip(axes, params.K_VALIDATION):
+            r = sim.simulate(motion.step(STEP_AMPLITUDE), float(K), n=n, duration=4.2)
+            T = control.feedback(float(K) * P, 1)
+            y = STEP_AMPLITUDE * control.step_response(T, timepts=r.t2).outputs
+            ax.plot(r.t, 1000 * r.x_c, label="multirate model $x_c(t)$")
+            ax.plot(r.t2, 1000 * r.x_c2, "o", mfc="none", label="multirate, T2 samples")
+            ax.plot(r.t2, 1000 * y, "x", label="reduced model (4z+1)/(z(z-1)), z$^{-1}$")
+            ax.set_title(f"P control, K = {float(K):g} ({K.source})")
+            ax.set_xlabel("time (s)")
+        axes[0].set_ylabel(f"camera position (mm), step of {1000 * STEP_AMPLITUDE:g} mm")
+        axes[0].legend(loc="lower right")
+        fig.suptitle("Fig. 4 style: model comparison under P control (robot traces not available)")
+        written.append(out / "fig4_validation.png")
+        fig.savefig(written[-1], dpi=100)
+        plt.close(fig)
+
+        # Fig. 7
+        u = 0.001
+        r = sim.simulate(motion.step(0.0), _HeldCommand(u), n=n, duration=1.4)
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        ax.plot(r.t, 1000 * r.x_c, label="multirate chain, continuous")
+        for tf, lab, mk in ((models.reduced_plant(n), "paper (4z+1)/(z(z-1))", "x"),
+                            (_exact_reduced(n), "exact resampling", "o")):
+            y = u * control.step_response(tf, timepts=r.t2).outputs
+            ax.plot(r.t2, 1000 * y, mk, mfc="none", label=lab)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("camera position (mm)")
+        ax.set_title(f"Fig. 7 style: reduced model at T2 = {T2:g} s, increment 1 mm/tick held from t = 0")
+        ax.legend()
+        written.append(out / "fig7_reduced_model.png")
+        fig.savefig(written[-1], dpi=100)
+        plt.close(fig)
+
+        # Fig. 8
+        fig, ax = plt.subplots(figsize=(9, 5))
+        for i, c in enumerate(rep.controllers):
+            r = sim.simulate(motion.step(STEP_AMPLITUDE), c.controller, n=n, duration=DURATION)
+            y = STEP_AMPLITUDE * control.step_response(C.closed_loop(c.controller, P), timepts=r.t2).outputs
+            ax.plot(r.t, 1000 * r.x_c, color=f"C{i}", label=f"{c.name} (multirate)")
+            ax.plot(r.t2, 1000 * y, "o", mfc="none", color=f"C{i}", ms=5)
+        ax.axhline(1000 * STEP_AMPLITUDE, color="0.5", lw=0.8, ls="--")
+        ax.set_xlim(0, 2.5)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("camera position (mm)")
+        ax.set_title("Fig. 8 style: closed-loop step responses (markers: reduced model at T2)")
+        ax.legend(loc="lower right")
+        written.append(out / "fig8_controllers.png")
+        fig.savefig(written[-1], dpi=100)
+        plt.close(fig)
+    return written
