@@ -372,39 +372,43 @@ def _p_loop_radius(A, B, K) -> float:
 
 
 def ultimate_gain(plant, k_max: float = 1e6) -> float:
-    """The smallest positive proportional gain at which the loop ``K·P/(1+K·P)`` is unstable.
+    """The gain at which the loop ``K·P/(1+K·P)`` loses stability as ``K`` grows.
 
-    Found from the closed-loop roots of ``A + K·B`` (a geometric scan, then bisection
-    to 1e-12 relative), so it does not rely on a phase crossover being found on a
-    frequency grid.
+    The upper end of the first interval of positive gains with a stable loop, found
+    from the closed-loop roots of ``A + K·B`` (a geometric scan up from a gain that
+    barely moves the poles, then bisection to 1e-12 relative), so it needs no phase
+    crossover on a frequency grid and works for plants with poles on the unit circle
+    (an integrator: the loop is marginal at ``K = 0`` and stable just above).
 
     Parameters
     ----------
     plant : control.TransferFunction
-        Discrete SISO plant ``B/A``.
+        Discrete SISO plant ``B/A`` (or a loop gain ``C·P``).
     k_max : float
-        Largest gain scanned; ``inf`` is returned if the loop is stable up to it.
+        Largest gain scanned; ``inf`` is returned if the loop is still stable there.
 
     Returns
     -------
     float
-        ``K_u`` in the controller's gain unit (``0.0`` if the loop is unstable for every
-        small positive gain).
+        ``K_u`` in the controller's gain unit; ``0.0`` if no scanned gain gives a
+        stable loop.
     """
     P = _check_discrete_siso(plant)
     B, A = _num_den(P)
     B, A = B / A[0], A / A[0]
     limit = 1 - _metrics.STABILITY_MARGIN
     scale = 1.0 / max(np.max(np.abs(B)), 1e-300)
-    lo = 0.0
-    k = 1e-9 * scale
+    k = 1e-6 * scale
+    while _p_loop_radius(A, B, k) >= limit:
+        k *= 1.2
+        if k > k_max:
+            return 0.0
+    lo = k
     while _p_loop_radius(A, B, k) < limit:
         lo = k
-        k *= 1.5
+        k *= 1.2
         if k > k_max:
             return math.inf
-    if lo == 0.0:
-        return 0.0
     hi = k
     while hi - lo > 1e-12 * hi:
         mid = 0.5 * (lo + hi)

@@ -137,3 +137,11 @@ def test_sweep_reports_unstable_gains_as_unstable():
 def test_closed_loop_refuses_mismatched_dt():
     with pytest.raises(ValueError, match="dt"):
         C.closed_loop(C.proportional(0.05, dt=0.1), models.design_plant(5))
+
+
+def test_ultimate_gain_of_a_loop_gain_matches_the_frequency_domain_gain_margin():
+    # C·P has the plant's integrator: marginal at K = 0, stable just above; the gain
+    # margin python-control finds on the frequency response is the same number
+    P = models.design_plant(5)
+    L = C.pole_placement(P, [0.1] * 5).to_tf() * P
+    assert C.ultimate_gain(L) == pytest.approx(control.stability_margins(L)[0], rel=1e-6)
