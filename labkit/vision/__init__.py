@@ -16,23 +16,31 @@ from labkit.vision.centre_correction import (
     projected_centre_bias,
     projected_spot_centroids,
 )
+from labkit.vision.exposure import compensate_exposure, exposure_shift, image_velocity
 from labkit.vision.grid import GridNotFound, detect_grid, grid_rotations, grid_spots, order_grid
 from labkit.vision.poses import random_target_pose, target_pose, tilt_of, twist_motion
 from labkit.vision.render import Frame, render, spot_coverage
 from labkit.vision.spots import Spots, detect_spots
 from labkit.vision.target import DotGrid
+from labkit.vision.tracking import GridTracker, TrackEvent, TrackUpdate
 
 __all__ = [
     "Camera",
     "DotGrid",
     "Frame",
     "GridNotFound",
+    "GridTracker",
     "Spots",
+    "TrackEvent",
+    "TrackUpdate",
+    "compensate_exposure",
     "correct_centroids",
     "detect_grid",
     "detect_spots",
+    "exposure_shift",
     "grid_rotations",
     "grid_spots",
+    "image_velocity",
     "order_grid",
     "projected_centre_bias",
     "projected_spot_centroids",

@@ -162,24 +162,44 @@ def order_grid(points, shape) -> np.ndarray:
             break
     if order is None:
         raise GridNotFound(f"the spots do not form a {rows}x{cols} grid: {why}", len(pts), need)
-    lattice = np.stack(np.divmod(np.arange(need), cols)[::-1], axis=1).astype(np.float64)
-    H, _ = cv2.findHomography(pts[order], lattice, 0)
-    if H is None:
-        raise GridNotFound("no homography fits the grid", len(pts), need)
-    fit = cv2.perspectiveTransform(pts[order].reshape(-1, 1, 2), H).reshape(-1, 2)
-    worst = np.abs(fit - lattice).max()
+    worst = _homography_residual(pts[order], _lattice(rows, cols))
     if worst > FIT_TOLERANCE:
         raise GridNotFound(
             f"the spots are not on a projected grid: a spot is {worst:.2f} cell off the "
             f"best homography (tolerance {FIT_TOLERANCE})", len(pts), need)
-    best, key = order, None
-    for rot in grid_rotations((rows, cols)):
-        cand = order[rot]
-        first = pts[cand[0]]
-        k = (first[0] + first[1], first[1])
-        if key is None or k < key:
-            best, key = cand, k
-    return best
+    # Among the rotations the shape allows, the one starting nearest the top-left; the
+    # first spot of each rotation is one of the grid's corners.
+    corner_k = [0, cols - 1, need - 1, need - cols] if rows == cols else [0, need - 1]
+    first = pts[order[corner_k]]
+    best = min(range(len(corner_k)), key=lambda i: (first[i, 0] + first[i, 1], first[i, 1]))
+    return order[grid_rotations((rows, cols))[best]] if best else order
+
+
+def _lattice(rows: int, cols: int) -> np.ndarray:
+    r, c = np.divmod(np.arange(rows * cols), cols)
+    return np.stack([c, r], axis=1).astype(np.float64)
+
+
+def _homography_residual(src: np.ndarray, dst: np.ndarray) -> float:
+    """Largest residual, in ``dst`` units, of the least-squares homography src → dst.
+
+    The direct linear transform with ``h33 = 1`` on centred, scaled coordinates (Hartley
+    normalisation), solved by ``numpy.linalg.lstsq``; OpenCV's ``findHomography`` adds
+    an iterative refinement that costs a hundred times more and changes nothing here.
+    """
+    mu = src.mean(axis=0)
+    scale = np.sqrt(2) / np.mean(np.linalg.norm(src - mu, axis=1))
+    p = (src - mu) * scale
+    x, y = p[:, 0], p[:, 1]
+    u, v = dst[:, 0], dst[:, 1]
+    one, zero = np.ones_like(x), np.zeros_like(x)
+    A = np.concatenate([np.stack([x, y, one, zero, zero, zero, -u * x, -u * y], axis=1),
+                        np.stack([zero, zero, zero, x, y, one, -v * x, -v * y], axis=1)])
+    h, *_ = np.linalg.lstsq(A, np.concatenate([u, v]), rcond=None)
+    H = np.append(h, 1.0).reshape(3, 3)
+    q = np.column_stack([p, one]) @ H.T
+    q = q[:, :2] / q[:, 2:3]
+    return float(np.abs(q - dst).max())
 
 
 def _prune(spots: Spots, need: int) -> Spots:

@@ -10,9 +10,9 @@ ones), not clipped, so the noise stays zero-mean and the centroid is the centroi
 spot's light deficit: for a uniform spot, the area centroid of its image whatever the
 blur or the pixel sampling (both are symmetric kernels, which move no centroid).
 
-Everything is a single ``(n, P) @ (P, 9)`` product: the window pixels against a fixed
-matrix holding the disc's moment weights and the plane fit's least-squares weights. The
-matrix depends only on ``radius`` and is cached.
+The plane fit and the moments are both linear in the pixels, so everything is a single
+``(n, P) @ (P, 6)`` product of the windows' pixels with a fixed matrix that depends only
+on ``radius`` (cached).
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["WindowMoments", "window_moments", "ellipse_moments", "half_size", "RING"]
+__all__ = ["WindowMoments", "window_moments", "ellipse_moments", "moment_matrix", "nested_moment_matrix",
+           "moments_from_sums", "gather", "offsets", "half_size", "RING"]
 
 #: Width of the background annulus, px: two pixels keep the plane fit's noise well below
 #: the disc's (its lever arm is the whole circumference).
@@ -47,25 +48,77 @@ def _grid(radius: int):
     return h, x[used], y[used], disc[used], bg[used]
 
 
-@lru_cache(maxsize=128)
-def _moment_matrix(radius: int) -> np.ndarray:
+@lru_cache(maxsize=256)
+def moment_matrix(radius: int, dark: bool = True) -> np.ndarray:
+    """The (P, 6) matrix taking a window's P pixels to the moments of its spot.
+
+    Columns: ``m0, mx, my, mxx, myy, mxy``, the raw moments (about the window centre)
+    of the weights ``±(plane - image)`` over the disc, where the plane is the
+    least-squares fit ``a + b x + c y`` to the annulus. Both the fit and the moments are
+    linear in the pixels, so they fold into one matrix.
+    """
     h, x, y, disc, bg = _grid(radius)
-    d = disc.astype(np.float64)
     A = np.stack([np.ones(bg.sum()), x[bg], y[bg]], axis=1)
-    fit = np.zeros((x.size, 3))
-    fit[bg] = np.linalg.pinv(A).T
-    M = np.stack([d, d * x, d * y, d * x * x, d * y * y, d * x * y], axis=1)
-    return np.ascontiguousarray(np.concatenate([M, fit], axis=1).astype(np.float32))
-
-
-@lru_cache(maxsize=128)
-def _disc_sums(radius: int) -> tuple[float, float]:
-    _, x, _, disc, _ = _grid(radius)
-    return float(disc.sum()), float((x[disc] ** 2).sum())
+    G = np.zeros((x.size, 3))
+    G[bg] = np.linalg.pinv(A).T
+    d = disc.astype(np.float64)
+    F = np.stack([d, d * x, d * y, d * x * x, d * y * y, d * x * y], axis=1)
+    # Background moments: sum over the disc of f_k · (a + b x + c y), (a, b, c) = Gᵀ I.
+    P = np.stack([F.sum(axis=0), (F * x[:, None]).sum(axis=0), (F * y[:, None]).sum(axis=0)], axis=0)
+    M = G @ P - F
+    if not dark:
+        M = -M
+    return np.ascontiguousarray(M.astype(np.float32))
 
 
 @lru_cache(maxsize=256)
-def _offsets(radius: int, width: int) -> np.ndarray:
+def nested_moment_matrix(outer: int, radii: tuple, dark: bool = True) -> np.ndarray:
+    """``moment_matrix`` for each of ``radii`` (each <= ``outer``), laid out on the pixels
+    of a window of radius ``outer`` and side by side: shape (P_outer, 6·len(radii)).
+
+    One product of the outer window's pixels with it gives the moments over every
+    smaller disc at once, so the disc can be chosen after a first look at the spot.
+    """
+    _, xo, yo, _, _ = _grid(outer)
+    h = half_size(outer)
+    pos = {(int(a), int(b)): i for i, (a, b) in enumerate(zip(xo, yo))}
+    blocks = []
+    for r in radii:
+        if r > outer:
+            raise ValueError(f"radius {r} exceeds the outer radius {outer}")
+        _, x, y, _, _ = _grid(int(r))
+        rows = np.array([pos[(int(a), int(b))] for a, b in zip(x, y)])
+        block = np.zeros((xo.size, 6), dtype=np.float32)
+        block[rows] = moment_matrix(int(r), dark)
+        blocks.append(block)
+    del h
+    return np.ascontiguousarray(np.concatenate(blocks, axis=1))
+
+
+def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
+    """:class:`WindowMoments` from raw sums ``(m0, mx, my, mxx, myy, mxy)`` (shape (n, 6))
+    about integer window centres (shape (n, 2))."""
+    S = np.asarray(S, dtype=np.float64)
+    m0 = S[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = S[:, 1:3] / m0[:, None]
+        cov = S[:, 3:6] / m0[:, None]
+    cov[:, 0] -= d[:, 0] ** 2
+    cov[:, 1] -= d[:, 1] ** 2
+    cov[:, 2] -= d[:, 0] * d[:, 1]
+    return WindowMoments(centres + d, m0, cov)
+
+
+def gather(image: np.ndarray, centres: np.ndarray, radius: int) -> np.ndarray:
+    """The pixels of each window (disc and annulus of ``radius``), shape (n, P), uint8."""
+    c = np.asarray(centres, dtype=np.intp)
+    idx = (c[:, 1] * image.shape[1] + c[:, 0])[:, None] + offsets(radius, image.shape[1])
+    return image.ravel()[idx]
+
+
+@lru_cache(maxsize=256)
+def offsets(radius: int, width: int) -> np.ndarray:
+    """Flat-index offsets, from a window's centre pixel, of the pixels it reads."""
     _, x, y, _, _ = _grid(radius)
     return (y * width + x).astype(np.intp)
 
@@ -82,14 +135,11 @@ class WindowMoments:
         Sum of the weights, grey levels × px (contrast × area for a uniform spot).
     cov : numpy.ndarray, shape (n, 3)
         Central second moments ``(uu, vv, uv)`` of the weights, px².
-    background : numpy.ndarray, shape (n,)
-        Fitted background level at the window centre, grey levels.
     """
 
     centroids: np.ndarray
     mass: np.ndarray
     cov: np.ndarray
-    background: np.ndarray
 
     @property
     def axes(self) -> np.ndarray:
@@ -144,29 +194,8 @@ def window_moments(image: np.ndarray, centres: np.ndarray, radius: int, dark: bo
     -------
     WindowMoments
     """
-    width = image.shape[1]
     c = np.asarray(centres, dtype=np.intp)
-    idx = (c[:, 1] * width + c[:, 0])[:, None] + _offsets(radius, width)[None, :]
-    S = image.ravel()[idx] @ _moment_matrix(radius)
-    npix, sxx = _disc_sums(radius)
-    a, b, cc = S[:, 6], S[:, 7], S[:, 8]
-    # Moments of the weights w = ±(plane - image) over the disc; the disc is symmetric,
-    # so the plane adds only these terms.
-    m0 = a * npix - S[:, 0]
-    mx = b * sxx - S[:, 1]
-    my = cc * sxx - S[:, 2]
-    mxx = a * sxx - S[:, 3]
-    myy = a * sxx - S[:, 4]
-    mxy = -S[:, 5]
-    if not dark:
-        m0, mx, my, mxx, myy, mxy = -m0, -mx, -my, -mxx, -myy, -mxy
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dx = mx / m0
-        dy = my / m0
-        cov = np.stack([mxx / m0 - dx * dx, myy / m0 - dy * dy, mxy / m0 - dx * dy], axis=1)
-    cen = np.stack([c[:, 0] + dx, c[:, 1] + dy], axis=1)
-    return WindowMoments(cen.astype(np.float64), m0.astype(np.float64), cov.astype(np.float64),
-                         a.astype(np.float64))
+    return moments_from_sums(gather(image, c, radius) @ moment_matrix(radius, dark), c)
 
 
 def ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: float, angle: float,
@@ -206,4 +235,4 @@ def ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: fl
     dx, dy = (w * xd).sum() / m0, (w * yd).sum() / m0
     cov = np.array([[(w * (xd - dx) ** 2).sum() / m0, (w * (yd - dy) ** 2).sum() / m0,
                      (w * (xd - dx) * (yd - dy)).sum() / m0]])
-    return WindowMoments(np.array([[cu + dx, cv + dy]]), np.array([m0]), cov, np.array([coef[0]]))
+    return WindowMoments(np.array([[cu + dx, cv + dy]]), np.array([m0]), cov)

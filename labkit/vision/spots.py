@@ -14,9 +14,17 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial.distance import cdist
 
 from labkit.vision._checks import check_image, check_polarity
-from labkit.vision.moments import RING, WindowMoments, ellipse_moments, window_moments
+from labkit.vision.moments import (
+    RING,
+    WindowMoments,
+    ellipse_moments,
+    gather,
+    moments_from_sums,
+    nested_moment_matrix,
+)
 
 __all__ = ["Spots", "detect_spots", "MIN_CONTRAST"]
 
@@ -28,6 +36,9 @@ MIN_CONTRAST = 20.0
 #: Margin, px, between a spot's measured semi-major axis and the edge of the disc its
 #: moments are taken over: the blur's tail, 3σ for an optical blur of σ up to 1 px.
 DEFAULT_MARGIN = 3.0
+# Smaller discs tried inside a blob's first window, px: the coarse extent overshoots the
+# spot by up to the shrink factor plus its rounding to 4 px, at most about 8 px.
+_INNER_SPAN = 8
 
 
 @dataclass(frozen=True)
@@ -47,6 +58,8 @@ class Spots:
     semi_axis : numpy.ndarray, shape (n,)
         Semi-major axis of the spot (with its blur), px: ``2·sqrt`` of the largest
         second moment.
+    angle : numpy.ndarray, shape (n,)
+        Direction of the major axis, rad from the ``u`` axis towards ``v``.
     crowded : numpy.ndarray, shape (n,), bool
         The spot's neighbours stood too close for the full measuring disc; its centroid
         is less accurate.
@@ -64,6 +77,7 @@ class Spots:
     roundness: np.ndarray
     contrast: np.ndarray
     semi_axis: np.ndarray
+    angle: np.ndarray
     crowded: np.ndarray
     at_border: int
     image_contrast: float
@@ -75,7 +89,7 @@ class Spots:
     def take(self, index) -> "Spots":
         """The spots at ``index`` (an integer array or a boolean mask), in that order."""
         return Spots(self.centroids[index], self.areas[index], self.roundness[index],
-                     self.contrast[index], self.semi_axis[index], self.crowded[index],
+                     self.contrast[index], self.semi_axis[index], self.angle[index], self.crowded[index],
                      self.at_border, self.image_contrast, self.threshold)
 
 
@@ -94,7 +108,7 @@ def _shrink(image: np.ndarray, factor: int) -> np.ndarray:
 
 def _empty(at_border: int, contrast: float, threshold: float) -> Spots:
     z = np.zeros(0)
-    return Spots(np.zeros((0, 2)), z, z, z, z, np.zeros(0, bool), at_border, contrast, threshold)
+    return Spots(np.zeros((0, 2)), z, z, z, z, z, np.zeros(0, bool), at_border, contrast, threshold)
 
 
 def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area: float = 12.0,
@@ -151,68 +165,77 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     if hi - lo < MIN_CONTRAST:
         return _empty(0, hi - lo, np.nan)
     threshold = (lo + hi) / 2
-    kind = cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY
-    _, binary = cv2.threshold(small, threshold, 255, kind)
-    n, _, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(binary, 8, cv2.CV_32S, cv2.CCL_BBDT)
-    stats = stats[1:]
-    if len(stats) == 0:
-        return _empty(0, hi - lo, threshold)
-    x, y, w, hgt, area = stats.T
+    _, binary = cv2.threshold(small, threshold, 255, cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY)
+    _, _, stats, blob_centres = cv2.connectedComponentsWithStatsWithAlgorithm(binary, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    x, y, w, hgt, area = stats[1:].T
     sh, sw = small.shape
-    keep = (area * f * f >= min_area * 0.25) & (area * f * f <= max_area)
+    keep = (area * (f * f) >= 0.25 * min_area) & (area * (f * f) <= max_area)
     # Fill ratio of the bounding box: π/4 for an ellipse; lines and rings fill less.
     keep &= area >= 0.3 * w * hgt
     touching = (x == 0) | (y == 0) | (x + w == sw) | (y + hgt == sh)
-    at_border = int(np.sum(keep & touching))
+    at_border = int(np.count_nonzero(keep & touching))
     keep &= ~touching
     if not keep.any():
         return _empty(at_border, hi - lo, threshold)
-    x, y, w, hgt = x[keep], y[keep], w[keep], hgt[keep]
     # A shrunk pixel i covers full-resolution pixels f·i .. f·i + f - 1.
-    centre = np.stack([(x + w / 2) * f - 0.5, (y + hgt / 2) * f - 0.5], axis=1)
-    extent = np.maximum(w, hgt) * f / 2
+    centre = blob_centres[1:][keep] * f + (f - 1) / 2
+    extent = np.maximum(w, hgt)[keep] * (f / 2)
+    room = _room(centre, extent)
 
-    # Pass 1: around the coarse centre, a disc wide enough for the coarse extent's and
-    # centre's errors (f/2 each) but short of the neighbours.
-    r1 = np.minimum(np.ceil(extent + f), _room(centre, extent) - RING)
-    m1, ok = _measure(image, centre, r1, dark)
-    at_border += int(np.sum(~ok))
-    if not ok.any():
-        return _empty(at_border, hi - lo, threshold)
-    m1 = _take(m1, ok)
-    extent, centre = extent[ok], m1.centroids
-    # Pass 2: re-centred on the first centroid, the disc fitted to the spot's measured
-    # semi-major axis (2·sqrt of the largest second moment) plus the blur's tail.
-    semi = np.where(m1.mass > 0, 2 * np.sqrt(np.maximum(m1.axes[:, 0], 0)), extent)
-    semi = np.minimum(np.nan_to_num(semi, nan=extent), 2 * extent + f)
-    room = _room(centre, semi) - RING
-    want = np.ceil(semi + margin)
-    r2 = np.minimum(want, room)
-    m2, ok = _measure(image, centre, r2, dark)
-    at_border += int(np.sum(~ok))
-    m2 = _take(m2, ok)
-    crowded = (want > room)[ok]
-    semi = semi[ok]
+    m, semi, crowded, ok = _measure(image, centre, extent, room, f, margin, dark)
+    at_border += int(np.count_nonzero(~ok))
     if crowded.any():
-        m2, semi = _refine_crowded(image, m2, semi, crowded, margin, dark)
-
-    centroids, mass, area_px, roundness = m2.centroids, m2.mass, m2.area, m2.roundness
+        m, semi = _refine_crowded(image, m, semi, crowded, margin, dark)
+    area_px, roundness = m.area, m.roundness
     with np.errstate(divide="ignore", invalid="ignore"):
-        contrast = mass / area_px
-    good = (mass > 0) & np.isfinite(centroids).all(axis=1) & (area_px >= min_area) & (area_px <= max_area)
-    good &= roundness >= min_roundness
-    return Spots(centroids[good], area_px[good], roundness[good], contrast[good], semi[good],
-                 crowded[good], at_border, float(hi - lo), float(threshold))
+        contrast = m.mass / area_px
+    good = ok & (m.mass > 0) & (area_px >= min_area) & (area_px <= max_area) & (roundness >= min_roundness)
+    return Spots(m.centroids[good], area_px[good], roundness[good], contrast[good], semi[good],
+                 m.angle[good], crowded[good], at_border, float(hi - lo), float(threshold))
+
+
+def _measure(image, centre, extent, room, f, margin, dark):
+    """Measure every blob: one window per blob, wide enough for its coarse extent (and
+    the coarse centre's error), then the moments over the smallest disc that holds the
+    spot as that first measurement found it, all from one matrix product."""
+    height, width = image.shape
+    n = len(centre)
+    ic = np.rint(centre).astype(np.intp)
+    # Outer radii come in steps of 4 px so that a grid's spots share a product or two.
+    outer = np.minimum(4 * np.ceil((extent + f + margin) / 4), room - RING).astype(int)
+    outer = np.maximum(outer, 2)
+    h = outer + RING
+    ok = (ic[:, 0] >= h) & (ic[:, 0] < width - h) & (ic[:, 1] >= h) & (ic[:, 1] < height - h)
+    S = np.zeros((n, 6))
+    semi = extent.copy()
+    crowded = np.zeros(n, dtype=bool)
+    for R in np.unique(outer[ok]):
+        sel = np.flatnonzero(ok & (outer == R))
+        radii = tuple(range(max(2, int(R) - _INNER_SPAN), int(R) + 1))
+        k = len(radii)
+        all_sums = (gather(image, ic[sel], int(R)) @ nested_moment_matrix(int(R), radii, dark)).reshape(len(sel), k, 6)
+        first = moments_from_sums(all_sums[:, -1], ic[sel])
+        off = np.abs(first.centroids - ic[sel]).max(axis=1)
+        a = 2 * np.sqrt(np.maximum(first.axes[:, 0], 0.0))
+        need = np.ceil(a + margin + off)
+        pick = np.clip(need - radii[0], 0, k - 1).astype(int)
+        S[sel] = all_sums[np.arange(len(sel)), pick]
+        semi[sel] = a
+        # The disc could not grow as far as the spot needs: neighbours (or a coarse
+        # extent that fell short) limited the window.
+        crowded[sel] = need > R
+    m = moments_from_sums(S, ic)
+    return m, np.where(crowded, semi, 2 * np.sqrt(np.maximum(m.axes[:, 0], 0.0))), crowded & ok, ok
 
 
 def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds: int = 3):
     """Re-measure crowded spots over elliptical discs fitted to their own shape; a
     round disc small enough to miss the neighbours cuts the spot's long axis off, so
     the ellipse grows from that first, short estimate over a few rounds."""
-    cen, mass, cov, bg = m.centroids.copy(), m.mass.copy(), m.cov.copy(), m.background.copy()
+    cen, mass, cov = m.centroids.copy(), m.mass.copy(), m.cov.copy()
     semi = semi.copy()
     for i in np.flatnonzero(crowded):
-        cur = WindowMoments(cen[i:i + 1], mass[i:i + 1], cov[i:i + 1], bg[i:i + 1])
+        cur = WindowMoments(cen[i:i + 1], mass[i:i + 1], cov[i:i + 1])
         for _ in range(rounds):
             lam = np.maximum(cur.axes[0], 0.0)
             a, b = 2 * np.sqrt(lam)
@@ -221,42 +244,18 @@ def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds
             if new is None:
                 break
             cur = new
-        cen[i], mass[i], cov[i], bg[i] = cur.centroids[0], cur.mass[0], cur.cov[0], cur.background[0]
+        cen[i], mass[i], cov[i] = cur.centroids[0], cur.mass[0], cur.cov[0]
         semi[i] = 2 * np.sqrt(max(cur.axes[0, 0], 0.0))
-    return WindowMoments(cen, mass, cov, bg), semi
+    return WindowMoments(cen, mass, cov), semi
 
 
 def _room(centre: np.ndarray, size: np.ndarray) -> np.ndarray:
     """Distance, px, from each spot's centre to the nearest neighbour's edge, less a
-    pixel and a half for that edge's blur."""
+    pixel and a half for that edge's blur (a large number for a lone spot)."""
     if len(centre) < 2:
-        return np.full(len(centre), np.inf)
-    d = np.sqrt(((centre[:, None, :] - centre[None, :, :]) ** 2).sum(axis=2)) - size[None, :]
+        return np.full(len(centre), 1e6)
+    d = cdist(centre, centre) - size[None, :]
     np.fill_diagonal(d, np.inf)
     return np.floor(d.min(axis=1) - 1.5)
-
-
-def _measure(image, centre, radius, dark):
-    """Window moments at the rounded ``centre`` for every spot, grouped by disc radius;
-    spots whose window would leave the image, or whose disc would be empty, are not ok."""
-    height, width = image.shape
-    n = len(centre)
-    radius = np.maximum(radius, 1).astype(int)
-    ic = np.rint(centre).astype(int)
-    h = radius + RING
-    ok = (ic[:, 0] >= h) & (ic[:, 0] < width - h) & (ic[:, 1] >= h) & (ic[:, 1] < height - h)
-    cen = np.full((n, 2), np.nan)
-    mass = np.zeros(n)
-    cov = np.zeros((n, 3))
-    bg = np.zeros(n)
-    for r in np.unique(radius[ok]):
-        sel = ok & (radius == r)
-        m = window_moments(image, ic[sel], int(r), dark)
-        cen[sel], mass[sel], cov[sel], bg[sel] = m.centroids, m.mass, m.cov, m.background
-    return WindowMoments(cen, mass, cov, bg), ok
-
-
-def _take(m: WindowMoments, sel) -> WindowMoments:
-    return WindowMoments(m.centroids[sel], m.mass[sel], m.cov[sel], m.background[sel])
 
 

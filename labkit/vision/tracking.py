@@ -1,0 +1,309 @@
+"""Tracking a dot grid from frame to frame.
+
+A full detection (:func:`labkit.vision.detect_grid`) reads the whole image; between two
+frames the spots move a few pixels, so the tracker measures each spot only in a small
+window around where it predicts it (last position plus last motion), with the same
+background-corrected moments as the detector. A spot is *lost* when its window leaves
+the image or holds too little or too much of a spot (occlusion, a passing blob, a jump
+beyond the window); lost spots are searched where the grid's homography through the
+others puts them, and when that fails a full detection runs. Spots keep their identity
+(their index in grid order) throughout: a re-detection is matched to the last known
+positions among the grid's rotations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from labkit.vision._checks import check_image, check_polarity, check_shape
+from labkit.vision.grid import GridNotFound, grid_rotations, grid_spots
+from labkit.vision.moments import RING, WindowMoments, ellipse_moments, gather, moment_matrix
+from labkit.vision.spots import DEFAULT_MARGIN
+
+__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE"]
+
+#: Range, as a fraction of the spot's running mean, of the weight sum (contrast × area)
+#: a window may hold and still count as the spot: outside, it is partly hidden or
+#: something else is in the window. Half a spot missing is the limit chosen.
+MASS_RANGE = (0.6, 1.6)
+# Running-mean rate of the reference mass: follows lighting and scale changes over a
+# few tens of frames without absorbing a sudden occlusion.
+_MASS_RATE = 0.1
+# Spots whose centroid falls further than this from the window centre (px, beyond the
+# room the disc leaves around the spot) are measured again, re-centred, in the same frame.
+_RECENTRE = 1.0
+_NO_COV = np.zeros((10_000, 3))
+
+
+@dataclass(frozen=True)
+class TrackEvent:
+    """Something that happened to a spot (or to the grid) in a frame.
+
+    Attributes
+    ----------
+    kind : str
+        ``"acquired"`` (the grid was found; ``spot`` is -1), ``"lost"``,
+        ``"recovered"`` or ``"detection failed"`` (a full detection ran and did not
+        find the grid; ``spot`` is -1 and ``reason`` says why).
+    spot : int
+        Index of the spot in grid order, or -1 for the whole grid.
+    frame : int
+        Frame number (0 for the first image given to the tracker).
+    reason : str
+        Why, for losses and failed detections.
+    """
+
+    kind: str
+    spot: int
+    frame: int
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class TrackUpdate:
+    """The tracker's answer for one frame.
+
+    Attributes
+    ----------
+    frame : int
+        Frame number.
+    points : numpy.ndarray, shape (rows*cols, 2)
+        Spot centroids, px, in grid order; NaN for spots not measured in this frame.
+    tracked : numpy.ndarray, shape (rows*cols,), bool
+        Which spots were measured in this frame.
+    events : tuple of TrackEvent
+        What changed in this frame.
+    detected : bool
+        Whether a full detection ran in this frame.
+    """
+
+    frame: int
+    points: np.ndarray
+    tracked: np.ndarray
+    events: tuple
+    detected: bool
+
+    @property
+    def complete(self) -> bool:
+        """Every spot was measured in this frame."""
+        return bool(self.tracked.all())
+
+
+class GridTracker:
+    """Follow a rows×cols dot grid through a sequence of images.
+
+    Parameters
+    ----------
+    shape : (int, int)
+        ``(rows, cols)`` of the grid.
+    polarity : {"dark", "bright"}
+        Black spots on white or the reverse.
+    margin : float
+        Pixels around a spot's semi-major axis for the blur's tail and for motion the
+        prediction did not foresee; a spot moving further than about this between
+        frames, beyond its predicted motion, is re-measured and, if it has left its
+        window, lost and searched for.
+    predict : bool
+        Predict each spot's position from its last motion (constant velocity in the
+        image); without it, windows open at the last positions.
+    **spot_options
+        Passed to the full detection (:func:`labkit.vision.detect_grid`).
+
+    Examples
+    --------
+    >>> tracker = GridTracker((5, 5))              # doctest: +SKIP
+    >>> for image in frames:                       # doctest: +SKIP
+    ...     update = tracker.update(image)
+    ...     if update.complete:
+    ...         use(update.points)
+    """
+
+    def __init__(self, shape=(5, 5), polarity: str = "dark", *, margin: float = DEFAULT_MARGIN + 2.0,
+                 predict: bool = True, **spot_options):
+        self.shape = check_shape(shape)
+        self._dark = check_polarity(polarity)
+        self.polarity = polarity
+        if not margin > 0:
+            raise ValueError(f"margin must be a positive number of pixels, got {margin}")
+        self.margin = float(margin)
+        self.predict = bool(predict)
+        self._spot_options = dict(spot_options)
+        self._rotations = grid_rotations(self.shape)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the grid: the next update runs a full detection."""
+        n = self.shape[0] * self.shape[1]
+        self._frame = -1
+        self._acquired = False
+        self._pts = np.full((n, 2), np.nan)
+        self._vel = np.zeros((n, 2))
+        self._tracked = np.zeros(n, dtype=bool)
+        self._mass = np.zeros(n)
+        self._semi = np.zeros(n)
+        self._radius = np.zeros(n, dtype=int)
+        self._crowded = np.zeros(n, dtype=bool)
+        self._r0 = 0
+        self._one_radius = False
+        self._round = np.ones(n)
+        self._angle = np.zeros(n)
+
+    @property
+    def points(self) -> np.ndarray:
+        """Last measured positions, shape (rows*cols, 2), px (NaN before acquisition)."""
+        return self._pts.copy()
+
+    # --- the full detection -------------------------------------------------------
+    def _detect(self, image, events) -> bool:
+        try:
+            spots = grid_spots(image, self.shape, self.polarity, **self._spot_options)
+        except GridNotFound as exc:
+            events.append(TrackEvent("detection failed", -1, self._frame, str(exc)))
+            return False
+        pts = spots.centroids
+        perm = np.arange(len(pts))
+        if self._acquired:
+            # Keep identities: the rotation of the new grid closest to the last known
+            # (or homography-predicted) positions.
+            known = np.isfinite(self._pts).all(axis=1)
+            cost = [np.linalg.norm(pts[r][known] - self._pts[known], axis=1).sum() for r in self._rotations]
+            perm = self._rotations[int(np.argmin(cost))]
+        pts = pts[perm]
+        was = self._tracked.copy()
+        self._pts = pts.copy()
+        self._vel[:] = 0.0
+        self._mass = (spots.contrast * spots.areas)[perm]
+        self._semi = spots.semi_axis[perm]
+        self._crowded = spots.crowded[perm]
+        self._round = spots.roundness[perm]
+        self._angle = spots.angle[perm]
+        self._radius = self._disc_radii(pts, self._semi)
+        self._r0 = int(self._radius[0])
+        self._one_radius = bool((self._radius == self._r0).all())
+        if not self._acquired:
+            events.append(TrackEvent("acquired", -1, self._frame))
+        else:
+            events.extend(TrackEvent("recovered", int(i), self._frame) for i in np.flatnonzero(~was))
+        self._acquired = True
+        self._tracked[:] = True
+        return True
+
+    def _disc_radii(self, pts, semi) -> np.ndarray:
+        # The disc must hold the spot and its motion margin without reaching a
+        # neighbour; a grid's spots are alike, so one radius (the largest that fits
+        # everywhere) makes the whole update one matrix product.
+        d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2)) - semi[None, :]
+        np.fill_diagonal(d, np.inf)
+        room = np.floor(d.min(axis=1) - 1.5) - RING
+        want = np.ceil(semi.max() + self.margin)
+        return np.maximum(np.minimum(want, room), 1).astype(int)
+
+    # --- one frame ------------------------------------------------------------------
+    def update(self, image) -> TrackUpdate:
+        """Measure the grid in the next image.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (height, width), uint8
+
+        Returns
+        -------
+        TrackUpdate
+        """
+        image = check_image(image)
+        self._frame += 1
+        events: list[TrackEvent] = []
+        if not self._acquired:
+            detected = self._detect(image, events)
+            return self._answer(events, detected)
+
+        pred = self._pts + self._vel if self.predict else self._pts.copy()
+        lost_before = ~self._tracked
+        if lost_before.any() and self._tracked.sum() >= 4:
+            pred[lost_before] = self._from_homography(lost_before)
+        ok, m = self._measure(image, pred)
+        if ok.any():
+            # A centroid far from its window's centre may have been cut by the disc's
+            # edge: measure those again around where they are.
+            off = np.abs(m.centroids - np.rint(pred)).max(axis=1)
+            far = ok & (off > self._radius - self._semi - RING - _RECENTRE)
+            if far.any():
+                ok2, m2 = self._measure(image, m.centroids, far)
+                m.centroids[far] = m2.centroids[far]
+                m.mass[far] = m2.mass[far]
+                ok[far] = ok2[far]
+        good = ok & (m.mass > MASS_RANGE[0] * self._mass) & (m.mass < MASS_RANGE[1] * self._mass)
+        for i in np.flatnonzero(self._tracked & ~good):
+            events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, m)))
+        for i in np.flatnonzero(lost_before & good):
+            events.append(TrackEvent("recovered", int(i), self._frame))
+        new = m.centroids
+        self._vel[good] = np.where(self._tracked[good, None], new[good] - self._pts[good], 0.0)
+        self._pts[good] = new[good]
+        self._mass[good] += _MASS_RATE * (m.mass[good] - self._mass[good])
+        self._tracked = good
+        detected = False
+        if not good.all():
+            detected = self._detect(image, events)
+            if not detected and self._tracked.sum() >= 4:
+                # Next frame, search the lost spots where the others say they are.
+                lost = ~self._tracked
+                self._pts[lost] = self._from_homography(lost)
+                self._vel[lost] = 0.0
+        return self._answer(events, detected)
+
+    def _measure(self, image, centres, which=None):
+        n = len(centres)
+        height, width = image.shape
+        ic = np.rint(np.nan_to_num(centres, nan=-1e6)).astype(np.intp)
+        h = self._radius + RING
+        ok = (ic[:, 0] >= h) & (ic[:, 0] < width - h) & (ic[:, 1] >= h) & (ic[:, 1] < height - h)
+        if which is not None:
+            ok &= which
+        round_ok = ok & ~self._crowded
+        if round_ok.all() and self._one_radius:
+            # The usual case: every window the same size, one product.
+            S = gather(image, ic, self._r0) @ moment_matrix(self._r0, self._dark)
+            cen = ic + S[:, 1:3] / S[:, :1]
+            return ok, WindowMoments(cen, S[:, 0].astype(np.float64), _NO_COV[:n])
+        cen = np.full((n, 2), np.nan)
+        mass = np.zeros(n)
+        for r in np.unique(self._radius[round_ok]):
+            sel = round_ok & (self._radius == r)
+            S = gather(image, ic[sel], int(r)) @ moment_matrix(int(r), self._dark)
+            cen[sel] = ic[sel] + S[:, 1:3] / S[:, :1]
+            mass[sel] = S[:, 0]
+        for i in np.flatnonzero(ok & self._crowded):
+            # Crowded spots (a steep tilt) are measured over their own ellipse, as the
+            # detector did.
+            w = ellipse_moments(image, centres[i], self._semi[i] + self.margin,
+                                self._semi[i] * self._round[i] + self.margin, self._angle[i], self._dark)
+            if w is None:
+                ok[i] = False
+            else:
+                cen[i], mass[i] = w.centroids[0], w.mass[0]
+        return ok, WindowMoments(cen, mass, _NO_COV[:n])
+
+    def _why(self, i, ok, m) -> str:
+        if not ok[i]:
+            return "its window left the image"
+        ratio = m.mass[i] / self._mass[i] if self._mass[i] > 0 else np.nan
+        if ratio <= MASS_RANGE[0]:
+            return f"the window holds {ratio:.0%} of the spot (hidden or out of the window)"
+        return f"the window holds {ratio:.0%} of the spot (another blob or shadow in it)"
+
+    def _from_homography(self, lost) -> np.ndarray:
+        rows, cols = self.shape
+        r, c = np.divmod(np.arange(rows * cols), cols)
+        lattice = np.stack([c, r], axis=1).astype(np.float64)
+        H, _ = cv2.findHomography(lattice[~lost], self._pts[~lost], 0)
+        if H is None:
+            return self._pts[lost]
+        return cv2.perspectiveTransform(lattice[lost].reshape(-1, 1, 2), H).reshape(-1, 2)
+
+    def _answer(self, events, detected) -> TrackUpdate:
+        pts = np.where(self._tracked[:, None], self._pts, np.nan)
+        return TrackUpdate(self._frame, pts, self._tracked.copy(), tuple(events), detected)
