@@ -135,6 +135,8 @@ class BatchResult:
         The parameters of each set.
     groups : list of BatchGroup
         The signals, by group.
+    b, a : ndarray, shape (B, nb) and (B, na)
+        The controllers' difference-equation coefficients.
     diverged : ndarray of bool, shape (B,)
         Sets whose camera position left ``divergence_bound`` or overflowed: an
         unstable loop (their signals are what the model gives, growing without bound).
@@ -148,8 +150,47 @@ class BatchResult:
     delay: np.ndarray
     lens_gain_ratio: np.ndarray
     groups: list
+    b: np.ndarray
+    a: np.ndarray
     diverged: np.ndarray
+    T1: float = params.T1
     source: str = "simulation"
+
+    def spectral_radius(self) -> np.ndarray:
+        """Largest closed-loop pole magnitude of each set's linear loop, shape (B,).
+
+        Computed from the exact reduced model of each set (its n and delay), its lens-gain
+        ratio and its controller, with the speed limit left out: ``< 1`` means the
+        linear loop is stable. Unlike :attr:`diverged`, it also tells a slowly
+        diverging loop from a stable one within a short run.
+        """
+        from labkit.models import reduced_plant
+
+        out = np.empty(self.size)
+        for g in self.groups:
+            G = reduced_plant(g.n, exact=True, low_level=AlterLowLevel(T1=self.T1, delay=g.delay))
+            num_p = np.asarray(G.num[0][0], float)
+            den_p = np.concatenate([np.asarray(G.den[0][0], float), [0.0]])  # × z: vision delay
+            b, a = self.b[g.index], self.a[g.index]
+            L = max(b.shape[1], a.shape[1] + 1)
+            # controller polynomials in z, times z^(L-1): B_c = b0 z^(L-1) + …, A_c = z^(L-1) - a1 z^(L-2) - …
+            Bc = np.zeros((b.shape[0], L))
+            Bc[:, : b.shape[1]] = b
+            Ac = np.zeros((b.shape[0], L))
+            Ac[:, 0] = 1.0
+            Ac[:, 1 : a.shape[1] + 1] = -a
+            ratio = self.lens_gain_ratio[g.index]
+            char_a = np.array([np.convolve(row, den_p) for row in Ac])
+            char_b = np.array([np.convolve(row, num_p) for row in Bc])
+            char = char_a.copy()
+            char[:, char.shape[1] - char_b.shape[1]:] += ratio[:, None] * char_b
+            out[g.index] = _max_root_modulus(char)
+        return out
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Whether each set's linear closed loop is stable (spectral radius < 1), shape (B,)."""
+        return self.spectral_radius() < 1.0
 
     def camera(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """``(t2, x_c2)`` of parameter set ``i``."""
@@ -165,6 +206,16 @@ class BatchResult:
         for g in self.groups:
             out[g.index] = reference - g.x_c2[:, -1]
         return out
+
+
+def _max_root_modulus(polys: np.ndarray) -> np.ndarray:
+    """Largest root modulus of each row's monic-normalised polynomial (companion matrices)."""
+    polys = polys / polys[:, :1]
+    d = polys.shape[1] - 1
+    C = np.zeros((polys.shape[0], d, d))
+    C[:, 0, :] = -polys[:, 1:]
+    C[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+    return np.max(np.abs(np.linalg.eigvals(C)), axis=1)
 
 
 def _broadcast(name, value, size, cast=float):
@@ -266,7 +317,7 @@ def simulate_batch(
         groups.append(BatchGroup(index=idx, n=n_g, delay=float(d_g), t2=t2, x_c2=x_c2, command2=cmd2))
     return BatchResult(
         size=B, ticks=int(ticks), n=n_arr, delay=d_arr, lens_gain_ratio=r_arr,
-        groups=groups, diverged=diverged,
+        groups=groups, b=b, a=a, diverged=diverged, T1=base.T1,
     )
 
 

@@ -222,6 +222,10 @@ class AlterLowLevel:
         A, B, C, D = self.matrices
         return control.ss(A, B.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), dt=self.T1)
 
+    def tf(self) -> control.TransferFunction:
+        """The low level at T1 as a transfer function (round-off-sized terms removed)."""
+        return _trim_tf(control.ss2tf(self.discrete()))
+
     def resampled(self, n: int) -> control.StateSpace:
         """The low level seen at ``T2 = n·T1`` with the increment held for ``n`` ticks.
 

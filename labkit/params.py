@@ -76,6 +76,9 @@ class Constant(float):
     def __repr__(self) -> str:
         return f"Constant({float(self)!r}, unit={self.unit!r}, source={self.source!r})"
 
+    # printed and formatted as the plain number; repr() shows unit and source
+    __str__ = float.__repr__
+
     def __reduce__(self):
         return (Constant, (float(self), self.unit, self.source, self.description))
 
@@ -94,6 +97,8 @@ class IntConstant(int):
 
     def __repr__(self) -> str:
         return f"IntConstant({int(self)!r}, unit={self.unit!r}, source={self.source!r})"
+
+    __str__ = int.__repr__
 
     def __reduce__(self):
         return (IntConstant, (int(self), self.unit, self.source, self.description))

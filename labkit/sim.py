@@ -169,11 +169,14 @@ class SimResult:
     low_level: AlterLowLevel = field(repr=False)
     source: str = "simulation"
 
-    def plot(self, ax=None, title: str | None = None):
-        """Continuous motion with the T1 and T2 samples in one figure (see :mod:`labkit.plots`)."""
+    def plot(self, ax=None, title: str | None = None, **kwargs):
+        """Continuous motion with the T1 and T2 samples in one figure.
+
+        Keyword arguments go to :func:`labkit.plots.plot_multirate`.
+        """
         from labkit.plots import plot_multirate
 
-        return plot_multirate(self, ax=ax, title=title)
+        return plot_multirate(self, ax=ax, title=title, **kwargs)
 
 
 def simulate(

@@ -62,3 +62,27 @@ def test_bad_batches_are_refused(kw, exc):
 def test_bad_controller_in_batch():
     with pytest.raises(TypeError, match="batch controllers"):
         batch.simulate_batch(1.0, [object()])
+
+
+def test_spectral_radius_matches_python_control_closed_loop_poles():
+    import control
+
+    from labkit import models
+
+    c = controllers.DifferenceEquation([0.12, -0.06], [0.4], 0.14)
+    sets = [(3, 0.030, 1.3), (9, 0.045, 1.0), (5, 0.0375, 0.7)]
+    r = batch.simulate_batch(1.0, [c], n=[s[0] for s in sets], delay=[s[1] for s in sets],
+                             lens_gain_ratio=[s[2] for s in sets], ticks=50)
+    rho = r.spectral_radius()
+    for i, (n, d, ratio) in enumerate(sets):
+        P = models.design_plant(n, exact=True, lens_gain_ratio=ratio, low_level=AlterLowLevel(delay=d))
+        C = control.tf(c.to_tf().num[0][0], c.to_tf().den[0][0], n * 0.028)
+        assert rho[i] == pytest.approx(np.max(np.abs(control.feedback(C * P, 1).poles())), rel=1e-9)
+
+
+def test_slowly_unstable_gain_is_unstable_though_not_yet_diverged():
+    # K = 0.2 at n = 5 is just past the stability limit (about 0.192): in 1,000 ticks
+    # its oscillation grows but stays far below the divergence bound
+    r = batch.simulate_batch(1.0, [0.05, 0.2], ticks=1000)
+    assert r.stable.tolist() == [True, False]
+    assert not r.diverged.any()

@@ -138,3 +138,10 @@ def test_bad_lens_gain_ratio_is_refused(ratio):
 def test_bad_low_level_parameters_are_refused(kw):
     with pytest.raises(ValueError):
         models.AlterLowLevel(**kw)
+
+
+def test_low_level_tf_has_no_round_off_terms():
+    G = models.AlterLowLevel().tf()
+    num = np.asarray(G.num[0][0])
+    assert num[0] == pytest.approx(0.9413, abs=1e-4)  # 94 % of an increment by the next tick
+    assert np.allclose(pulse_response(G, 10), pulse_response(models.AlterLowLevel().discrete(), 10), atol=1e-12)

@@ -64,3 +64,8 @@ def test_table_lists_every_constant_once():
     assert len(names) == len(set(names))
     assert "T1" in names and "K_VALIDATION[1]" in names
     assert all(r.unit and r.source for r in rows)
+
+
+def test_constants_print_as_plain_numbers():
+    assert str(params.T1) == "0.028" and f"{params.N_EXPERIMENT}" == "5"
+    assert "source" in repr(params.T1)

@@ -178,3 +178,12 @@ def test_controller_returning_nan_stops_the_run():
 def test_bad_parameters(kw):
     with pytest.raises((ValueError, TypeError)):
         sim.simulate(1.0, 0.05, **kw)
+
+
+def test_plot_draws_the_three_kinds_of_samples():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    ax = sim.simulate(1.0, 0.05, duration=2.0).plot(show_object=False)
+    labels = [l.get_label() for l in ax.get_lines()]
+    assert len(labels) == 3 and any("T1" in l for l in labels) and any("T2" in l for l in labels)
