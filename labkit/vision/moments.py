@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 __all__ = ["WindowMoments", "window_moments", "ellipse_moments", "moment_matrix", "nested_moment_matrix",
-           "moments_from_sums", "gather", "offsets", "half_size", "RING"]
+           "moments_from_sums", "centroids_from_sums", "clip_to_plateau", "PLATEAU", "gather", "offsets", "half_size", "RING"]
 
 #: Width of the background annulus, px: two pixels keep the plane fit's noise well below
 #: the disc's (its lever arm is the whole circumference).
@@ -50,12 +50,12 @@ def _grid(radius: int):
 
 @lru_cache(maxsize=256)
 def moment_matrix(radius: int, dark: bool = True) -> np.ndarray:
-    """The (P, 6) matrix taking a window's P pixels to the moments of its spot.
+    """The (P, 9) matrix taking a window's P pixels to the sums behind its spot's moments.
 
     Columns: ``m0, mx, my, mxx, myy, mxy``, the raw moments (about the window centre)
     of the weights ``±(plane - image)`` over the disc, where the plane is the
-    least-squares fit ``a + b x + c y`` to the annulus. Both the fit and the moments are
-    linear in the pixels, so they fold into one matrix.
+    least-squares fit ``a + b x + c y`` to the annulus; then ``a, b, c``. Fit and moments
+    are both linear in the pixels, so they fold into one matrix.
     """
     h, x, y, disc, bg = _grid(radius)
     A = np.stack([np.ones(bg.sum()), x[bg], y[bg]], axis=1)
@@ -68,16 +68,17 @@ def moment_matrix(radius: int, dark: bool = True) -> np.ndarray:
     M = G @ P - F
     if not dark:
         M = -M
-    return np.ascontiguousarray(M.astype(np.float32))
+    return np.ascontiguousarray(np.concatenate([M, G], axis=1).astype(np.float32))
 
 
 @lru_cache(maxsize=256)
 def nested_moment_matrix(outer: int, radii: tuple, dark: bool = True) -> np.ndarray:
     """``moment_matrix`` for each of ``radii`` (each <= ``outer``), laid out on the pixels
-    of a window of radius ``outer`` and side by side: shape (P_outer, 6·len(radii)).
+    of a window of radius ``outer`` and side by side.
 
     One product of the outer window's pixels with it gives the moments over every
     smaller disc at once, so the disc can be chosen after a first look at the spot.
+    Shape (P_outer, 9·len(radii)).
     """
     _, xo, yo, _, _ = _grid(outer)
     h = half_size(outer)
@@ -88,7 +89,7 @@ def nested_moment_matrix(outer: int, radii: tuple, dark: bool = True) -> np.ndar
             raise ValueError(f"radius {r} exceeds the outer radius {outer}")
         _, x, y, _, _ = _grid(int(r))
         rows = np.array([pos[(int(a), int(b))] for a, b in zip(x, y)])
-        block = np.zeros((xo.size, 6), dtype=np.float32)
+        block = np.zeros((xo.size, 9), dtype=np.float32)
         block[rows] = moment_matrix(int(r), dark)
         blocks.append(block)
     del h
@@ -96,17 +97,62 @@ def nested_moment_matrix(outer: int, radii: tuple, dark: bool = True) -> np.ndar
 
 
 def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
-    """:class:`WindowMoments` from raw sums ``(m0, mx, my, mxx, myy, mxy)`` (shape (n, 6))
-    about integer window centres (shape (n, 2))."""
+    """:class:`WindowMoments` from the sums of :func:`moment_matrix` (shape (n, 9)) about
+    integer window centres (shape (n, 2)).
+
+    The weights are divided by the background plane (to first order in its slope):
+    light falls on the spot as on the paper around it, so the spot's deficit ``plane -
+    image`` scales with the illumination while its *relative* deficit ``1 - image /
+    plane`` does not; without this an illumination gradient pulls the centroid towards
+    the brighter side.
+    """
     S = np.asarray(S, dtype=np.float64)
-    m0 = S[:, 0]
+    a = S[:, 6]
     with np.errstate(divide="ignore", invalid="ignore"):
-        d = S[:, 1:3] / m0[:, None]
-        cov = S[:, 3:6] / m0[:, None]
-    cov[:, 0] -= d[:, 0] ** 2
-    cov[:, 1] -= d[:, 1] ** 2
-    cov[:, 2] -= d[:, 0] * d[:, 1]
-    return WindowMoments(centres + d, m0, cov)
+        gb, gc = S[:, 7] / a, S[:, 8] / a
+    m0 = S[:, 0] - gb * S[:, 1] - gc * S[:, 2]
+    mx = S[:, 1] - gb * S[:, 3] - gc * S[:, 5]
+    my = S[:, 2] - gb * S[:, 5] - gc * S[:, 4]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dx, dy = mx / m0, my / m0
+        cov = S[:, 3:6] / S[:, :1]
+        # The second moments stay those of the plain deficit: they size the spot, to a
+        # few per cent, and their own correction would need third moments.
+        mean_x, mean_y = S[:, 1] / S[:, 0], S[:, 2] / S[:, 0]
+    cov[:, 0] -= mean_x**2
+    cov[:, 1] -= mean_y**2
+    cov[:, 2] -= mean_x * mean_y
+    return WindowMoments(centres + np.stack([dx, dy], axis=1), S[:, 0], cov)
+
+
+def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
+    """Only the centroids (shape (n, 2), px) and masses (shape (n,)) of
+    :func:`moments_from_sums`, for the tracker's hot path."""
+    a = S[:, 6]
+    gb, gc = S[:, 7] / a, S[:, 8] / a
+    m0 = S[:, 0] - gb * S[:, 1] - gc * S[:, 2]
+    mx = S[:, 1] - gb * S[:, 3] - gc * S[:, 5]
+    my = S[:, 2] - gb * S[:, 5] - gc * S[:, 4]
+    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0].astype(np.float64)
+
+
+#: Level, as a fraction of the spot's contrast below the background, at which darker
+#: pixels are clipped: cameras that sharpen their image ring the spot's edge with a
+#: darker line (and a brighter halo) that need not be symmetric; the plateau itself is
+#: left alone (it lies deeper than this only by its noise).
+PLATEAU = 0.95
+
+
+def clip_to_plateau(windows: np.ndarray, background, contrast, dark: bool = True) -> np.ndarray:
+    """Windows (shape (n, P), float32) with pixels beyond the spot's plateau clipped to it.
+
+    ``background`` and ``contrast`` (shape (n,), grey levels) come from a first
+    measurement; the plateau is at ``background ∓ PLATEAU · contrast``.
+    """
+    level = np.nan_to_num(np.asarray(background) - PLATEAU * np.asarray(contrast) if dark
+                          else np.asarray(background) + PLATEAU * np.asarray(contrast), nan=0.0 if dark else 255.0)
+    level = level.astype(np.float32)[:, None]
+    return np.maximum(windows, level) if dark else np.minimum(windows, level)
 
 
 def gather(image: np.ndarray, centres: np.ndarray, radius: int) -> np.ndarray:
@@ -210,25 +256,42 @@ def ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: fl
     Returns
     -------
     WindowMoments or None
-        Moments of a single spot; None if the window leaves the image.
+        Moments of a single spot; None if the ellipse reaches out of the image (its
+        annulus may be cut by the border).
     """
     height, width = image.shape
     cu, cv = int(round(centre[0])), int(round(centre[1]))
     h = int(np.ceil(semi_major + RING))
-    if cu - h < 0 or cv - h < 0 or cu + h >= width or cv + h >= height:
-        return None
-    win = image[cv - h:cv + h + 1, cu - h:cu + h + 1].astype(np.float64)
-    y, x = np.mgrid[-h:h + 1, -h:h + 1].astype(np.float64)
     c, s = np.cos(angle), np.sin(angle)
+    # The ellipse's own bounding box must lie inside the image; its annulus may not.
+    eu = np.sqrt((semi_major * c) ** 2 + (semi_minor * s) ** 2)
+    ev = np.sqrt((semi_major * s) ** 2 + (semi_minor * c) ** 2)
+    if cu - eu < 0 or cv - ev < 0 or cu + eu > width - 1 or cv + ev > height - 1:
+        return None
+    u0, u1 = max(cu - h, 0), min(cu + h, width - 1)
+    v0, v1 = max(cv - h, 0), min(cv + h, height - 1)
+    win = image[v0:v1 + 1, u0:u1 + 1].astype(np.float64)
+    y, x = np.mgrid[v0 - cv:v1 - cv + 1, u0 - cu:u1 - cu + 1].astype(np.float64)
     xr, yr = x * c + y * s, -x * s + y * c
     disc = (xr / semi_major) ** 2 + (yr / semi_minor) ** 2 <= 1
     ring = ~disc & ((xr / (semi_major + RING)) ** 2 + (yr / (semi_minor + RING)) ** 2 <= 1)
     A = np.stack([np.ones(ring.sum()), x[ring], y[ring]], axis=1)
     coef, *_ = np.linalg.lstsq(A, win[ring], rcond=None)
-    w = coef[0] + coef[1] * x[disc] + coef[2] * y[disc] - win[disc]
-    if not dark:
-        w = -w
+    plane = coef[0] + coef[1] * x[disc] + coef[2] * y[disc]
     xd, yd = x[disc], y[disc]
+    pix = win[disc]
+    for clip in (False, True):
+        if clip:
+            # As clip_to_plateau, with this spot's own contrast.
+            m0 = w.sum()
+            mu = np.cov(np.stack([xd, yd]), aweights=np.maximum(w, 1e-9)) if m0 > 0 else np.eye(2)
+            area = 4 * np.pi * np.sqrt(max(np.linalg.det(mu), 0.0))
+            level = coef[0] - PLATEAU * m0 / area if dark else coef[0] + PLATEAU * m0 / area
+            pix = np.maximum(pix, level) if dark else np.minimum(pix, level)
+        # Relative deficit, scaled back to grey levels (see moments_from_sums).
+        w = (plane - pix) * (coef[0] / plane)
+        if not dark:
+            w = -w
     m0 = w.sum()
     if m0 <= 0:
         return None

@@ -22,6 +22,7 @@ from labkit.vision.moments import (
     WindowMoments,
     ellipse_moments,
     gather,
+    clip_to_plateau,
     moments_from_sums,
     nested_moment_matrix,
 )
@@ -183,9 +184,10 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     room = _room(centre, extent)
 
     m, semi, crowded, ok = _measure(image, centre, extent, room, f, margin, dark)
-    at_border += int(np.count_nonzero(~ok))
     if crowded.any():
-        m, semi = _refine_crowded(image, m, semi, crowded, margin, dark)
+        m, semi, inside = _refine_crowded(image, m, semi, crowded, margin, dark)
+        ok &= inside
+    at_border += int(np.count_nonzero(~ok))
     area_px, roundness = m.area, m.roundness
     with np.errstate(divide="ignore", invalid="ignore"):
         contrast = m.mass / area_px
@@ -202,24 +204,26 @@ def _measure(image, centre, extent, room, f, margin, dark):
     n = len(centre)
     ic = np.rint(centre).astype(np.intp)
     # Outer radii come in steps of 4 px so that a grid's spots share a product or two.
-    outer = np.minimum(4 * np.ceil((extent + f + margin) / 4), room - RING).astype(int)
-    outer = np.maximum(outer, 2)
-    h = outer + RING
-    ok = (ic[:, 0] >= h) & (ic[:, 0] < width - h) & (ic[:, 1] >= h) & (ic[:, 1] < height - h)
-    S = np.zeros((n, 6))
+    border = np.minimum(np.minimum(ic[:, 0], width - 1 - ic[:, 0]), np.minimum(ic[:, 1], height - 1 - ic[:, 1]))
+    outer = np.minimum(4 * np.ceil((extent + f + margin) / 4), np.minimum(room, border) - RING).astype(int)
+    ok = outer >= 2
+    S = np.zeros((n, 9))
     semi = extent.copy()
     crowded = np.zeros(n, dtype=bool)
     for R in np.unique(outer[ok]):
         sel = np.flatnonzero(ok & (outer == R))
         radii = tuple(range(max(2, int(R) - _INNER_SPAN), int(R) + 1))
         k = len(radii)
-        all_sums = (gather(image, ic[sel], int(R)) @ nested_moment_matrix(int(R), radii, dark)).reshape(len(sel), k, 6)
-        first = moments_from_sums(all_sums[:, -1], ic[sel])
+        M = nested_moment_matrix(int(R), radii, dark)
+        W = gather(image, ic[sel], int(R)).astype(np.float32)
+        first_sums = W @ M[:, -9:]
+        first = moments_from_sums(first_sums, ic[sel])
         off = np.abs(first.centroids - ic[sel]).max(axis=1)
         a = 2 * np.sqrt(np.maximum(first.axes[:, 0], 0.0))
         need = np.ceil(a + margin + off)
         pick = np.clip(need - radii[0], 0, k - 1).astype(int)
-        S[sel] = all_sums[np.arange(len(sel)), pick]
+        W = clip_to_plateau(W, first_sums[:, 6], first.mass / first.area, dark)
+        S[sel] = (W @ M).reshape(len(sel), k, 9)[np.arange(len(sel)), pick]
         semi[sel] = a
         # The disc could not grow as far as the spot needs: neighbours (or a coarse
         # extent that fell short) limited the window.
@@ -230,10 +234,12 @@ def _measure(image, centre, extent, room, f, margin, dark):
 
 def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds: int = 3):
     """Re-measure crowded spots over elliptical discs fitted to their own shape; a
-    round disc small enough to miss the neighbours cuts the spot's long axis off, so
-    the ellipse grows from that first, short estimate over a few rounds."""
+    round disc small enough to miss the neighbours (or the image border) cuts the spot's
+    long axis off, so the ellipse grows from that first, short estimate over a few
+    rounds. Also says which spots lie wholly inside the image."""
     cen, mass, cov = m.centroids.copy(), m.mass.copy(), m.cov.copy()
     semi = semi.copy()
+    inside = np.ones(len(cen), dtype=bool)
     for i in np.flatnonzero(crowded):
         cur = WindowMoments(cen[i:i + 1], mass[i:i + 1], cov[i:i + 1])
         for _ in range(rounds):
@@ -242,11 +248,13 @@ def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds
             new = ellipse_moments(image, cur.centroids[0], a + margin, max(b, 1.0) + margin,
                                   float(cur.angle[0]), dark)
             if new is None:
+                # The spot (not only its window) reaches out of the image.
+                inside[i] = False
                 break
             cur = new
         cen[i], mass[i], cov[i] = cur.centroids[0], cur.mass[0], cur.cov[0]
         semi[i] = 2 * np.sqrt(max(cur.axes[0, 0], 0.0))
-    return WindowMoments(cen, mass, cov), semi
+    return WindowMoments(cen, mass, cov), semi, inside
 
 
 def _room(centre: np.ndarray, size: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ import numpy as np
 
 from labkit.vision._checks import check_image, check_polarity, check_shape
 from labkit.vision.grid import GridNotFound, grid_rotations, grid_spots
-from labkit.vision.moments import RING, WindowMoments, ellipse_moments, gather, moment_matrix
+from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
 from labkit.vision.spots import DEFAULT_MARGIN
 
 __all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE"]
@@ -32,10 +32,6 @@ MASS_RANGE = (0.6, 1.6)
 # Running-mean rate of the reference mass: follows lighting and scale changes over a
 # few tens of frames without absorbing a sudden occlusion.
 _MASS_RATE = 0.1
-# Spots whose centroid falls further than this from the window centre (px, beyond the
-# room the disc leaves around the spot) are measured again, re-centred, in the same frame.
-_RECENTRE = 1.0
-_NO_COV = np.zeros((10_000, 3))
 
 
 @dataclass(frozen=True)
@@ -224,26 +220,28 @@ class GridTracker:
         lost_before = ~self._tracked
         if lost_before.any() and self._tracked.sum() >= 4:
             pred[lost_before] = self._from_homography(lost_before)
-        ok, m = self._measure(image, pred)
-        if ok.any():
-            # A centroid far from its window's centre may have been cut by the disc's
-            # edge: measure those again around where they are.
-            off = np.abs(m.centroids - np.rint(pred)).max(axis=1)
-            far = ok & (off > self._radius - self._semi - RING - _RECENTRE)
-            if far.any():
-                ok2, m2 = self._measure(image, m.centroids, far)
-                m.centroids[far] = m2.centroids[far]
-                m.mass[far] = m2.mass[far]
-                ok[far] = ok2[far]
-        good = ok & (m.mass > MASS_RANGE[0] * self._mass) & (m.mass < MASS_RANGE[1] * self._mass)
-        for i in np.flatnonzero(self._tracked & ~good):
-            events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, m)))
-        for i in np.flatnonzero(lost_before & good):
-            events.append(TrackEvent("recovered", int(i), self._frame))
-        new = m.centroids
-        self._vel[good] = np.where(self._tracked[good, None], new[good] - self._pts[good], 0.0)
-        self._pts[good] = new[good]
-        self._mass[good] += _MASS_RATE * (m.mass[good] - self._mass[good])
+        ok, cen, mass = self._measure(image, pred)
+        # A centroid far from its window's centre may have been cut by the disc's edge:
+        # measure those again around where they are.
+        with np.errstate(invalid="ignore"):
+            far = ok & (np.abs(cen - np.rint(pred)).max(axis=1) > self._radius - self._semi - DEFAULT_MARGIN)
+        if far.any():
+            ok2, cen2, mass2 = self._measure(image, cen, far)
+            cen[far], mass[far], ok[far] = cen2[far], mass2[far], ok2[far]
+        good = ok & (mass > MASS_RANGE[0] * self._mass) & (mass < MASS_RANGE[1] * self._mass)
+        if not (good.all() and self._tracked.all()):
+            for i in np.flatnonzero(self._tracked & ~good):
+                events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass)))
+            for i in np.flatnonzero(lost_before & good):
+                events.append(TrackEvent("recovered", int(i), self._frame))
+            self._vel[good & lost_before] = 0.0
+            self._vel[good & ~lost_before] = cen[good & ~lost_before] - self._pts[good & ~lost_before]
+            self._pts[good] = cen[good]
+            self._mass[good] += _MASS_RATE * (mass[good] - self._mass[good])
+        else:
+            self._vel = cen - self._pts
+            self._pts = cen
+            self._mass += _MASS_RATE * (mass - self._mass)
         self._tracked = good
         detected = False
         if not good.all():
@@ -266,31 +264,29 @@ class GridTracker:
         round_ok = ok & ~self._crowded
         if round_ok.all() and self._one_radius:
             # The usual case: every window the same size, one product.
-            S = gather(image, ic, self._r0) @ moment_matrix(self._r0, self._dark)
-            cen = ic + S[:, 1:3] / S[:, :1]
-            return ok, WindowMoments(cen, S[:, 0].astype(np.float64), _NO_COV[:n])
+            cen, mass = centroids_from_sums(gather(image, ic, self._r0) @ moment_matrix(self._r0, self._dark), ic)
+            return ok, cen, mass
         cen = np.full((n, 2), np.nan)
         mass = np.zeros(n)
         for r in np.unique(self._radius[round_ok]):
             sel = round_ok & (self._radius == r)
-            S = gather(image, ic[sel], int(r)) @ moment_matrix(int(r), self._dark)
-            cen[sel] = ic[sel] + S[:, 1:3] / S[:, :1]
-            mass[sel] = S[:, 0]
+            cen[sel], mass[sel] = centroids_from_sums(
+                gather(image, ic[sel], int(r)) @ moment_matrix(int(r), self._dark), ic[sel])
         for i in np.flatnonzero(ok & self._crowded):
             # Crowded spots (a steep tilt) are measured over their own ellipse, as the
             # detector did.
-            w = ellipse_moments(image, centres[i], self._semi[i] + self.margin,
-                                self._semi[i] * self._round[i] + self.margin, self._angle[i], self._dark)
+            w = ellipse_moments(image, centres[i], self._semi[i] + DEFAULT_MARGIN,
+                                self._semi[i] * self._round[i] + DEFAULT_MARGIN, self._angle[i], self._dark)
             if w is None:
                 ok[i] = False
             else:
                 cen[i], mass[i] = w.centroids[0], w.mass[0]
-        return ok, WindowMoments(cen, mass, _NO_COV[:n])
+        return ok, cen, mass
 
-    def _why(self, i, ok, m) -> str:
+    def _why(self, i, ok, mass) -> str:
         if not ok[i]:
             return "its window left the image"
-        ratio = m.mass[i] / self._mass[i] if self._mass[i] > 0 else np.nan
+        ratio = mass[i] / self._mass[i] if self._mass[i] > 0 else np.nan
         if ratio <= MASS_RANGE[0]:
             return f"the window holds {ratio:.0%} of the spot (hidden or out of the window)"
         return f"the window holds {ratio:.0%} of the spot (another blob or shadow in it)"
