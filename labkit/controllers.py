@@ -510,9 +510,9 @@ def best_proportional_gain(
     (same, max_overshoot=2)     0.054  2 % at K ≈ 0.0543
     settling_time               0.052  0.98 s (7 periods) for 0.052…0.054
     spectral_radius             0.043  real poles meet (breakaway), |p| ≈ 0.57
-    itae                        ≈0.065 these trade overshoot for speed
-    iae                         ≈0.07
-    ise                         ≈0.09
+    itae                        0.065  8 % overshoot
+    iae                         0.078  17 % overshoot
+    ise                         0.088  24 % overshoot
     ==========================  =====  ======================================
 
     Parameters

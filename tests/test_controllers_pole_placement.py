@@ -4,7 +4,7 @@ import control
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from labkit import controllers as C
@@ -76,12 +76,7 @@ def plant_and_poles(draw):
     a_roots = _roots(draw, n, -1.5, 1.5)
     b_roots = _roots(draw, m, -2.0, 2.0)
     # keep zeros away from poles, or the problem is (nearly) the common-factor case
-    for zb in b_roots:
-        for za in a_roots:
-            if abs(zb - za) < 0.2:
-                from hypothesis import assume
-
-                assume(False)
+    assume(all(abs(zb - za) >= 0.2 for zb in b_roots for za in a_roots))
     gain = draw(st.floats(0.2, 5.0)) * draw(st.sampled_from([-1, 1]))
     integral = draw(st.booleans())
     extra = draw(st.integers(0, 1))

@@ -138,3 +138,17 @@ def test_smith_p_reaches_the_reference_about_as_fast_as_pole_placement():
     m_p = metrics.loop_step_metrics(C.closed_loop(C.pole_placement(P, [0.1] * 5), P))
     assert abs(m_s.settling_time - m_p.settling_time) <= 2 * DT
     assert 0 < m_s.overshoot <= 1.0 and m_p.overshoot < 1e-9
+
+
+def test_tune_pid_with_only_kp_agrees_with_the_proportional_sweep():
+    # two code paths (PID objects vs the gain sweep), one criterion
+    G = models.reduced_plant(5)
+    grid = np.round(np.arange(0.05, 0.301, 0.005), 3)
+    best = C.tune_pid(G, Kp=grid)
+    assert best.Ki == 0.0 and best.Kd == 0.0
+    assert best.Kp == pytest.approx(C.best_proportional_gain(G, gains=grid))
+
+
+def test_tune_pid_refuses_a_grid_where_nothing_qualifies():
+    with pytest.raises(ValueError, match="no PID"):
+        C.tune_pid(models.design_plant(5), Kp=(0.1, 0.15))
