@@ -149,6 +149,16 @@ class Camera:
         width, height = image_size
         return cls(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(width), int(height), tuple(np.ravel(dist_coeffs)))
 
+    def crop(self, x0: int, y0: int, width: int, height: int) -> "Camera":
+        """The same camera seeing only the region ``[x0, x0+width) × [y0, y0+height)``.
+
+        Pixel ``(u, v)`` of the crop is pixel ``(u + x0, v + y0)`` of this camera, exactly
+        (the distortion acts on normalised coordinates, so only the principal point
+        moves). Rendering a crop costs less than a whole frame.
+        """
+        x0, y0, width, height = int(x0), int(y0), int(width), int(height)
+        return Camera(self.fx, self.fy, self.cx - x0, self.cy - y0, width, height, self.dist)
+
     # --- OpenCV views -------------------------------------------------------------
     @property
     def K(self) -> np.ndarray:
