@@ -2,6 +2,8 @@
 
 Commands
 --------
+lab [JUPYTER OPTIONS]
+    Start JupyterLab on the course notebooks (simulator only, no robot needed).
 params
     Print the paper's constants with units and sources.
 bench [NAME ...]
@@ -60,9 +62,18 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _cmd_lab(args) -> int:
+    from labkit import lab
+
+    return lab.main(args.jupyter_args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m labkit", description="labkit command line")
     sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("lab", help="start JupyterLab on the course notebooks")
+    p.set_defaults(func=_cmd_lab)
 
     p = sub.add_parser("params", help="print the paper's constants")
     p.set_defaults(func=_cmd_params)
@@ -80,5 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, unknown = parser.parse_known_args(argv)
+    if args.command == "lab":
+        args.jupyter_args = unknown  # everything else is JupyterLab's
+    elif unknown:
+        parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     return args.func(args)

@@ -39,3 +39,25 @@ def test_benchmark_peer_builds_the_same_loop():
     ours = sim.simulate(1.0, 0.08, n=5, duration=100 * 0.028)
     assert abs(x_c2[-1] - ours.x_c2[x_c2.size - 1]) < 1e-9
     assert abs(x_c2 - ours.x_c2[: x_c2.size]).max() < 1e-9
+
+
+def test_lab_command_serves_the_notebooks_folder(monkeypatch):
+    from labkit import lab
+
+    argv = lab.command(["--port", "8890"])
+    assert argv[1:3] == ["-m", "jupyterlab"]
+    assert (lab.notebooks_dir() / "00-introduction.ipynb").is_file()
+    assert f"--ServerApp.root_dir={lab.notebooks_dir()}" in argv
+    assert argv[-2:] == ["--port", "8890"]
+    monkeypatch.setattr(lab.os, "geteuid", lambda: 0)
+    assert "--ServerApp.allow_root=True" in lab.command()
+    monkeypatch.setattr(lab.os, "geteuid", lambda: 1000)
+    assert "--ServerApp.allow_root=True" not in lab.command()
+
+
+def test_unknown_options_are_refused_outside_lab(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit):
+        cli.main(["params", "--bogus"])
+    assert "unrecognized arguments" in capsys.readouterr().err

@@ -13,7 +13,7 @@ def commands():
 
 def test_readme_gives_the_lab_and_the_test_command():
     cmds = commands()
-    lab = [c for c in cmds if "jupyter lab notebooks/" in c]
+    lab = [c for c in cmds if c.endswith("python -m labkit lab")]
     test = [c for c in cmds if c.endswith("python -m pytest")]
     assert len(lab) == 1 and len(test) == 1
     for c in lab + test:
