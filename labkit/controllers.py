@@ -36,7 +36,7 @@ import numpy as np
 
 from labkit import metrics as _metrics
 from labkit import params
-from labkit.polynomials import as_poly, poly_from_roots, solve_diophantine
+from labkit.polynomials import CommonFactorError, as_poly, common_roots, poly_from_roots, solve_diophantine
 
 __all__ = [
     "DifferenceEquation",
@@ -631,6 +631,17 @@ def pole_placement(plant, poles, integral: bool = False) -> PolePlacement:
         raise ValueError(
             f"the plant is improper (numerator degree {len(B) - 1} > denominator degree "
             f"{len(A) - 1}); a physical sampled plant has deg B <= deg A"
+        )
+    shared = common_roots(A, B)
+    if shared.size:
+        raise CommonFactorError(
+            "the plant's numerator and denominator share the root(s) "
+            f"{', '.join(f'{z.real:.3g}' if abs(z.imag) < 1e-12 else f'{z:.3g}' for z in shared)} (to 1e-6): a cancelled mode cannot be "
+            "moved by feedback, and it also inflates deg A. Cancel the pair first, e.g. "
+            "control.minreal(plant, tol=1e-8) (the exact resampled models carry such a "
+            "round-off pair near z = 0), and if the cancelled root is stable, count it "
+            "among the closed-loop poles",
+            shared,
         )
     poles = np.atleast_1d(np.asarray(poles, dtype=complex))
     A_cl = poly_from_roots(poles)

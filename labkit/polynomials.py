@@ -20,6 +20,7 @@ __all__ = [
     "CommonFactorError",
     "DiophantineSolution",
     "as_poly",
+    "common_roots",
     "poly_from_roots",
     "sylvester_matrix",
     "solve_diophantine",
@@ -191,6 +192,30 @@ def _near_common_roots(a, b) -> np.ndarray:
     dist = np.array([np.min(np.abs(rb - z)) / max(1.0, abs(z)) for z in ra])
     close = ra[dist <= 1e-3]
     return close if close.size else ra[[int(np.argmin(dist))]]
+
+
+def common_roots(a, b, rtol: float = 1e-6) -> np.ndarray:
+    """Roots of ``a`` that are also (to ``rtol``) roots of ``b``.
+
+    Parameters
+    ----------
+    a, b : array_like
+        Coefficients in descending powers.
+    rtol : float
+        Two roots ``z``, ``w`` count as equal when ``|z - w| <= rtol·max(1, |z|)``.
+
+    Returns
+    -------
+    ndarray of complex
+        One entry per root of ``a`` that has a partner in ``b`` (empty if coprime).
+    """
+    a = as_poly(a, "a")
+    b = as_poly(b, "b")
+    if len(a) < 2 or len(b) < 2:
+        return np.zeros(0, dtype=complex)
+    ra, rb = np.roots(a), np.roots(b)
+    near = [z for z in ra if np.min(np.abs(rb - z)) <= rtol * max(1.0, abs(z))]
+    return np.asarray(near, dtype=complex)
 
 
 def solve_diophantine(a, b, c, deg_x: int, deg_y: int) -> DiophantineSolution:

@@ -128,8 +128,15 @@ def test_biproper_plant():
 def test_common_factor_is_refused_with_its_root():
     # (z - 0.5) in numerator and denominator: that mode cannot be moved
     P = control.tf(np.polymul([1, -0.5], [4, 1]), np.polymul([1, -0.5], [1, -1, 0, 0]), 0.14)
-    with pytest.raises(CommonFactorError, match="share a factor") as info:
+    with pytest.raises(CommonFactorError, match="share the root") as info:
         C.pole_placement(P, [0.1] * 7)
+    assert np.min(np.abs(info.value.roots - 0.5)) < 1e-6
+
+
+def test_diophantine_solver_detects_a_singular_sylvester_matrix():
+    # a = (z - 1)(z - 0.5), b = z - 0.5: a·x + b·y always has the factor z - 0.5
+    with pytest.raises(CommonFactorError, match="share a factor") as info:
+        solve_diophantine([1, -1.5, 0.5], [1, -0.5], [1, 0, 0, 0], 1, 1)
     assert np.min(np.abs(info.value.roots - 0.5)) < 1e-6
 
 
@@ -149,3 +156,15 @@ def test_bad_plants():
         C.pole_placement(control.tf([1, 0, 0], [1, 0.5], 0.1), [0.1])
     with pytest.raises(TypeError):
         C.pole_placement("plant", [0.1])
+
+
+def test_exact_plant_with_a_round_off_pair_is_refused_then_designed_after_minreal():
+    # the exact resampled plant keeps a ~1e-11 zero next to a ~1e-12 pole (round-off
+    # of a cancelled z); the pair must be named, not silently inflate the design
+    Pe = models.design_plant(5, exact=True)
+    with pytest.raises(CommonFactorError, match="minreal"):
+        C.pole_placement(Pe, [0.1] * 5)
+    Pm = control.minreal(Pe, tol=1e-8, verbose=False)
+    ctl = C.pole_placement(Pm, [0.1] * 5)
+    np.testing.assert_allclose(C.characteristic_polynomial(ctl, Pm), np.poly([0.1] * 5), atol=1e-9)
+    assert len(ctl.q) == 3 and len(ctl.p) == 3
