@@ -149,6 +149,11 @@ class Reproduction:
     closed_loop_poles : list of complex
         Numerical roots of that polynomial (a five-fold root is ill-conditioned: they
         scatter by ~1e-3 around 0.1 although the coefficients agree to 1e-15).
+    exact_pole_placement : dict
+        ``q0 … p2`` of the same design on the exact resampled model.
+    rounded_design_on_exact_poles : list of complex
+        Closed-loop poles when eq. (2), designed on the paper's rounded model, runs
+        on the exact model: how much the rounding of ``4z + 1`` matters.
     smith_gain : float
         Primary gain of P + Smith.
     pid : dict
@@ -169,6 +174,8 @@ class Reproduction:
     characteristic_polynomial: list
     characteristic_error: float
     closed_loop_poles: list
+    exact_pole_placement: dict
+    rounded_design_on_exact_poles: list
     smith_gain: float
     pid: dict
     controllers: list
@@ -183,6 +190,10 @@ def _exact_reduced(n):
     # the exact resampled model keeps a round-off-sized z factor in numerator and
     # denominator (1e-11, 7e-13); minreal cancels exactly that pair
     return control.minreal(models.reduced_plant(n, exact=True), tol=1e-8, verbose=False)
+
+
+def _pp_dict(pp) -> dict:
+    return dict(q0=float(pp.q[0]), q1=float(pp.q[1]), q2=float(pp.q[2]), p1=pp.p1, p2=pp.p2)
 
 
 def reproduce(n: int = params.N_EXPERIMENT) -> Reproduction:
@@ -205,6 +216,10 @@ def reproduce(n: int = params.N_EXPERIMENT) -> Reproduction:
     chi = C.characteristic_polynomial(pp, P)
     want = np.poly([params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
     chi_err = float(np.max(np.abs(chi - want))) if chi.shape == want.shape else math.inf
+
+    P_exact = control.minreal(models.design_plant(n, exact=True), tol=1e-8, verbose=False)
+    pp_exact = C.pole_placement(P_exact, [params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
+    on_exact = np.roots(C.characteristic_polynomial(pp, P_exact))
 
     K_s = C.best_proportional_gain(G)
     pid_primary = C.tune_pid(G, **PID_GRID)
@@ -240,10 +255,12 @@ def reproduce(n: int = params.N_EXPERIMENT) -> Reproduction:
         best_gain=K,
         gain_resolution=float(sweep.resolution),
         gains_by_criterion=by_crit,
-        pole_placement=dict(q0=float(pp.q[0]), q1=float(pp.q[1]), q2=float(pp.q[2]), p1=pp.p1, p2=pp.p2),
+        pole_placement=_pp_dict(pp),
         characteristic_polynomial=chi.tolist(),
         characteristic_error=chi_err,
         closed_loop_poles=[complex(p) for p in np.roots(chi)],
+        exact_pole_placement=_pp_dict(pp_exact),
+        rounded_design_on_exact_poles=[complex(p) for p in on_exact],
         smith_gain=K_s,
         pid=dict(Kp=pid_primary.Kp, Ki=pid_primary.Ki, Kd=pid_primary.Kd),
         controllers=results,
@@ -299,6 +316,11 @@ def format_text(rep: Reproduction) -> str:
     L.append(f"  max |coefficient - (z - 0.1)^5| = {rep.characteristic_error:.2e}")
     poles = ", ".join(f"{p.real:.4f}{p.imag:+.4f}j" for p in rep.closed_loop_poles)
     L.append(f"  its roots (numerically, a 5-fold root scatters): {poles}")
+    ex = rep.exact_pole_placement
+    L.append(f"  same design on the exact model: q0 = {ex['q0']:.6g}, q1 = {ex['q1']:.6g}, "
+             f"q2 = {ex['q2']:.6g}, p1 = {ex['p1']:.6g}, p2 = {ex['p2']:.6g}")
+    r = max(abs(p) for p in rep.rounded_design_on_exact_poles)
+    L.append(f"  eq. (2) from the rounded model, run on the exact model: largest pole |p| = {r:.3f} (not 0.1)")
     L.append("")
     L.append(f"Step responses (x_o step of {STEP_AMPLITUDE:g} m): reduced model (T2 samples) | multirate model (continuous x_c)")
     hdr = f"  {'controller':<15s} {'rise s':>7s} {'settle s':>8s} {'OS %':>6s} {'IAE mm·s':>8s} | {'rise s':>7s} {'settle s':>8s} {'OS %':>6s} {'IAE mm·s':>8s}"
@@ -348,6 +370,8 @@ def as_json(rep: Reproduction) -> dict:
             "characteristic_polynomial": rep.characteristic_polynomial,
             "characteristic_error": rep.characteristic_error,
             "closed_loop_poles": [[p.real, p.imag] for p in rep.closed_loop_poles],
+            "exact_model_design": rep.exact_pole_placement,
+            "rounded_design_on_exact_model_poles": [[p.real, p.imag] for p in rep.rounded_design_on_exact_poles],
         },
         "smith_gain": rep.smith_gain,
         "pid": rep.pid,

@@ -63,3 +63,11 @@ def test_cli_json_and_figures(tmp_path, capsys):
     assert files == ["fig4_validation.png", "fig7_reduced_model.png", "fig8_controllers.png"]
     for p in tmp_path.iterdir():
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rounding_of_the_model_moves_the_five_fold_pole(rep):
+    # a five-fold root moves like eps^(1/5): the 1.5 % change of 4z + 1 moves it far
+    r = max(abs(p) for p in rep.rounded_design_on_exact_poles)
+    assert 0.2 < r < 1.0
+    assert rep.exact_pole_placement["p1"] == pytest.approx(0.5)  # p1 = 1 - 0.5 for any B (z^4 coefficient)
+    assert rep.exact_pole_placement["q0"] != pytest.approx(rep.pole_placement["q0"], rel=1e-6)
