@@ -72,28 +72,30 @@ def moment_matrix(radius: int, dark: bool = True) -> np.ndarray:
 
 
 @lru_cache(maxsize=256)
-def nested_moment_matrix(outer: int, radii: tuple, dark: bool = True) -> np.ndarray:
+def nested_moment_matrix(outer: int, radii: tuple, dark: bool = True) -> tuple:
     """``moment_matrix`` for each of ``radii`` (each <= ``outer``), laid out on the pixels
-    of a window of radius ``outer`` and side by side.
+    of a window of radius ``outer``.
 
-    One product of the outer window's pixels with it gives the moments over every
-    smaller disc at once, so the disc can be chosen after a first look at the spot.
-    Shape (P_outer, 9·len(radii)).
+    The pixels of one outer window then serve every smaller disc, so the disc can be
+    chosen after a first look at the spot without reading the image again. Returns one
+    (P_outer, 9) matrix per radius.
     """
     _, xo, yo, _, _ = _grid(outer)
     h = half_size(outer)
-    pos = {(int(a), int(b)): i for i, (a, b) in enumerate(zip(xo, yo))}
+    side = 2 * h + 1
+    where = np.full(side * side, -1)
+    where[((yo + h) * side + xo + h).astype(int)] = np.arange(xo.size)
     blocks = []
     for r in radii:
         if r > outer:
             raise ValueError(f"radius {r} exceeds the outer radius {outer}")
         _, x, y, _, _ = _grid(int(r))
-        rows = np.array([pos[(int(a), int(b))] for a, b in zip(x, y)])
+        rows = where[((y + h) * side + x + h).astype(int)]
         block = np.zeros((xo.size, 9), dtype=np.float32)
         block[rows] = moment_matrix(int(r), dark)
+        block.flags.writeable = False
         blocks.append(block)
-    del h
-    return np.ascontiguousarray(np.concatenate(blocks, axis=1))
+    return tuple(blocks)
 
 
 def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
@@ -149,8 +151,10 @@ def clip_to_plateau(windows: np.ndarray, background, contrast, dark: bool = True
     ``background`` and ``contrast`` (shape (n,), grey levels) come from a first
     measurement; the plateau is at ``background ∓ PLATEAU · contrast``.
     """
-    level = np.nan_to_num(np.asarray(background) - PLATEAU * np.asarray(contrast) if dark
-                          else np.asarray(background) + PLATEAU * np.asarray(contrast), nan=0.0 if dark else 255.0)
+    b, c = np.asarray(background, dtype=np.float64), np.asarray(contrast, dtype=np.float64)
+    level = b - PLATEAU * c if dark else b + PLATEAU * c
+    # No usable contrast (an empty window): clip nothing.
+    level = np.clip(np.nan_to_num(level, nan=0.0 if dark else 255.0, posinf=255.0, neginf=0.0), 0.0, 255.0)
     level = level.astype(np.float32)[:, None]
     return np.maximum(windows, level) if dark else np.minimum(windows, level)
 

@@ -199,7 +199,7 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
 def _measure(image, centre, extent, room, f, margin, dark):
     """Measure every blob: one window per blob, wide enough for its coarse extent (and
     the coarse centre's error), then the moments over the smallest disc that holds the
-    spot as that first measurement found it, all from one matrix product."""
+    spot as that first measurement found it, from the same pixels."""
     height, width = image.shape
     n = len(centre)
     ic = np.rint(centre).astype(np.intp)
@@ -214,16 +214,20 @@ def _measure(image, centre, extent, room, f, margin, dark):
         sel = np.flatnonzero(ok & (outer == R))
         radii = tuple(range(max(2, int(R) - _INNER_SPAN), int(R) + 1))
         k = len(radii)
-        M = nested_moment_matrix(int(R), radii, dark)
+        blocks = nested_moment_matrix(int(R), radii, dark)
         W = gather(image, ic[sel], int(R)).astype(np.float32)
-        first_sums = W @ M[:, -9:]
+        first_sums = W @ blocks[-1]
         first = moments_from_sums(first_sums, ic[sel])
         off = np.abs(first.centroids - ic[sel]).max(axis=1)
         a = 2 * np.sqrt(np.maximum(first.axes[:, 0], 0.0))
         need = np.ceil(a + margin + off)
         pick = np.clip(need - radii[0], 0, k - 1).astype(int)
-        W = clip_to_plateau(W, first_sums[:, 6], first.mass / first.area, dark)
-        S[sel] = (W @ M).reshape(len(sel), k, 9)[np.arange(len(sel)), pick]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            contrast = first.mass / first.area
+        W = clip_to_plateau(W, first_sums[:, 6], contrast, dark)
+        for p in np.unique(pick):
+            rows = pick == p
+            S[sel[rows]] = W[rows] @ blocks[p]
         semi[sel] = a
         # The disc could not grow as far as the spot needs: neighbours (or a coarse
         # extent that fell short) limited the window.

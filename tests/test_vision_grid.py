@@ -1,0 +1,201 @@
+"""Grid detection: accuracy against the truth, order over many poses, clear failures."""
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from labkit.vision import (
+    Camera,
+    DotGrid,
+    GridNotFound,
+    correct_centroids,
+    detect_grid,
+    grid_rotations,
+    order_grid,
+    random_target_pose,
+    render,
+    target_pose,
+    tilt_of,
+)
+
+CAM = Camera.pal()
+GRID = DotGrid()  # 5×5, 20 mm spacing, 10 mm spots: 19 px across at 0.5 m
+
+
+def _match(points, truth, shape):
+    """``points`` re-ordered to ``truth``'s numbering, and the rotation used, when the
+    detected order is the truth's up to one of the grid's rotations; else None."""
+    for rot in grid_rotations(shape):
+        if np.abs(points - truth[rot]).max() < 1.0:
+            inv = np.empty_like(rot)
+            inv[rot] = np.arange(len(rot))
+            return points[inv]
+    return None
+
+
+def _view(rng, camera, target, max_tilt, distance=(0.4, 0.7), margin=12):
+    """A random pose with the whole grid in view, and the crop of the frame holding it."""
+    while True:
+        pose = random_target_pose(rng, rng.uniform(*distance), max_tilt, 0.06)
+        ring = target.boundaries(32).reshape(-1, 3)
+        uv = camera.project_object(ring, pose)
+        lo, hi = uv.min(axis=0), uv.max(axis=0)
+        if (lo >= 1).all() and hi[0] < camera.width - 1 and hi[1] < camera.height - 1:
+            x0, y0 = np.maximum(np.floor(lo).astype(int) - margin, 0)
+            x1 = min(int(hi[0]) + margin, camera.width)
+            y1 = min(int(hi[1]) + margin, camera.height)
+            return pose, camera.crop(x0, y0, x1 - x0, y1 - y0), np.array([x0, y0])
+
+
+def test_centroid_accuracy_without_and_with_the_projected_centre_correction():
+    # The issue's conditions: 768×576, noise σ = 2 grey levels, blur σ = 0.8 px,
+    # spots of about 19 px, tilts up to 45°.
+    rng = np.random.default_rng(2026)
+    obj = GRID.centres()
+    raw, corrected = [], []
+    for _ in range(16):
+        pose = random_target_pose(rng, 0.5, np.radians(45), 0.03)
+        frame = render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8, supersample=8)
+        assert frame.inside.all()
+        points = detect_grid(frame.image, (5, 5))
+        # The correction needs only a pose estimate: solvePnP on the raw centroids, in
+        # whichever of the grid's rotations detect_grid returned (the template is
+        # symmetric, so every one gives the same correction).
+        ok, rvec, tvec = cv2.solvePnP(obj, points, CAM.K, CAM.dist_coeffs)
+        est = np.eye(4)
+        est[:3, :3], est[:3, 3] = cv2.Rodrigues(rvec)[0], tvec.ravel()
+        fixed = correct_centroids(points, CAM, GRID, est)
+        raw.append(_match(points, frame.centres, (5, 5)) - frame.centres)
+        corrected.append(_match(fixed, frame.centres, (5, 5)) - frame.centres)
+    rms = lambda e: float(np.sqrt(np.mean(np.sum(np.concatenate(e) ** 2, axis=1))))  # noqa: E731
+    assert rms(raw) <= 0.06
+    assert rms(corrected) <= 0.02
+    # The correction is needed: the raw error is mostly the bias it removes.
+    assert rms(raw) > 1.5 * rms(corrected)
+
+
+def test_never_a_wrongly_ordered_grid_over_1000_poses():
+    rng = np.random.default_rng(50)
+    found = wrong = 0
+    tilts = []
+    for _ in range(1000):
+        pose, crop, origin = _view(rng, CAM, GRID, np.radians(50))
+        frame = render(crop, GRID, pose, rng=rng, noise=2.0, blur=0.8, supersample=2)
+        try:
+            points = detect_grid(frame.image, (5, 5))
+        except GridNotFound:
+            continue
+        found += 1
+        tilts.append(tilt_of(pose))
+        if _match(points, frame.centres, (5, 5)) is None:
+            wrong += 1
+    assert wrong == 0
+    assert found >= 990
+    assert max(tilts) > np.radians(48)
+
+
+@pytest.mark.parametrize("shape", [(4, 6), (6, 4), (3, 7), (2, 2), (2, 5)])
+def test_rectangular_and_small_grids_come_in_row_order(shape):
+    rng = np.random.default_rng(sum(shape))
+    target = DotGrid(*shape, spacing=0.02, diameter=0.01)
+    for _ in range(40):
+        pose, crop, _ = _view(rng, CAM, target, np.radians(45))
+        frame = render(crop, target, pose, rng=rng, noise=2.0, blur=0.8, supersample=2)
+        points = detect_grid(frame.image, shape)
+        assert _match(points, frame.centres, shape) is not None
+
+
+def test_the_documented_first_spot_and_row_direction():
+    frame = render(CAM, GRID, target_pose(0.5, roll=0.2))
+    points = detect_grid(frame.image)
+    np.testing.assert_allclose(points, frame.centres, atol=0.1)  # no rotation needed
+    # Turned by a quarter turn the same rule picks the spot nearest the top-left.
+    turned = render(CAM, GRID, target_pose(0.5, roll=0.2 + np.pi / 2))
+    p = detect_grid(turned.image)
+    assert np.argmin(turned.centres.sum(axis=1)) == np.argmin(
+        np.linalg.norm(turned.centres - p[0], axis=1))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    rows=st.integers(2, 7), cols=st.integers(2, 7),
+    tilt=st.floats(0, 1.0), axis=st.floats(0, 6.3), roll=st.floats(0, 6.3),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_order_grid_recovers_any_projected_grid_from_shuffled_points(rows, cols, tilt, axis, roll, seed):
+    target = DotGrid(rows, cols, 0.02, 0.01)
+    truth = CAM.project_object(target.centres(), target_pose(0.6, tilt, axis, roll))
+    rng = np.random.default_rng(seed)
+    noisy = truth + rng.normal(0, 0.05, truth.shape)
+    perm = rng.permutation(len(truth))
+    order = order_grid(noisy[perm], (rows, cols))
+    assert _match(noisy[perm][order], truth, (rows, cols)) is not None
+
+
+def _hide(image, point, radius=14):
+    img = image.copy()
+    cv2.circle(img, tuple(int(round(c)) for c in point), radius, 220, -1)
+    return img
+
+
+def test_a_hidden_spot_gives_a_reason_with_the_count():
+    frame = render(CAM, GRID, target_pose(0.5, tilt=0.3))
+    with pytest.raises(GridNotFound, match="found 24 spots") as info:
+        detect_grid(_hide(frame.image, frame.centres[12]))
+    assert info.value.n_spots == 24 and info.value.expected == 25
+
+
+def test_a_wrong_shape_is_refused_not_forced():
+    frame = render(CAM, GRID, target_pose(0.5, tilt=0.3))
+    with pytest.raises(GridNotFound, match="do not form a 4x6 grid"):
+        detect_grid(frame.image, (4, 6))
+    with pytest.raises(GridNotFound, match="too few"):
+        detect_grid(frame.image, (6, 6))
+
+
+def test_extra_blobs_off_the_grid_are_ignored():
+    frame = render(CAM, GRID, target_pose(0.5, tilt=0.3))
+    img = frame.image.copy()
+    cv2.circle(img, (40, 40), 9, 30, -1)          # a spot far away
+    cv2.circle(img, (700, 500), 3, 30, -1)        # a speck
+    mid = (frame.centres[0] + frame.centres[6]) / 2  # in the middle of a cell
+    cv2.circle(img, tuple(int(round(c)) for c in mid), 4, 30, -1)
+    points = detect_grid(img)
+    assert _match(points, frame.centres, (5, 5)) is not None
+
+
+def test_an_extra_blob_on_a_grid_node_is_an_error_not_a_guess():
+    frame = render(CAM, GRID, target_pose(0.5))
+    img = _hide(frame.image, frame.centres[7])
+    # Two blobs share node 7 where one spot was.
+    for dx in (-6, 6):
+        cv2.circle(img, (int(frame.centres[7][0]) + dx, int(frame.centres[7][1])), 4, 30, -1)
+    with pytest.raises(GridNotFound, match="same grid node"):
+        detect_grid(img)
+
+
+def test_a_grid_partly_outside_the_image_is_not_found():
+    frame = render(CAM, GRID, target_pose(0.5, offset=(0.17, 0.0)))
+    assert not frame.inside.all()
+    with pytest.raises(GridNotFound, match="image border|too few"):
+        detect_grid(frame.image)
+
+
+def test_saturated_and_blank_images_say_so():
+    for value in (0, 255):
+        with pytest.raises(GridNotFound, match="no contrast"):
+            detect_grid(np.full((576, 768), value, np.uint8))
+
+
+def test_bad_shapes_and_images():
+    img = np.full((100, 100), 200, np.uint8)
+    with pytest.raises(ValueError, match="at least 2"):
+        detect_grid(img, (1, 5))
+    with pytest.raises(TypeError, match="integers"):
+        detect_grid(img, (2.5, 5))
+    with pytest.raises(ValueError, match="rows, cols"):
+        detect_grid(img, 5)
+    with pytest.raises(TypeError, match="uint8"):
+        detect_grid(img.astype(np.int32))
