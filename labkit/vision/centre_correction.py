@@ -2,12 +2,12 @@
 of its centre.
 
 Under perspective a circle that is not parallel to the image plane projects to an
-ellipse (to a slightly different oval with lens distortion) whose centroid lies off the
-image of the circle's centre, towards the part of the circle nearer the camera is
-*not* where it is: the nearer half is magnified more, so the centroid moves towards it
-[Heikkilä & Silvén, "A four-step camera calibration procedure with implicit image
-correction", CVPR 1997, §3]. The bias grows with the square of the spot's image size
-and with the tilt; it is systematic, so it biases a pose computed from centroids.
+ellipse (to a slightly different oval with lens distortion) whose centroid is not the
+image of the circle's centre: the half of the circle nearer the camera is magnified
+more, so the centroid moves towards it [Heikkilä & Silvén, "A four-step camera
+calibration procedure with implicit image correction", CVPR 1997]. The bias grows with
+the square of the spot's image size and with the tilt; it is systematic, so it biases a
+pose computed from centroids.
 
 Given an estimate of the pose, the bias is computed here exactly for the camera model:
 each spot's edge is projected (with distortion), and the centroid of the resulting

@@ -1,0 +1,128 @@
+"""The tracker: windows around predicted positions, losses, recoveries, identities."""
+
+import cv2
+import numpy as np
+import pytest
+
+from labkit.vision import (
+    Camera,
+    DotGrid,
+    GridTracker,
+    detect_grid,
+    grid_rotations,
+    projected_spot_centroids,
+    render,
+    target_pose,
+)
+
+CAM = Camera.pal()
+GRID = DotGrid()
+
+
+def _sequence(n, rng, start=(-0.04, -0.02), step=(0.002, 0.001), roll_step=0.01, tilt=0.35):
+    frames = []
+    for k in range(n):
+        pose = target_pose(0.5, tilt, 0.4, 0.2 + roll_step * k,
+                           (start[0] + step[0] * k, start[1] + step[1] * k))
+        frames.append(render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8))
+    return frames
+
+
+def _rotation(points, truth):
+    for i, rot in enumerate(grid_rotations((5, 5))):
+        if np.nanmax(np.abs(points - truth[rot])) < 1.0:
+            return i
+    return None
+
+
+@pytest.fixture(scope="module")
+def frames():
+    return _sequence(24, np.random.default_rng(7))
+
+
+def test_tracks_a_moving_grid_without_events_and_keeps_identities(frames):
+    tracker = GridTracker((5, 5))
+    rotations = set()
+    err_track, err_full = [], []
+    for k, frame in enumerate(frames):
+        update = tracker.update(frame.image)
+        assert update.complete
+        assert [e.kind for e in update.events] == (["acquired"] if k == 0 else [])
+        assert update.detected == (k == 0)
+        rot = _rotation(update.points, frame.centres)
+        rotations.add(rot)
+        # What an ideal centroid detector reads (the bias is not the tracker's to fix).
+        ideal = projected_spot_centroids(CAM, GRID, frame.pose)
+        err_track.append(update.points - ideal[grid_rotations((5, 5))[rot]])
+        full = detect_grid(frame.image)
+        err_full.append(full - ideal[grid_rotations((5, 5))[_rotation(full, frame.centres)]])
+    assert len(rotations) == 1 and None not in rotations
+    rms = lambda e: float(np.sqrt(np.mean(np.sum(np.concatenate(e) ** 2, axis=1))))  # noqa: E731
+    # Nearly as accurate as a full detection (its windows are a little wider, so a
+    # little noisier).
+    assert rms(err_track) < 0.03
+    assert rms(err_track) < 1.5 * rms(err_full)
+
+
+def test_a_hidden_spot_is_lost_then_recovered_with_its_identity(frames):
+    tracker = GridTracker((5, 5))
+    tracker.update(frames[0].image)
+    rot = _rotation(tracker.points, frames[0].centres)
+    k = 12  # the spot at grid index 12 of the tracker
+    truth_index = grid_rotations((5, 5))[rot][k]
+    for i, frame in enumerate(frames[1:12], start=1):
+        img = frame.image.copy()
+        hidden = 5 <= i < 9
+        if hidden:
+            cv2.circle(img, tuple(int(round(c)) for c in frame.centres[truth_index]), 14, 220, -1)
+        update = tracker.update(img)
+        kinds = [(e.kind, e.spot) for e in update.events]
+        if i == 5:
+            assert ("lost", k) in kinds
+            assert ("detection failed", -1) in kinds
+            lost = next(e for e in update.events if e.kind == "lost")
+            assert "holds" in lost.reason
+        if hidden:
+            assert not update.tracked[k] and np.isnan(update.points[k]).all()
+            assert update.tracked.sum() == 24
+        if i == 9:
+            assert ("recovered", k) in kinds
+        if not hidden:
+            assert update.complete
+            assert _rotation(update.points, frame.centres) == rot
+
+
+def test_spots_leaving_the_image_are_reported_lost():
+    rng = np.random.default_rng(3)
+    tracker = GridTracker((5, 5))
+    reasons = []
+    for k in range(30):
+        frame = render(CAM, GRID, target_pose(0.5, offset=(0.12 + 0.003 * k, 0.0)), rng=rng, noise=2.0)
+        update = tracker.update(frame.image)
+        reasons += [e.reason for e in update.events if e.kind == "lost"]
+        assert update.tracked[frame.inside].sum() >= frame.inside.sum() - 5
+    assert any("left the image" in r for r in reasons)
+
+
+def test_a_jump_beyond_the_windows_is_recovered_by_a_full_detection(frames):
+    tracker = GridTracker((5, 5))
+    tracker.update(frames[0].image)
+    update = tracker.update(frames[-1].image)  # about 30 px away
+    assert update.detected and update.complete
+    assert {e.kind for e in update.events} >= {"lost", "recovered"}
+
+
+def test_nothing_to_acquire_then_acquired():
+    tracker = GridTracker((5, 5))
+    update = tracker.update(np.full((576, 768), 220, np.uint8))
+    assert not update.tracked.any() and update.events[0].kind == "detection failed"
+    assert "no contrast" in update.events[0].reason
+    frame = render(CAM, GRID, target_pose(0.5))
+    assert tracker.update(frame.image).events[0].kind == "acquired"
+
+
+def test_bad_input():
+    with pytest.raises(TypeError, match="uint8"):
+        GridTracker().update(np.zeros((10, 10)))
+    with pytest.raises(ValueError, match="margin"):
+        GridTracker(margin=0)
