@@ -786,13 +786,28 @@ class SmithPredictor:
         self._hist.insert(0, y_hat)
         return u
 
+    #: Distance within which :meth:`to_tf` cancels a pole against a zero. The exact
+    #: algebra leaves one such pair at z = 1 whenever the model integrates (both
+    #: ``G_m``'s denominator and ``1 - z^-d`` vanish there); it comes out of the root
+    #: finder within ~1e-15, so this is far from cancelling anything real.
+    CANCEL_TOL = 1e-7
+
     def to_tf(self) -> control.TransferFunction:
-        """``C / (1 + C·G_m·(1 - z^-d))`` (linear part of the primary)."""
+        """``C / (1 + C·G_m·(1 - z^-d))`` (linear part of the primary).
+
+        With ``C = N_c/D_c`` and ``G_m = N_g/D_g``:
+        ``C_s = N_c D_g z^d / (D_c D_g z^d + N_c N_g (z^d - 1))``, with the pole-zero pair
+        at z = 1 of an integrating model cancelled (see :attr:`CANCEL_TOL`).
+        """
         C = self.primary.to_tf()
-        G = self.model
-        zd = control.tf([1], np.concatenate([[1.0], np.zeros(self.delay)]), self.dt)
-        Cs = control.feedback(C, G * (1 - zd))
-        return control.minreal(Cs, verbose=False)
+        Nc, Dc = (np.asarray(x, float) for x in (C.num[0][0], C.den[0][0]))
+        Ng, Dg = _num_den(self.model)
+        zd = np.concatenate([[1.0], np.zeros(self.delay)])
+        zd_minus_1 = zd.copy()
+        zd_minus_1[-1] -= 1.0
+        num = np.polymul(np.polymul(Nc, Dg), zd)
+        den = np.polyadd(np.polymul(np.polymul(Dc, Dg), zd), np.polymul(np.polymul(Nc, Ng), zd_minus_1))
+        return control.minreal(control.tf(num, den, self.dt), tol=self.CANCEL_TOL, verbose=False)
 
     def __repr__(self) -> str:
         return f"SmithPredictor(primary={self.primary!r}, delay={self.delay}, dt={self.dt})"
@@ -878,12 +893,18 @@ class PID:
         return min(max(v, self.u_min), self.u_max)
 
     def to_tf(self) -> control.TransferFunction:
-        """``Kp + Ki dt z/(z-1) + (Kd/(Tf+dt)) (z-1)/(z-α)`` (unsaturated)."""
+        """``Kp + Ki dt z/(z-1) + (Kd/(Tf+dt)) (z-1)/(z-α)`` (unsaturated).
+
+        Terms with a zero gain are left out rather than added as ``0/(z-1)``, which
+        would put a spurious pole at z = 1 into every loop built from it.
+        """
         dt = self.dt
-        Pt = control.tf([self.Kp], [1], dt)
-        It = control.tf([self.Ki * dt, 0], [1, -1], dt)
-        Dt = control.tf([self._beta, -self._beta], [1, -self._alpha], dt)
-        return control.minreal(Pt + It + Dt, verbose=False)
+        tf = control.tf([self.Kp], [1], dt)
+        if self.Ki != 0:
+            tf = tf + control.tf([self.Ki * dt, 0], [1, -1], dt)
+        if self.Kd != 0:
+            tf = tf + control.tf([self._beta, -self._beta], [1, -self._alpha], dt)
+        return tf
 
     def __repr__(self) -> str:
         return (

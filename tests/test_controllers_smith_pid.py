@@ -152,3 +152,16 @@ def test_tune_pid_with_only_kp_agrees_with_the_proportional_sweep():
 def test_tune_pid_refuses_a_grid_where_nothing_qualifies():
     with pytest.raises(ValueError, match="no PID"):
         C.tune_pid(models.design_plant(5), Kp=(0.1, 0.15))
+
+
+def test_transfer_functions_have_no_spurious_poles():
+    # a PD has one pole (the derivative filter's); a Smith predictor on the paper's
+    # integrating model has the integrator's z = 1 cancelled: C_s = K z(z-1)·z /
+    # (z(z-1)·z + K(4z+1)(z-1)) = K z^2 / (z^2 + 4K z + K)
+    pd = C.pid(Kp=0.2, Kd=0.01, dt=DT, Tf=0.02).to_tf()
+    assert len(control.poles(pd)) == 1
+    K = 0.12
+    s = C.smith_predictor(C.proportional(K), models.reduced_plant(5), 1).to_tf()
+    num, den = np.asarray(s.num[0][0]), np.asarray(s.den[0][0])
+    np.testing.assert_allclose(num / den[0], [K, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(den / den[0], [1, 4 * K, K], atol=1e-12)
