@@ -16,7 +16,9 @@ What is here
 ------------
 :class:`DifferenceEquation` (the general form of §3.3) and :func:`proportional`;
 :func:`sweep_proportional` and :func:`best_proportional_gain` (§4.2, K = 0.05);
-:func:`pole_placement` (eq. 2); :func:`smith_predictor`; :func:`pid`.
+:func:`pole_placement` (eq. 2); :func:`smith_predictor`; :func:`pid` and
+:func:`tune_pid`; :func:`closed_loop`, :func:`characteristic_polynomial` and
+:func:`ultimate_gain` to check a design.
 python-control has no polynomial pole placement, no Smith predictor and no PID object
 with anti-windup, so those are written here (the Diophantine solve lives in
 :mod:`labkit.polynomials`, the response metrics in :mod:`labkit.metrics`).
@@ -222,6 +224,10 @@ def proportional(K: float, dt: float = DEFAULT_DT) -> DifferenceEquation:
 
 def closed_loop(controller, plant) -> control.TransferFunction:
     """The reference-to-output loop ``C·P/(1 + C·P)`` (negative unit feedback).
+
+    With ``P = models.design_plant(n)`` this is the camera's response to the object,
+    ``x_c/x_o`` at the T2 instants: the object is seen through the same vision delay
+    as the camera, so the delay in ``P`` is also the delay from ``x_o`` to the error.
 
     Parameters
     ----------
