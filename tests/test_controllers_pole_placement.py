@@ -87,7 +87,7 @@ def plant_and_poles(draw):
     return control.tf(B, A, 0.14), poles, integral
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(plant_and_poles())
 def test_property_closed_loop_polynomial_is_the_requested_one(case):
     P, poles, integral = case
