@@ -19,6 +19,8 @@ either right or a :class:`GridNotFound` that says which test failed.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import cv2
 import numpy as np
 
@@ -74,11 +76,16 @@ def grid_rotations(shape) -> list[np.ndarray]:
         Index arrays ``p`` such that ``points[p]`` is the same grid, turned; the first
         is the identity. Four for a square grid, two otherwise.
     """
-    rows, cols = shape
+    return list(_rotations(*check_shape(shape)))
+
+
+@lru_cache(maxsize=64)
+def _rotations(rows: int, cols: int) -> tuple:
     k = np.arange(rows * cols).reshape(rows, cols)
-    if rows == cols:
-        return [np.rot90(k, i).ravel() for i in range(4)]
-    return [k.ravel(), k[::-1, ::-1].ravel()]
+    rots = [np.rot90(k, i).ravel() for i in range(4)] if rows == cols else [k.ravel(), k[::-1, ::-1].ravel()]
+    for r in rots:
+        r.flags.writeable = False
+    return tuple(rots)
 
 
 def _hull_corners(points: np.ndarray) -> np.ndarray | None:
@@ -88,12 +95,13 @@ def _hull_corners(points: np.ndarray) -> np.ndarray | None:
     if len(hull) < 4:
         return None
     p = points[hull]
+    nxt = np.append(np.arange(1, len(hull)), 0)
     # Shoelace sign with v pointing down: positive means clockwise on the screen.
-    area = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+    area = np.sum(p[:, 0] * p[nxt, 1] - p[nxt, 0] * p[:, 1])
     if area < 0:
         hull, p = hull[::-1], p[::-1]
-    e_in = p - np.roll(p, 1, axis=0)
-    e_out = np.roll(p, -1, axis=0) - p
+    e_out = p[nxt] - p
+    e_in = np.roll(e_out, 1, axis=0)
     turn = np.arctan2(e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0],
                       (e_in * e_out).sum(axis=1))
     four = np.sort(np.argsort(-turn)[:4])
@@ -175,31 +183,38 @@ def order_grid(points, shape) -> np.ndarray:
     return order[grid_rotations((rows, cols))[best]] if best else order
 
 
+@lru_cache(maxsize=64)
 def _lattice(rows: int, cols: int) -> np.ndarray:
     r, c = np.divmod(np.arange(rows * cols), cols)
-    return np.stack([c, r], axis=1).astype(np.float64)
+    out = np.stack([c, r], axis=1).astype(np.float64)
+    out.flags.writeable = False
+    return out
 
 
 def _homography_residual(src: np.ndarray, dst: np.ndarray) -> float:
     """Largest residual, in ``dst`` units, of the least-squares homography src → dst.
 
     The direct linear transform with ``h33 = 1`` on centred, scaled coordinates (Hartley
-    normalisation), solved by ``numpy.linalg.lstsq``; OpenCV's ``findHomography`` adds
-    an iterative refinement that costs a hundred times more and changes nothing here.
+    normalisation), solved through its normal equations (8×8); OpenCV's
+    ``findHomography`` adds an iterative refinement that costs a hundred times more and
+    changes nothing here.
     """
+    n = len(src)
     mu = src.mean(axis=0)
-    scale = np.sqrt(2) / np.mean(np.linalg.norm(src - mu, axis=1))
-    p = (src - mu) * scale
-    x, y = p[:, 0], p[:, 1]
-    u, v = dst[:, 0], dst[:, 1]
-    one, zero = np.ones_like(x), np.zeros_like(x)
-    A = np.concatenate([np.stack([x, y, one, zero, zero, zero, -u * x, -u * y], axis=1),
-                        np.stack([zero, zero, zero, x, y, one, -v * x, -v * y], axis=1)])
-    h, *_ = np.linalg.lstsq(A, np.concatenate([u, v]), rcond=None)
-    H = np.append(h, 1.0).reshape(3, 3)
-    q = np.column_stack([p, one]) @ H.T
-    q = q[:, :2] / q[:, 2:3]
-    return float(np.abs(q - dst).max())
+    p = src - mu
+    p *= np.sqrt(2) / np.sqrt((p * p).sum(axis=1)).mean()
+    A = np.zeros((2 * n, 8))
+    A[:n, 0:2] = p
+    A[:n, 2] = 1.0
+    A[n:, 3:5] = p
+    A[n:, 5] = 1.0
+    b = np.concatenate([dst[:, 0], dst[:, 1]])
+    A[:, 6:8] = -b[:, None] * np.concatenate([p, p])
+    h = np.linalg.solve(A.T @ A, A.T @ b)
+    num_u = p @ h[0:2] + h[2]
+    num_v = p @ h[3:5] + h[5]
+    den = p @ h[6:8] + 1.0
+    return float(max(np.abs(num_u / den - dst[:, 0]).max(), np.abs(num_v / den - dst[:, 1]).max()))
 
 
 def _prune(spots: Spots, need: int) -> Spots:

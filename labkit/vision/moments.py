@@ -146,7 +146,7 @@ PLATEAU = 0.95
 
 
 def clip_to_plateau(windows: np.ndarray, background, contrast, dark: bool = True) -> np.ndarray:
-    """Windows (shape (n, P), float32) with pixels beyond the spot's plateau clipped to it.
+    """Windows (shape (n, P), uint8) with pixels beyond the spot's plateau clipped to it.
 
     ``background`` and ``contrast`` (shape (n,), grey levels) come from a first
     measurement; the plateau is at ``background ∓ PLATEAU · contrast``.
@@ -155,7 +155,8 @@ def clip_to_plateau(windows: np.ndarray, background, contrast, dark: bool = True
     level = b - PLATEAU * c if dark else b + PLATEAU * c
     # No usable contrast (an empty window): clip nothing.
     level = np.clip(np.nan_to_num(level, nan=0.0 if dark else 255.0, posinf=255.0, neginf=0.0), 0.0, 255.0)
-    level = level.astype(np.float32)[:, None]
+    # Whole grey levels: the plateau's own noise is larger than the rounding.
+    level = np.rint(level).astype(windows.dtype)[:, None]
     return np.maximum(windows, level) if dark else np.minimum(windows, level)
 
 

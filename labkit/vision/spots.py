@@ -37,9 +37,10 @@ MIN_CONTRAST = 20.0
 #: Margin, px, between a spot's measured semi-major axis and the edge of the disc its
 #: moments are taken over: the blur's tail, 3σ for an optical blur of σ up to 1 px.
 DEFAULT_MARGIN = 3.0
-# Smaller discs tried inside a blob's first window, px: the coarse extent overshoots the
-# spot by up to the shrink factor plus its rounding to 4 px, at most about 8 px.
-_INNER_SPAN = 8
+# Smaller discs offered inside a blob's first window, px: the first window overshoots
+# the spot by the coarse extent's error (the shrink factor) and by the spread of sizes
+# across a grid seen in perspective.
+_INNER_SPAN = 10
 
 
 @dataclass(frozen=True)
@@ -188,12 +189,15 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
         m, semi, inside = _refine_crowded(image, m, semi, crowded, margin, dark)
         ok &= inside
     at_border += int(np.count_nonzero(~ok))
-    area_px, roundness = m.area, m.roundness
+    lam = np.maximum(m.axes, 0.0)
+    area_px = 4 * np.pi * np.sqrt(lam[:, 0] * lam[:, 1])
     with np.errstate(divide="ignore", invalid="ignore"):
+        roundness = np.sqrt(lam[:, 1] / lam[:, 0])
         contrast = m.mass / area_px
     good = ok & (m.mass > 0) & (area_px >= min_area) & (area_px <= max_area) & (roundness >= min_roundness)
-    return Spots(m.centroids[good], area_px[good], roundness[good], contrast[good], semi[good],
-                 m.angle[good], crowded[good], at_border, float(hi - lo), float(threshold))
+    spots = Spots(m.centroids, area_px, roundness, contrast, semi, m.angle, crowded, at_border,
+                  float(hi - lo), float(threshold))
+    return spots if good.all() else spots.take(good)
 
 
 def _measure(image, centre, extent, room, f, margin, dark):
@@ -203,37 +207,44 @@ def _measure(image, centre, extent, room, f, margin, dark):
     height, width = image.shape
     n = len(centre)
     ic = np.rint(centre).astype(np.intp)
-    # Outer radii come in steps of 4 px so that a grid's spots share a product or two.
     border = np.minimum(np.minimum(ic[:, 0], width - 1 - ic[:, 0]), np.minimum(ic[:, 1], height - 1 - ic[:, 1]))
-    outer = np.minimum(4 * np.ceil((extent + f + margin) / 4), np.minimum(room, border) - RING).astype(int)
+    # One outer radius for all (the largest any blob needs), so that a grid's spots
+    # share one read of the image; only blobs short of room get a smaller one.
+    outer = np.minimum(int(np.ceil(extent.max() + f + margin)), np.minimum(room, border) - RING).astype(int)
     ok = outer >= 2
     S = np.zeros((n, 9))
     semi = extent.copy()
     crowded = np.zeros(n, dtype=bool)
     for R in np.unique(outer[ok]):
-        sel = np.flatnonzero(ok & (outer == R))
-        radii = tuple(range(max(2, int(R) - _INNER_SPAN), int(R) + 1))
-        k = len(radii)
-        blocks = nested_moment_matrix(int(R), radii, dark)
-        W = gather(image, ic[sel], int(R)).astype(np.float32)
-        first_sums = W @ blocks[-1]
-        first = moments_from_sums(first_sums, ic[sel])
-        off = np.abs(first.centroids - ic[sel]).max(axis=1)
-        a = 2 * np.sqrt(np.maximum(first.axes[:, 0], 0.0))
-        need = np.ceil(a + margin + off)
-        pick = np.clip(need - radii[0], 0, k - 1).astype(int)
+        R = int(R)
+        sel = np.flatnonzero(ok & (outer == R)) if len(ok) else ok
+        radii = tuple(range(max(2, R - _INNER_SPAN), R + 1))
+        blocks = nested_moment_matrix(R, radii, dark)
+        W = gather(image, ic[sel], R)
+        # First look, over the whole window: the spot's offset, size and depth.
+        S1 = (W @ blocks[-1]).astype(np.float64)
+        m0 = S1[:, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
-            contrast = first.mass / first.area
-        W = clip_to_plateau(W, first_sums[:, 6], contrast, dark)
+            d = S1[:, 1:3] / m0[:, None]
+            uu = S1[:, 3] / m0 - d[:, 0] ** 2
+            vv = S1[:, 4] / m0 - d[:, 1] ** 2
+            uv = S1[:, 5] / m0 - d[:, 0] * d[:, 1]
+            half = np.sqrt(((uu - vv) / 2) ** 2 + uv**2)
+            a = 2 * np.sqrt(np.maximum((uu + vv) / 2 + half, 0.0))
+            contrast = m0 / (4 * np.pi * np.sqrt(np.maximum(uu * vv - uv**2, 0.0)))
+        need = np.ceil(a + margin + np.abs(d).max(axis=1))
+        pick = np.clip(np.nan_to_num(need, nan=R) - radii[0], 0, len(radii) - 1).astype(int)
+        W = clip_to_plateau(W, S1[:, 6], contrast, dark)
         for p in np.unique(pick):
             rows = pick == p
             S[sel[rows]] = W[rows] @ blocks[p]
         semi[sel] = a
-        # The disc could not grow as far as the spot needs: neighbours (or a coarse
-        # extent that fell short) limited the window.
+        # The disc could not grow as far as the spot needs: neighbours, the image
+        # border (or a coarse extent that fell short) limited the window.
         crowded[sel] = need > R
     m = moments_from_sums(S, ic)
-    return m, np.where(crowded, semi, 2 * np.sqrt(np.maximum(m.axes[:, 0], 0.0))), crowded & ok, ok
+    semi = np.where(crowded, semi, 2 * np.sqrt(np.maximum(m.axes[:, 0], 0.0)))
+    return m, semi, crowded & ok, ok
 
 
 def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds: int = 3):

@@ -144,6 +144,9 @@ class GridTracker:
         self._crowded = np.zeros(n, dtype=bool)
         self._r0 = 0
         self._one_radius = False
+        self._fast = False
+        self._all = np.ones(n, dtype=bool)
+        self._all.flags.writeable = False
         self._round = np.ones(n)
         self._angle = np.zeros(n)
 
@@ -179,6 +182,10 @@ class GridTracker:
         self._radius = self._disc_radii(pts, self._semi)
         self._r0 = int(self._radius[0])
         self._one_radius = bool((self._radius == self._r0).all())
+        self._fast = self._one_radius and not self._crowded.any()
+        self._h = self._r0 + RING
+        self._matrix = moment_matrix(self._r0, self._dark)
+        self._far = float(np.min(self._radius - self._semi) - DEFAULT_MARGIN)
         if not self._acquired:
             events.append(TrackEvent("acquired", -1, self._frame))
         else:
@@ -211,6 +218,10 @@ class GridTracker:
         """
         image = check_image(image)
         self._frame += 1
+        if self._fast:
+            update = self._fast_update(image)
+            if update is not None:
+                return update
         events: list[TrackEvent] = []
         if not self._acquired:
             detected = self._detect(image, events)
@@ -243,6 +254,7 @@ class GridTracker:
             self._pts = cen
             self._mass += _MASS_RATE * (mass - self._mass)
         self._tracked = good
+        self._fast = self._one_radius and not self._crowded.any() and bool(good.all())
         detected = False
         if not good.all():
             detected = self._detect(image, events)
@@ -252,6 +264,23 @@ class GridTracker:
                 self._pts[lost] = self._from_homography(lost)
                 self._vel[lost] = 0.0
         return self._answer(events, detected)
+
+    def _fast_update(self, image):
+        """The usual frame: every spot tracked, one window size, nothing odd. Returns
+        None (having changed nothing) when anything is odd, for the general path."""
+        pred = self._pts + self._vel if self.predict else self._pts
+        ic = np.rint(pred).astype(np.intp)
+        height, width = image.shape
+        if ic.min() < self._h or ic[:, 0].max() >= width - self._h or ic[:, 1].max() >= height - self._h:
+            return None
+        cen, mass = centroids_from_sums(gather(image, ic, self._r0) @ self._matrix, ic)
+        ratio = mass / self._mass
+        if not (np.abs(cen - ic).max() <= self._far and MASS_RANGE[0] < ratio.min() and ratio.max() < MASS_RANGE[1]):
+            return None
+        self._vel = cen - self._pts
+        self._pts = cen
+        self._mass += _MASS_RATE * (mass - self._mass)
+        return TrackUpdate(self._frame, cen.copy(), self._all, (), False)
 
     def _measure(self, image, centres, which=None):
         n = len(centres)
