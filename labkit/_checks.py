@@ -6,6 +6,11 @@ import math
 from numbers import Real
 
 
+def is_number(value) -> bool:
+    """Whether ``value`` is a real number (numpy scalars included, bools excluded)."""
+    return isinstance(value, Real) and not isinstance(value, bool)
+
+
 def number(name: str, value, *, minimum: float | None = None, strict: bool = False,
            unit: str = "", allow_none: bool = False) -> float | None:
     """Return ``value`` as a finite float, or raise.
@@ -17,11 +22,17 @@ def number(name: str, value, *, minimum: float | None = None, strict: bool = Fal
     value : object
         What the caller passed.
     minimum : float, optional
-        Lower bound; with ``strict`` the value must exceed it.
+        Lower bound.
+    strict : bool
+        The value must exceed ``minimum`` (not equal it).
     unit : str
         Unit named in the message (e.g. ``"s"``).
     allow_none : bool
         Let ``None`` through (meaning "not set").
+
+    Returns
+    -------
+    float or None
 
     Raises
     ------
@@ -32,7 +43,7 @@ def number(name: str, value, *, minimum: float | None = None, strict: bool = Fal
     """
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, Real):
+    if not is_number(value):
         raise TypeError(f"{name} must be a number{' of ' + unit if unit else ''}, got {value!r}")
     v = float(value)
     suffix = f" {unit}" if unit else ""

@@ -15,7 +15,7 @@ DEFAULT_SEED = 1999
 _NUMPY_PRINT = dict(precision=4, suppress=True, linewidth=100)
 
 
-def notebook_setup(seed: int | None = DEFAULT_SEED) -> np.random.Generator:
+def notebook_setup(seed: int = DEFAULT_SEED) -> np.random.Generator:
     """Prepare a notebook: plot style, numpy printing, and a seeded random generator.
 
     Parameters

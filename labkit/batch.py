@@ -12,19 +12,19 @@ Used for stability and performance maps: gains × lens-gain error × delay × n.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from labkit import params
-from labkit._checks import number
+from labkit._checks import is_number, number
 from labkit.models import AlterLowLevel, check_n
 from labkit.motion import as_motion
-from labkit.sim import lifted
 
-__all__ = ["BatchGroup", "BatchResult", "controller_coefficients", "simulate_batch"]
+__all__ = ["BatchGroup", "BatchResult", "CameraTrace", "Coefficients", "controller_coefficients", "simulate_batch"]
 
 
-def controller_coefficients(controllers, size: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def controller_coefficients(controllers, size: int | None = None) -> Coefficients:
     """Difference-equation coefficients of a batch of linear controllers.
 
     Parameters
@@ -37,22 +37,23 @@ def controller_coefficients(controllers, size: int | None = None) -> tuple[np.nd
 
     Returns
     -------
-    b : ndarray, shape (B, nb)
-        ``[b0, b1, …]`` per set (zero-padded).
-    a : ndarray, shape (B, na)
-        ``[a1, a2, …]`` per set, the paper's sign: ``u_k = Σ a_i u_{k-i} + Σ b_i e_{k-i}``.
+    Coefficients
+        ``(b, a)``, one row per set.
     """
-    if isinstance(controllers, (int, float, np.ndarray, np.floating, np.integer)) or (
-        isinstance(controllers, (list, tuple)) and all(isinstance(c, (int, float, np.floating, np.integer)) for c in controllers)
+    if is_number(controllers) or isinstance(controllers, np.ndarray) or (
+        isinstance(controllers, (list, tuple)) and all(is_number(c) for c in controllers)
     ):
-        gains = np.atleast_1d(np.asarray(controllers, dtype=float))
+        raw = np.atleast_1d(np.asarray(controllers))
+        if raw.size and (raw.dtype == bool or not np.issubdtype(raw.dtype, np.number)):
+            raise TypeError(f"gains must be numbers, got {raw.dtype} values")
+        gains = raw.astype(float)
         if gains.ndim != 1:
             raise ValueError(f"gains must be 1-D, got shape {gains.shape}")
         if size is not None and gains.size == 1:
             gains = np.full(size, gains[0])
         if not np.all(np.isfinite(gains)):
             raise ValueError("gains must be finite")
-        return gains[:, None], np.zeros((gains.size, 0))
+        return Coefficients(gains[:, None], np.zeros((gains.size, 0)))
     if not isinstance(controllers, (list, tuple)):
         controllers = [controllers]
     rows_b, rows_a = [], []
@@ -90,7 +91,37 @@ def controller_coefficients(controllers, size: int | None = None) -> tuple[np.nd
         b, a = np.repeat(b, size, 0), np.repeat(a, size, 0)
     if not (np.all(np.isfinite(b)) and np.all(np.isfinite(a))):
         raise ValueError("controller coefficients must be finite")
-    return b, a
+    return Coefficients(b, a)
+
+
+class Coefficients(NamedTuple):
+    """Difference-equation coefficients of a batch of controllers (§3.3).
+
+    Attributes
+    ----------
+    b : ndarray, shape (B, nb)
+        ``[b0, b1, …]`` per set (zero-padded).
+    a : ndarray, shape (B, na)
+        ``[a1, a2, …]`` per set, the paper's sign: ``u_k = Σ a_i u_{k-i} + Σ b_i e_{k-i}``.
+    """
+
+    b: np.ndarray
+    a: np.ndarray
+
+
+class CameraTrace(NamedTuple):
+    """One set's camera position at its T2 instants.
+
+    Attributes
+    ----------
+    t2 : ndarray, shape (J,)
+        T2 instants in s.
+    x_c2 : ndarray, shape (J,)
+        Camera position in m.
+    """
+
+    t2: np.ndarray
+    x_c2: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -137,6 +168,8 @@ class BatchResult:
         The signals, by group.
     b, a : ndarray, shape (B, nb) and (B, na)
         The controllers' difference-equation coefficients.
+    low_level : AlterLowLevel
+        T1 and the arm's time constants of the run (each group has its own delay).
     diverged : ndarray of bool, shape (B,)
         Sets whose camera position left ``divergence_bound`` or overflowed: an
         unstable loop (their signals are what the model gives, growing without bound).
@@ -153,7 +186,7 @@ class BatchResult:
     b: np.ndarray
     a: np.ndarray
     diverged: np.ndarray
-    T1: float = params.T1
+    low_level: AlterLowLevel = AlterLowLevel()
     source: str = "simulation"
 
     def spectral_radius(self) -> np.ndarray:
@@ -168,7 +201,8 @@ class BatchResult:
 
         out = np.empty(self.size)
         for g in self.groups:
-            G = reduced_plant(g.n, exact=True, low_level=AlterLowLevel(T1=self.T1, delay=g.delay))
+            ll = self.low_level
+            G = reduced_plant(g.n, exact=True, low_level=AlterLowLevel(T1=ll.T1, delay=g.delay, tau1=ll.tau1, tau2=ll.tau2))
             num_p = np.asarray(G.num[0][0], float)
             den_p = np.concatenate([np.asarray(G.den[0][0], float), [0.0]])  # × z: vision delay
             b, a = self.b[g.index], self.a[g.index]
@@ -192,12 +226,12 @@ class BatchResult:
         """Whether each set's linear closed loop is stable (spectral radius < 1), shape (B,)."""
         return self.spectral_radius() < 1.0
 
-    def camera(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(t2, x_c2)`` of parameter set ``i``."""
+    def camera(self, i: int) -> "CameraTrace":
+        """The T2 samples of parameter set ``i``: a :class:`CameraTrace` ``(t2, x_c2)``."""
         for g in self.groups:
             hit = np.nonzero(g.index == i)[0]
             if hit.size:
-                return g.t2, g.x_c2[hit[0]]
+                return CameraTrace(g.t2, g.x_c2[hit[0]])
         raise IndexError(f"parameter set {i} is not in this batch of {self.size}")
 
     def final_error(self, reference: float) -> np.ndarray:
@@ -218,10 +252,24 @@ def _max_root_modulus(polys: np.ndarray) -> np.ndarray:
     return np.max(np.abs(np.linalg.eigvals(C)), axis=1)
 
 
-def _broadcast(name, value, size, cast=float):
+def _integers(name, value) -> np.ndarray:
     arr = np.atleast_1d(np.asarray(value))
-    if arr.ndim != 1 or (arr.size != 1 and size is not None and arr.size != size):
-        raise ValueError(f"{name} must be a scalar or have one value per parameter set ({size}), got shape {arr.shape}")
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be a scalar or a 1-D array, got shape {arr.shape}")
+    if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
+        raise TypeError(f"{name} must hold integers, got {arr.dtype} values such as {arr.flat[0]!r}")
+    return arr
+
+
+def _reals(name, value, positive: bool) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value))
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be a scalar or a 1-D array, got shape {arr.shape}")
+    if arr.dtype == bool or not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise TypeError(f"{name} must hold numbers, got {arr.dtype} values such as {arr.flat[0]!r}")
+    arr = arr.astype(float)
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0 if positive else arr < 0):
+        raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'} for every set")
     return arr
 
 
@@ -232,7 +280,7 @@ def simulate_batch(
     ticks: int = 1000,
     *,
     lens_gain_ratio=1.0,
-    delay=params.ALTER_DELAY,
+    delay=None,
     desired: float = 0.0,
     speed_limit: float | None = None,
     low_level: AlterLowLevel | None = None,
@@ -253,14 +301,15 @@ def simulate_batch(
         T1 ticks to simulate (each set covers at least this many, in whole T2 periods).
     lens_gain_ratio : float or array_like, shape (B,)
         ``K_l/K̂_l`` of each set, > 0.
-    delay : float or array_like, shape (B,)
-        Transport delay of each set in s (default 37.5 ms, §3.1).
+    delay : float or array_like, shape (B,), optional
+        Transport delay of each set in s (default: that of ``low_level``, 37.5 ms,
+        §3.1).
     desired : float
         Desired relative position ``ĉx_o^d`` in m.
     speed_limit : float, optional
         Software speed limit in m/s, shared.
     low_level : AlterLowLevel, optional
-        T1 and the arm's time constants (its delay is replaced by ``delay``).
+        T1, the arm's time constants and the default delay.
     divergence_bound : float
         ``|x_c|`` in m beyond which a set is reported diverged.
 
@@ -268,56 +317,59 @@ def simulate_batch(
     -------
     BatchResult
     """
-    base = low_level or AlterLowLevel()
+    if low_level is None:
+        base = AlterLowLevel()
+    elif isinstance(low_level, AlterLowLevel):
+        base = low_level
+    else:
+        raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
     b, a = controller_coefficients(controllers)
-    sizes = {len(b)}
-    n_arr = _broadcast("n", n, None)
-    r_arr = _broadcast("lens_gain_ratio", lens_gain_ratio, None).astype(float)
-    d_arr = _broadcast("delay", delay, None).astype(float)
-    sizes |= {x.size for x in (n_arr, r_arr, d_arr)}
-    sizes.discard(1)
+    if b.shape[0] == 0:
+        raise ValueError("the batch is empty: give at least one gain or controller")
+    n_arr = _integers("n", n)
+    r_arr = _reals("lens_gain_ratio K_l/K̂_l", lens_gain_ratio, positive=True)
+    d_arr = _reals("delay", base.delay if delay is None else delay, positive=False)
+    sizes = {x.size for x in (b[:, 0], n_arr, r_arr, d_arr)} - {1}
     if len(sizes) > 1:
         raise ValueError(f"parameter arrays have inconsistent lengths {sorted(sizes)}")
     B = sizes.pop() if sizes else 1
     if b.shape[0] == 1 and B > 1:
         b, a = np.repeat(b, B, 0), np.repeat(a, B, 0)
-    n_arr = np.broadcast_to(n_arr, (B,)).copy()
+    for v in np.unique(n_arr):
+        check_n(int(v))
+    n_arr = np.broadcast_to(n_arr, (B,)).astype(int)
     r_arr = np.broadcast_to(r_arr, (B,)).copy()
     d_arr = np.broadcast_to(d_arr, (B,)).copy()
-    for v in np.unique(n_arr):
-        check_n(int(v) if float(v).is_integer() else v)
-    n_arr = n_arr.astype(int)
-    if not np.all(np.isfinite(r_arr)) or np.any(r_arr <= 0):
-        raise ValueError("lens_gain_ratio K_l/K̂_l must be finite and > 0 for every set")
-    if not np.all(np.isfinite(d_arr)) or np.any(d_arr < 0):
-        raise ValueError("delay must be finite and >= 0 s for every set")
     if isinstance(ticks, bool) or not isinstance(ticks, (int, np.integer)) or ticks < 1:
         raise ValueError(f"ticks must be a positive integer, got {ticks!r}")
     v_max = number("speed_limit", speed_limit, minimum=0.0, strict=True, unit="m/s", allow_none=True)
     u_max = None if v_max is None else v_max * base.T1
     desired = number("desired relative position", desired, unit="m")
+    bound = number("divergence_bound", divergence_bound, minimum=0.0, strict=True, unit="m")
     motion = as_motion(x_o)
 
     groups = []
     diverged = np.zeros(B, dtype=bool)
-    keys = np.unique(np.stack([n_arr.astype(float), d_arr]), axis=1).T
+    if np.all(n_arr == n_arr[0]) and np.all(d_arr == d_arr[0]):
+        keys = [(int(n_arr[0]), float(d_arr[0]))]  # one group: skip the costly unique
+    else:
+        keys = [(int(k), float(d)) for k, d in np.unique(np.stack([n_arr.astype(float), d_arr]), axis=1).T]
     for n_g, d_g in keys:
-        n_g = int(n_g)
         idx = np.nonzero((n_arr == n_g) & (d_arr == d_g))[0]
-        ll = AlterLowLevel(T1=base.T1, delay=float(d_g), tau1=base.tau1, tau2=base.tau2)
-        lift = lifted(ll, n_g)
+        ll = AlterLowLevel(T1=base.T1, delay=d_g, tau1=base.tau1, tau2=base.tau2)
+        lift = ll.lifted(n_g)
         J = -(-ticks // n_g)
         t2 = np.arange(J) * n_g * base.T1
         xo = motion(t2)
         if not np.all(np.isfinite(xo)):
             raise ValueError("object motion is not finite at some T2 instant")
         g_b, g_a, ratio = b[idx], a[idx], r_arr[idx]
-        x_c2, cmd2, div = _run_group(lift, g_b, g_a, ratio, xo, desired, u_max, divergence_bound)
+        x_c2, cmd2, div = _run_group(lift, g_b, g_a, ratio, xo, desired, u_max, bound)
         diverged[idx] = div
         groups.append(BatchGroup(index=idx, n=n_g, delay=float(d_g), t2=t2, x_c2=x_c2, command2=cmd2))
     return BatchResult(
         size=B, ticks=int(ticks), n=n_arr, delay=d_arr, lens_gain_ratio=r_arr,
-        groups=groups, b=b, a=a, diverged=diverged, T1=base.T1,
+        groups=groups, b=b, a=a, diverged=diverged, low_level=base,
     )
 
 

@@ -8,7 +8,7 @@ params
     Print the paper's constants with units and sources.
 bench [NAME ...]
     Run the speed benchmarks (all, or the named ones) and print ratios against the
-    reference libraries measured in the same run.
+    reference libraries measured in the same run; exits 1 when a target is not met.
 reproduce [--json] [--figures DIR]
     Print the paper's controller results (§4) as the code reproduces them, paper values
     beside ours; ``--json`` prints the same as JSON, ``--figures DIR`` also writes
@@ -42,6 +42,10 @@ def _cmd_bench(args) -> int:
         return 2
     if not results:
         print("no benchmarks registered")
+    missed = [m.name for m in results if m.met is False]
+    if missed:
+        print(f"{len(missed)} target(s) not met: {'; '.join(missed)}")
+        return 1
     return 0
 
 

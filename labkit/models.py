@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
+from typing import NamedTuple
 from numbers import Integral
 
 import control
@@ -47,6 +48,8 @@ from labkit._checks import number
 __all__ = [
     "G_arm",
     "AlterLowLevel",
+    "ArmStep",
+    "Lifted",
     "check_n",
     "reduced_plant",
     "paper_reduced_plant",
@@ -56,6 +59,15 @@ __all__ = [
 
 def check_n(n) -> int:
     """Validate the rate ratio ``n = T2/T1`` (an integer in 3…9, §3.2) and return it.
+
+    Parameters
+    ----------
+    n : int
+        The ratio to check (numpy integers are accepted).
+
+    Returns
+    -------
+    int
 
     Raises
     ------
@@ -93,6 +105,48 @@ def G_arm(tau1: float = params.TAU1, tau2: float = params.TAU2) -> control.Trans
     tau1 = _check_time("tau1", tau1)
     tau2 = _check_time("tau2", tau2)
     return control.tf([1.0], [tau1 * tau2, tau1 + tau2, 1.0])
+
+
+class ArmStep(NamedTuple):
+    """Exact arm propagation over a duration with the destination held (:meth:`AlterLowLevel.arm_step`).
+
+    Attributes
+    ----------
+    Phi : ndarray, shape (2, 2) or (k, 2, 2)
+        ``exp(A tau)``: how the arm state carries over.
+    Gamma : ndarray, shape (2,) or (k, 2)
+        ``∫_0^tau exp(A s) ds · B``: the response to a held unit destination.
+    """
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+
+
+class Lifted(NamedTuple):
+    """The low level's exact maps over one T2 period with the increment held (lifting).
+
+    Attributes
+    ----------
+    A2 : ndarray, shape (N, N)
+        State map over a whole period, ``A^n``.
+    B2 : ndarray, shape (N,)
+        Input map over a whole period, ``(A^{n-1} + … + A + I) B``.
+    L : ndarray, shape (n, N, N)
+        ``A^i`` for the ticks ``i = 0 … n-1`` inside the period.
+    M : ndarray, shape (n, N)
+        ``(A^{i-1} + … + I) B`` for the same ticks (zero for ``i = 0``).
+    """
+
+    A2: np.ndarray
+    B2: np.ndarray
+    L: np.ndarray
+    M: np.ndarray
+
+
+def _read_only(*arrays):
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
 
 @dataclass(frozen=True)
@@ -155,9 +209,7 @@ class AlterLowLevel:
         """Continuous arm input vector (2,) for the destination ``r`` in m."""
         return np.array([0.0, 1.0 / (self.tau1 * self.tau2)])
 
-    C_arm = np.array([1.0, 0.0])
-
-    def arm_step(self, tau) -> tuple[np.ndarray, np.ndarray]:
+    def arm_step(self, tau) -> ArmStep:
         """Exact arm propagation over ``tau`` seconds with the destination held.
 
         Parameters
@@ -167,10 +219,8 @@ class AlterLowLevel:
 
         Returns
         -------
-        Phi : ndarray, shape (2, 2) or (k, 2, 2)
-            ``exp(A tau)``.
-        Gamma : ndarray, shape (2,) or (k, 2)
-            ``∫_0^tau exp(A s) ds · B``: the response to a held unit destination.
+        ArmStep
+            ``(Phi, Gamma)``, one per duration when ``tau`` is an array.
         """
         taus = np.atleast_1d(np.asarray(tau, dtype=float))
         if np.any(taus < 0) or not np.all(np.isfinite(taus)):
@@ -181,8 +231,8 @@ class AlterLowLevel:
         E = np.array([expm(M * t) for t in taus])
         Phi, Gamma = E[:, :2, :2], E[:, :2, 2]
         if np.ndim(tau) == 0:
-            return Phi[0], Gamma[0]
-        return Phi, Gamma
+            return ArmStep(Phi[0], Gamma[0])
+        return ArmStep(Phi, Gamma)
 
     # --- the discrete model at T1 -------------------------------------------------------
     @cached_property
@@ -211,32 +261,77 @@ class AlterLowLevel:
             A[i, i - 1] = 1.0
         C = np.zeros(N)
         C[0] = 1.0
-        return A, B, C, np.zeros(1)
+        return _read_only(A, B, C, np.zeros(1))
 
     def discrete(self) -> control.StateSpace:
-        """The low level at T1 as a python-control state-space system (``dt = T1``).
+        """The low level at T1 as a python-control state-space system.
 
-        Input: the increment ``u_k`` from the visual level, in m per tick. Output: the
-        camera (arm) position at the tick, in m.
+        Returns
+        -------
+        control.StateSpace
+            ``dt = T1``. Input: the increment ``u_k`` from the visual level, in m per
+            tick. Output: the camera (arm) position at the tick, in m.
         """
         A, B, C, D = self.matrices
         return control.ss(A, B.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), dt=self.T1)
 
     def tf(self) -> control.TransferFunction:
-        """The low level at T1 as a transfer function (round-off-sized terms removed)."""
+        """The low level at T1 as a transfer function.
+
+        Returns
+        -------
+        control.TransferFunction
+            ``dt = T1``, from the increment (m/tick) to the camera position (m), with
+            the terms below the :func:`_trim_tf` threshold removed.
+        """
         return _trim_tf(control.ss2tf(self.discrete()))
+
+    def lifted(self, n: int) -> Lifted:
+        """Exact maps over one ``T2 = n·T1`` period with the increment held for ``n`` ticks.
+
+        Parameters
+        ----------
+        n : int
+            ``T2/T1``, 3…9.
+
+        Returns
+        -------
+        Lifted
+            Cached per ``(low level, n)``; the arrays are read-only.
+        """
+        return _lifted(self, check_n(n))
 
     def resampled(self, n: int) -> control.StateSpace:
         """The low level seen at ``T2 = n·T1`` with the increment held for ``n`` ticks.
 
-        This is the exact single-rate equivalent (lifting): ``A2 = A^n``,
-        ``B2 = (A^{n-1} + … + A + I) B``.
+        Parameters
+        ----------
+        n : int
+            ``T2/T1``, 3…9.
+
+        Returns
+        -------
+        control.StateSpace
+            The exact single-rate equivalent (lifting): ``A2 = A^n``,
+            ``B2 = (A^{n-1} + … + A + I) B``, ``dt = n·T1``.
         """
-        n = check_n(n)
-        A, B, C, D = self.matrices
-        A2 = np.linalg.matrix_power(A, n)
-        B2 = sum(np.linalg.matrix_power(A, i) for i in range(n)) @ B
-        return control.ss(A2, B2.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), dt=n * self.T1)
+        lift = self.lifted(n)
+        _, _, C, D = self.matrices
+        return control.ss(lift.A2, lift.B2.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), dt=n * self.T1)
+
+
+@lru_cache(maxsize=128)
+def _lifted(low_level: AlterLowLevel, n: int) -> Lifted:
+    A, B, _, _ = low_level.matrices
+    N = A.shape[0]
+    L = np.empty((n, N, N))
+    M = np.empty((n, N))
+    L[0] = np.eye(N)
+    M[0] = 0.0
+    for i in range(1, n):
+        L[i] = A @ L[i - 1]
+        M[i] = A @ M[i - 1] + B
+    return Lifted(*_read_only(A @ L[n - 1], A @ M[n - 1] + B, L, M))
 
 
 def _z_tf(num, den, dt) -> control.TransferFunction:
@@ -244,20 +339,32 @@ def _z_tf(num, den, dt) -> control.TransferFunction:
 
 
 def paper_reduced_plant(n: int = params.N_EXPERIMENT) -> control.TransferFunction:
-    """The paper's rounded reduced model ``((n-1)z + 1)/(z(z-1))`` at ``T2 = n·T1`` (§4.1).
+    """The paper's rounded reduced model at ``T2 = n·T1`` (§4.1).
 
-    For ``n = 5`` this is ``(4z+1)/(z(z-1))``.
+    Parameters
+    ----------
+    n : int
+        ``T2/T1``, 3…9.
+
+    Returns
+    -------
+    control.TransferFunction
+        ``((n-1)z + 1)/(z(z-1))``, ``dt = n·T1``; for ``n = 5`` the paper's
+        ``(4z+1)/(z(z-1))``.
     """
     n = check_n(n)
     return _z_tf([n - 1, 1], [1, -1, 0], n * params.T1)
 
 
 def _trim_tf(sys: control.TransferFunction, tol: float = 1e-13) -> control.TransferFunction:
-    """Drop numerically-zero leading numerator terms and common powers of z.
+    """Drop coefficients below ``tol`` (relative to the largest) and common powers of z.
 
-    The lifted model's polynomials come out of ``ss2tf`` with round-off-sized leading
-    coefficients and common ``z`` factors (poles at the origin cancelled by zeros at the
-    origin); removing exactly those leaves the same input-output map.
+    ``ss2tf`` leaves round-off-sized leading coefficients (about 1e-16) and common ``z``
+    factors (poles at the origin cancelled by zeros at the origin). The one rule, for
+    every ``n``: a coefficient below 1e-13 of the largest is set to zero. That also
+    drops an arm mode once ``exp(-T2/τ2) < 1e-13`` (from ``n = 6`` on: ``exp(-168/5)``
+    is 2.5e-15), whose whole contribution to any output is below that fraction; for
+    ``n = 3…5`` the arm pole (5.1e-8, 1.9e-10, 6.9e-13) is kept.
     """
     num = np.asarray(sys.num[0][0], float)
     den = np.asarray(sys.den[0][0], float)
@@ -300,6 +407,10 @@ def reduced_plant(
         camera position at the T2 instants (m). ``dt = n·T1``.
     """
     n = check_n(n)
+    if not isinstance(exact, bool):
+        raise TypeError(f"exact must be True or False, got {exact!r}")
+    if low_level is not None and not isinstance(low_level, AlterLowLevel):
+        raise TypeError(f"low_level must be an AlterLowLevel, got {type(low_level).__name__}")
     if not exact:
         if low_level is not None:
             raise ValueError("low_level is used only with exact=True; the paper's form is fixed")
@@ -335,13 +446,19 @@ def design_plant(
     Returns
     -------
     control.TransferFunction
-        From the controller output (m/tick) to the estimated relative position the
-        controller sees (m), ``dt = n·T1``. For ``n = 5`` and the defaults:
-        ``(4z+1)/(z^3 - z^2)``.
+        From the controller output (m/tick) to the camera displacement as the controller
+        sees it through the vision level (m), ``dt = n·T1``. For ``n = 5`` and the
+        defaults: ``(4z+1)/(z^3 - z^2)``.
+
+    Notes
+    -----
+    Sign: the controller's input is ``e = ĉx_o - ĉx_o^d``, and the camera moving towards
+    the object lowers it, so the loop is the usual negative feedback
+    ``e = r - P·u`` with ``r = (K_l/K̂_l)·z^{-1}·x_o - ĉx_o^d``:
+    ``control.feedback(C * P, 1)`` is the loop from ``x_o`` to ``x_c``.
     """
     ratio = number("lens_gain_ratio K_l/K̂_l", lens_gain_ratio, minimum=0.0, strict=True)
     G = reduced_plant(n, exact=exact, low_level=low_level)
-    delay = _z_tf([1], [1, 0], G.dt)
-    num = np.asarray((ratio * G * delay).num[0][0], float)
-    den = np.asarray((G * delay).den[0][0], float)
+    num = ratio * np.asarray(G.num[0][0], float)
+    den = np.polymul(np.asarray(G.den[0][0], float), [1.0, 0.0])  # the vision delay z^-1
     return _z_tf(num, den, G.dt)

@@ -1,7 +1,9 @@
 """Object motions ``x_o(t)``: what the camera has to follow (Fig. 3's input).
 
 Each motion is a callable object: ``motion(t)`` gives the object position in m at the
-times ``t`` in s (any shape). The object is at rest at 0 before ``t0``.
+times ``t`` in s (any shape). The object is at rest at 0 before ``t0``. Negative times
+are allowed on purpose: ``t0 < 0`` is an object already moving when the run starts at
+t = 0, and recorded samples may start before it. NaN times are refused.
 """
 
 from __future__ import annotations
@@ -10,13 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from labkit._checks import number
+from labkit._checks import is_number, number
 
 __all__ = ["ObjectMotion", "Step", "Ramp", "Sinusoid", "Samples", "step", "ramp", "sinusoid", "samples", "as_motion"]
-
-
-def _finite(name: str, value) -> float:
-    return number(name, value)
 
 
 class ObjectMotion:
@@ -40,8 +38,8 @@ class Step(ObjectMotion):
     t0: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude))
-        object.__setattr__(self, "t0", _finite("t0", self.t0))
+        object.__setattr__(self, "amplitude", number("amplitude", self.amplitude))
+        object.__setattr__(self, "t0", number("t0", self.t0))
 
     def _eval(self, t):
         return np.where(t >= self.t0, self.amplitude, 0.0)
@@ -55,8 +53,8 @@ class Ramp(ObjectMotion):
     t0: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "slope", _finite("slope", self.slope))
-        object.__setattr__(self, "t0", _finite("t0", self.t0))
+        object.__setattr__(self, "slope", number("slope", self.slope))
+        object.__setattr__(self, "t0", number("t0", self.t0))
 
     def _eval(self, t):
         return np.where(t >= self.t0, self.slope * (t - self.t0), 0.0)
@@ -71,9 +69,9 @@ class Sinusoid(ObjectMotion):
     t0: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude))
-        object.__setattr__(self, "frequency", _finite("frequency", self.frequency))
-        object.__setattr__(self, "t0", _finite("t0", self.t0))
+        object.__setattr__(self, "amplitude", number("amplitude", self.amplitude))
+        object.__setattr__(self, "frequency", number("frequency", self.frequency))
+        object.__setattr__(self, "t0", number("t0", self.t0))
         if self.frequency < 0:
             raise ValueError(f"frequency must be >= 0 Hz, got {self.frequency}")
 
@@ -122,7 +120,7 @@ def as_motion(x_o) -> ObjectMotion:
     """Accept an :class:`ObjectMotion`, a number (a step at 0) or ``(t, x)`` samples."""
     if isinstance(x_o, ObjectMotion):
         return x_o
-    if isinstance(x_o, (int, float, np.floating, np.integer)) and not isinstance(x_o, bool):
+    if is_number(x_o):
         return Step(float(x_o))
     if isinstance(x_o, tuple) and len(x_o) == 2:
         return Samples(*x_o)

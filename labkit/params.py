@@ -54,7 +54,8 @@ class Constant(float):
     value : float
         The value, in ``unit``.
     unit : str
-        SI unit, or ``"1"`` for a dimensionless number.
+        SI unit, ``"1"`` for a dimensionless number, or a period's name (``"T2"``) for
+        a count of periods.
     source : str
         Section, equation or figure of the paper that states it.
     description : str

@@ -33,28 +33,47 @@ from functools import lru_cache
 import numpy as np
 
 from labkit import params
-from labkit._checks import number
+from labkit._checks import is_number, number
 from labkit.controllers import proportional
 from labkit.models import AlterLowLevel, check_n
 from labkit.motion import ObjectMotion, as_motion
 
-__all__ = ["DEFAULT_LENS_GAIN", "SimResult", "simulate", "check_controller", "Lifted", "lifted"]
+__all__ = ["DEFAULT_LENS_GAIN", "SimResult", "simulate", "check_controller"]
 
 #: Default lens gain ``K_l`` in px/m. The paper gives none (§3.2 only says it converts
-#: metres to pixels). Derivation of this value: an 8 mm lens on a 2/3-inch PAL CCD
-#: 768 px wide (≈ 8.3 µm pixels) has a focal length of about 8 mm / 8.3 µm ≈ 960 px; with
-#: the object plane 0.48 m away, ``K_l = f/Z ≈ 2000 px/m``. Only ``K_l/K̂_l`` changes the
-#: loop's dynamics; the absolute value matters for pixel noise.
+#: metres to pixels). Derivation of this value: a 16 mm lens on a 2/3-inch PAL CCD
+#: (8.8 mm wide, 768 px: 11.5 µm pixels) has a focal length of 16 mm / 11.5 µm ≈ 1400 px;
+#: with the object plane 0.7 m away, ``K_l = f/Z ≈ 2000 px/m``. Only ``K_l/K̂_l`` changes
+#: the loop's dynamics; the absolute value matters for pixel noise.
 DEFAULT_LENS_GAIN = 2000.0
 
 
 def check_controller(controller, dt: float):
-    """Return a controller object for the visual level, or raise ``TypeError``.
+    """Return a controller object for the visual level at period ``dt``, or raise.
 
-    A number is taken as a proportional gain; anything else needs callable ``step`` and
-    ``reset`` methods.
+    Parameters
+    ----------
+    controller : float or object
+        A number is taken as a proportional gain; anything else needs callable
+        ``step(error) -> command`` and ``reset()`` methods. A controller that states its
+        period (a ``dt`` attribute) must have been designed for this one.
+    dt : float
+        The visual level's period ``T2`` in s.
+
+    Returns
+    -------
+    object
+        The controller (a :func:`labkit.controllers.proportional` for a number).
+
+    Raises
+    ------
+    TypeError
+        If it is neither a number nor an object with ``step`` and ``reset``.
+    ValueError
+        If its ``dt`` is not ``T2`` (a design for another ``n`` would run at the
+        wrong rate without a word).
     """
-    if isinstance(controller, (int, float, np.floating, np.integer)) and not isinstance(controller, bool):
+    if is_number(controller):
         return proportional(float(controller), dt)
     step = getattr(controller, "step", None)
     reset = getattr(controller, "reset", None)
@@ -63,44 +82,13 @@ def check_controller(controller, dt: float):
             "controller must be a gain (a number) or an object with callable step(error) -> "
             f"command and reset() methods; got {type(controller).__name__}"
         )
+    own = getattr(controller, "dt", None)
+    if is_number(own) and not math.isclose(float(own), dt, rel_tol=1e-9):
+        raise ValueError(
+            f"the controller was designed for dt = {float(own):g} s but the visual level runs at "
+            f"T2 = {dt:g} s; design it for this n (or use the n it was designed for)"
+        )
     return controller
-
-
-@dataclass(frozen=True)
-class Lifted:
-    """The low level's exact maps over one T2 period with the increment held.
-
-    Attributes
-    ----------
-    A2 : ndarray, shape (N, N)
-        State map over a whole period, ``A^n``.
-    B2 : ndarray, shape (N,)
-        Input map over a whole period, ``(A^{n-1} + … + I) B``.
-    L : ndarray, shape (n, N, N)
-        ``A^i`` for the ticks ``i = 0 … n-1`` inside the period.
-    M : ndarray, shape (n, N)
-        ``(A^{i-1} + … + I) B`` for the same ticks (zero for ``i = 0``).
-    """
-
-    A2: np.ndarray
-    B2: np.ndarray
-    L: np.ndarray
-    M: np.ndarray
-
-
-@lru_cache(maxsize=64)
-def lifted(low_level: AlterLowLevel, n: int) -> Lifted:
-    """Lifted maps of ``low_level`` for ``T2 = n·T1`` (cached: they depend on nothing else)."""
-    A, B, _, _ = low_level.matrices
-    N = A.shape[0]
-    L = np.empty((n, N, N))
-    M = np.empty((n, N))
-    L[0] = np.eye(N)
-    M[0] = 0.0
-    for i in range(1, n):
-        L[i] = A @ L[i - 1]
-        M[i] = A @ M[i - 1] + B
-    return Lifted(A2=A @ L[n - 1], B2=A @ M[n - 1] + B, L=L, M=M)
 
 
 @dataclass(frozen=True)
@@ -142,6 +130,9 @@ class SimResult:
         The software speed limit in m/s (None: none).
     low_level : AlterLowLevel
         The low-level chain that was simulated.
+    diverged : bool
+        The camera position left ``divergence_bound``: the loop is unstable and the
+        run was stopped there (the signals end at that instant).
     source : str
         Always ``"simulation"``: these are model signals, not robot data.
     """
@@ -167,6 +158,7 @@ class SimResult:
     lens_gain_estimate: float
     speed_limit: float | None
     low_level: AlterLowLevel = field(repr=False)
+    diverged: bool = False
     source: str = "simulation"
 
     def plot(self, ax=None, title: str | None = None, **kwargs):
@@ -193,6 +185,7 @@ def simulate(
     noise_px: float = 0.0,
     rng: np.random.Generator | None = None,
     points_per_tick: int = 28,
+    divergence_bound: float = 1e6,
 ) -> SimResult:
     """Simulate the multirate loop of Fig. 3 exactly.
 
@@ -225,6 +218,10 @@ def simulate(
         Source of the pixel noise.
     points_per_tick : int
         Fine-grid points per T1 for the continuous trace (default 28: 1 ms).
+    divergence_bound : float
+        ``|x_c|`` in m past which the loop counts as diverged: the run stops at that
+        T2 instant and the result says ``diverged=True`` (a safe stop, not an error, so
+        an unstable design can be plotted).
 
     Returns
     -------
@@ -238,7 +235,10 @@ def simulate(
         there rather than go on with a wrong number).
     """
     n = check_n(n)
-    low_level = low_level or AlterLowLevel()
+    if low_level is None:
+        low_level = AlterLowLevel()
+    elif not isinstance(low_level, AlterLowLevel):
+        raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
     T1 = low_level.T1
     T2 = n * T1
     motion: ObjectMotion = as_motion(x_o)
@@ -252,12 +252,13 @@ def simulate(
     if not (isinstance(points_per_tick, (int, np.integer)) and points_per_tick >= 1):
         raise ValueError(f"points_per_tick must be a positive integer, got {points_per_tick!r}")
     noise_px = number("noise_px", noise_px, minimum=0.0, unit="px")
+    bound = number("divergence_bound", divergence_bound, minimum=0.0, strict=True, unit="m")
     if noise_px > 0 and not isinstance(rng, np.random.Generator):
         raise TypeError("pixel noise needs rng, a numpy.random.Generator")
 
     ticks = max(int(round(duration / T1)), 1)
     J = -(-ticks // n)  # T2 periods needed to cover the ticks
-    lift = lifted(low_level, n)
+    lift = low_level.lifted(n)
     A2, B2 = lift.A2, lift.B2
     u_max = None if v_max is None else v_max * T1
 
@@ -283,16 +284,23 @@ def simulate(
     scale = 1.0 / K_hat
     step = controller.step
     isfinite = math.isfinite
+    diverged = False
     for j in range(J):
-        states.append(x)
         xc = x[0]
+        if not abs(xc) <= bound:  # also catches NaN
+            diverged = True
+            break
+        states.append(x)
         x_c2.append(xc)
         e = pending
         error2.append(e)
         px = K_l * (x_o_list[j] - xc) + noise_list[j]
         pixels2.append(px)
         pending = px * scale - desired
-        u = float(step(e))
+        u = step(e)
+        if not is_number(u):
+            raise TypeError(f"controller.step returned {u!r}, not a number, at t = {t2[j]:.4g} s")
+        u = float(u)
         if not isfinite(u):
             raise ValueError(f"controller returned a non-finite command {u!r} at t = {t2[j]:.4g} s")
         command2.append(u)
@@ -300,11 +308,13 @@ def simulate(
             u = min(max(u, -u_max), u_max)
         applied2.append(u)
         x = [sum(a * xi for a, xi in zip(row, x)) + b * u for row, b in zip(A2_rows, B2_list)]
-    X2 = np.array(states)
+    if diverged:
+        J = len(states)
+        ticks = min(ticks, J * n)
+        t2, x_o2 = t2[:J], x_o2[:J]
+    X2 = np.array(states).reshape(J, N)
     x_c2, pixels2, error2 = np.array(x_c2), np.array(pixels2), np.array(error2)
     command2, applied2 = np.array(command2), np.array(applied2)
-    if not np.all(np.isfinite(X2)):
-        raise ValueError("the simulated state overflowed: the loop diverges too fast for this duration")
 
     # every tick from the T2 states: x_{nj+i} = A^i x_j + (A^{i-1}+…+I) B u_j
     X1 = (np.einsum("inm,jm->jin", lift.L, X2) + applied2[:, None, None] * lift.M[None]).reshape(J * n, N)
@@ -321,6 +331,7 @@ def simulate(
         saturated2=applied2 != command2,
         t=t, x_c=x_c, x_o=motion(t),
         lens_gain=K_l, lens_gain_estimate=K_hat, speed_limit=v_max, low_level=low_level,
+        diverged=diverged,
     )
 
 

@@ -49,10 +49,18 @@ def test_controller_coefficients_match_transfer_function():
 @pytest.mark.parametrize("kw, exc", [
     (dict(n=[5, 11]), ValueError),
     (dict(n=[5.5, 5]), TypeError),
+    (dict(n=5.0), TypeError),
+    (dict(n=["5", "5"]), TypeError),
+    (dict(n=True), TypeError),
     (dict(lens_gain_ratio=[1.0, -1.0]), ValueError),
+    (dict(lens_gain_ratio="1"), TypeError),
     (dict(delay=[0.03, np.nan]), ValueError),
+    (dict(delay="0.03"), TypeError),
     (dict(n=[5, 5, 5]), ValueError),
     (dict(ticks=0), ValueError),
+    (dict(divergence_bound=np.nan), ValueError),
+    (dict(divergence_bound=-1), ValueError),
+    (dict(low_level="fast"), TypeError),
 ])
 def test_bad_batches_are_refused(kw, exc):
     with pytest.raises(exc):
@@ -86,3 +94,26 @@ def test_slowly_unstable_gain_is_unstable_though_not_yet_diverged():
     r = batch.simulate_batch(1.0, [0.05, 0.2], ticks=1000)
     assert r.stable.tolist() == [True, False]
     assert not r.diverged.any()
+
+
+@pytest.mark.parametrize("gains, exc", [([], ValueError), ([True, 0.05], TypeError), (np.array([True]), TypeError)])
+def test_bad_gain_lists(gains, exc):
+    with pytest.raises(exc):
+        batch.simulate_batch(1.0, gains)
+
+
+def test_low_level_of_the_batch_is_used_whole():
+    # its delay is the default delay, and its time constants enter the stability check
+    ll = AlterLowLevel(delay=0.07, tau1=0.02, tau2=0.03)
+    r = batch.simulate_batch(1.0, [0.05, 0.15], ticks=200, low_level=ll)
+    assert r.delay.tolist() == [0.07, 0.07]
+    single = sim.simulate(1.0, 0.05, duration=200 * 0.028, low_level=ll)
+    assert np.max(np.abs(r.camera(0).x_c2 - single.x_c2)) < 1e-12
+
+    import control
+
+    from labkit import models
+
+    P = models.design_plant(5, exact=True, low_level=ll)
+    rho = np.max(np.abs(control.feedback(0.15 * P, 1).poles()))
+    assert r.spectral_radius()[1] == pytest.approx(rho, rel=1e-9)

@@ -21,7 +21,8 @@ def test_bench_lists_and_refuses_unknown(capsys):
 
 def test_measurement_line_shows_target_verdict():
     assert "NOT met" in bench.Measurement("x", 1.0, "x", ">= 2 x", False).line()
-    assert bench.Measurement("x", 3.0, "x", ">= 2 x", True).line().rstrip().endswith("met")
+    line = bench.Measurement("x", 3.0, "x", ">= 2 x", True).line()
+    assert line.rstrip().endswith("met") and "NOT" not in line
 
 
 def test_module_entry_point_runs():
@@ -61,3 +62,12 @@ def test_unknown_options_are_refused_outside_lab(capsys):
     with pytest.raises(SystemExit):
         cli.main(["params", "--bogus"])
     assert "unrecognized arguments" in capsys.readouterr().err
+
+
+def test_bench_exit_code_reports_missed_targets(monkeypatch, capsys):
+    monkeypatch.setattr(bench, "available", lambda: ["fake"])
+    monkeypatch.setitem(bench._REGISTRY, "fake", lambda: [bench.Measurement("speed", 1.0, "x", ">= 2 x", False)])
+    assert cli.main(["bench", "fake"]) == 1
+    assert "1 target(s) not met: speed" in capsys.readouterr().out
+    monkeypatch.setitem(bench._REGISTRY, "fake", lambda: [bench.Measurement("speed", 3.0, "x", ">= 2 x", True)])
+    assert cli.main(["bench", "fake"]) == 0

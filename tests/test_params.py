@@ -9,27 +9,29 @@ from labkit import params
 
 # (name, value, unit) as the paper states them: §3.1, eq. (1), §3.2, Fig. 4, §4.2, §2.2
 PAPER = [
-    ("T1", 0.028, "s"),
-    ("ALTER_DELAY", 0.0375, "s"),
-    ("ARM_RISE_TIME", 0.027, "s"),
-    ("TAU1", 0.003, "s"),
-    ("TAU2", 0.005, "s"),
-    ("N_MIN", 3, "1"),
-    ("N_MAX", 9, "1"),
-    ("N_EXPERIMENT", 5, "1"),
-    ("K_BEST", 0.05, "1"),
-    ("POLE_PLACEMENT_POLE", 0.1, "1"),
-    ("POLE_PLACEMENT_MULTIPLICITY", 5, "1"),
-    ("GRID_SPOTS", 25, "1"),
+    ("T1", 0.028, "s", "§3.1"),
+    ("ALTER_DELAY", 0.0375, "s", "§3.1"),
+    ("ARM_RISE_TIME", 0.027, "s", "§3.1"),
+    ("TAU1", 0.003, "s", "eq. (1)"),
+    ("TAU2", 0.005, "s", "eq. (1)"),
+    ("N_MIN", 3, "1", "§3.2"),
+    ("N_MAX", 9, "1", "§3.2"),
+    ("N_EXPERIMENT", 5, "1", "§3.2"),
+    ("VISION_DELAY_PERIODS", 1, "T2", "§3.2"),
+    ("K_BEST", 0.05, "1", "§4.2"),
+    ("POLE_PLACEMENT_POLE", 0.1, "1", "§4.2"),
+    ("POLE_PLACEMENT_MULTIPLICITY", 5, "1", "§4.2"),
+    ("GRID_ROWS", 5, "1", "§2.2"),
+    ("GRID_SPOTS", 25, "1", "§2.2"),
 ]
 
 
-@pytest.mark.parametrize("name, value, unit", PAPER)
-def test_constant_has_paper_value_unit_and_source(name, value, unit):
+@pytest.mark.parametrize("name, value, unit, section", PAPER)
+def test_constant_has_paper_value_unit_and_source(name, value, unit, section):
     c = getattr(params, name)
     assert c == pytest.approx(value, rel=0, abs=1e-15)
     assert c.unit == unit
-    assert c.source.strip(), f"{name} has no source"
+    assert section in c.source, f"{name}: source {c.source!r} does not cite {section}"
     assert c.description.strip()
 
 

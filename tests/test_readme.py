@@ -33,3 +33,10 @@ def test_environment_installs_labkit_and_the_tools():
                 "ipywidgets", "pyserial", "pytest", "nbval", "hypothesis"]:
         assert re.search(rf"^{re.escape(pkg)}[><=~]", req, re.M), pkg
     assert re.search(r"^-e \.$", req, re.M)
+
+
+def test_readme_course_table_lists_exactly_the_notebooks():
+    text = (ROOT / "README.md").read_text()
+    listed = set(re.findall(r"^\| `(\d\d-[a-z0-9-]+)` \|", text, re.M))
+    present = {p.stem for p in (ROOT / "notebooks").glob("*.ipynb")}
+    assert listed == present

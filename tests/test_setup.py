@@ -35,3 +35,14 @@ def test_data_path_finds_the_data_folder_and_reports_missing_files():
     assert (root / "README.md").is_file()
     with pytest.raises(FileNotFoundError, match="holds"):
         labkit.data_path("no-such-file.csv")
+
+
+def test_setup_raises_when_the_plot_style_is_missing(monkeypatch):
+    import matplotlib.pyplot as plt
+
+    def broken(style):
+        raise OSError("no such style")
+
+    monkeypatch.setattr(plt.style, "use", broken)
+    with pytest.raises(RuntimeError, match="plot style"):
+        labkit.notebook_setup()

@@ -113,11 +113,17 @@ def test_desired_relative_position_is_held():
 
 
 def test_controller_object_is_reset_and_used():
-    c = controllers.proportional(0.05, 0.14)
+    # a controller with memory: without the reset the second run would start from the
+    # first run's past errors and commands
+    c = controllers.DifferenceEquation([0.12, -0.06], [0.4], 0.14)
     a = sim.simulate(1.0, c, duration=5.0)
-    b = sim.simulate(1.0, c, duration=5.0)  # same object again: reset, so same run
+    b = sim.simulate(1.0, c, duration=5.0)
     assert np.array_equal(a.x_c2, b.x_c2)
-    assert np.allclose(a.x_c2, sim.simulate(1.0, 0.05, duration=5.0).x_c2)
+    P = models.design_plant(5, exact=True)
+    T = control.feedback(c.to_tf() * P, 1)
+    assert np.max(np.abs(control.forced_response(T, a.t2, np.ones(a.t2.size)).outputs - a.x_c2)) < 1e-9
+    assert np.allclose(sim.simulate(1.0, controllers.proportional(0.05, 0.14), duration=5.0).x_c2,
+                       sim.simulate(1.0, 0.05, duration=5.0).x_c2)
 
 
 def test_pixel_noise_is_seeded():
@@ -174,10 +180,45 @@ def test_controller_returning_nan_stops_the_run():
         sim.simulate(1.0, Broken())
 
 
-@pytest.mark.parametrize("kw", [dict(lens_gain=0), dict(lens_gain_estimate=-2), dict(speed_limit=0), dict(desired=math.inf), dict(noise_px=-1), dict(points_per_tick=0)])
-def test_bad_parameters(kw):
-    with pytest.raises((ValueError, TypeError)):
+@pytest.mark.parametrize("kw, exc, message", [
+    (dict(lens_gain=0), ValueError, "lens_gain must be > 0"),
+    (dict(lens_gain_estimate=-2), ValueError, "lens_gain_estimate must be > 0"),
+    (dict(speed_limit=0), ValueError, "speed_limit must be > 0"),
+    (dict(desired=math.inf), ValueError, "desired relative position must be finite"),
+    (dict(noise_px=-1), ValueError, "noise_px must be >= 0"),
+    (dict(points_per_tick=0), ValueError, "points_per_tick"),
+    (dict(low_level="fast"), TypeError, "AlterLowLevel"),
+    (dict(divergence_bound=0), ValueError, "divergence_bound"),
+])
+def test_bad_parameters(kw, exc, message):
+    with pytest.raises(exc, match=message):
         sim.simulate(1.0, 0.05, **kw)
+
+
+def test_controller_designed_for_another_n_is_refused():
+    with pytest.raises(ValueError, match="designed for dt = 0.14 s"):
+        sim.simulate(1.0, controllers.proportional(0.05, 0.14), n=3)
+
+
+def test_controller_returning_a_non_number_is_refused():
+    class Stringly:
+        def reset(self):
+            pass
+
+        def step(self, e):
+            return "0.01"
+
+    with pytest.raises(TypeError, match="not a number"):
+        sim.simulate(1.0, Stringly())
+
+
+@pytest.mark.parametrize("K", [0.3, 50.0, 1000.0])
+def test_unstable_gain_stops_safely_and_says_so(K):
+    r = sim.simulate(1.0, K, duration=28.0)
+    assert r.diverged
+    assert np.all(np.abs(r.x_c2) <= 1e6) and np.all(np.isfinite(r.x_c))
+    assert r.t2.size < 200 and r.t1.size <= r.t2.size * 5 and r.t.size == r.t1.size * 28
+    assert not sim.simulate(1.0, 0.05, duration=28.0).diverged
 
 
 def test_plot_draws_the_three_kinds_of_samples():

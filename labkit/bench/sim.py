@@ -18,10 +18,10 @@ from labkit import models, params, sim
 from labkit.batch import simulate_batch
 from labkit.bench import Measurement, benchmark, best_time
 
-K = 0.05
-N = 5
-TICKS = 1000
-H = 0.0005  # s, fine step of the python-control peer
+K = params.K_BEST  # the paper's best proportional gain (§4.2)
+N = params.N_EXPERIMENT  # T2 = 5·T1, as in the experiments (§3.2)
+TICKS = 1000  # 28 s, the run the issue times
+H = 0.0005  # s: fine step of the python-control peer, the coarsest dividing 28 ms and 37.5 ms
 
 
 def python_control_loop(K: float = K, n: int = N, ticks: int = TICKS, h: float = H):
@@ -96,5 +96,8 @@ def bench_sim() -> list[Measurement]:
     batch_time = best_time(lambda: simulate_batch(1.0, gains, n=N, ticks=TICKS), repeat=3)
     rate = gains.size * TICKS / batch_time
     out.append(Measurement("batch: 10,000 parameter sets x 1,000 ticks", batch_time, "s"))
-    out.append(Measurement("batch throughput", rate, "T1-steps/s", ">= 2e8", rate >= 2e8))
+    # each T2 step of the batch is an exact lifted map over n ticks, so a set advances
+    # n T1 ticks per step; the T2-step rate is printed too
+    out.append(Measurement("batch throughput (simulated T1 ticks x sets per s)", rate, "T1-steps/s", ">= 2e8", rate >= 2e8))
+    out.append(Measurement("  the same in T2 steps x sets per s", rate / N, "T2-steps/s"))
     return out
