@@ -81,7 +81,7 @@ def test_a_hidden_spot_is_lost_then_recovered_with_its_identity(frames):
             assert ("lost", k) in kinds
             assert ("detection failed", -1) in kinds
             lost = next(e for e in update.events if e.kind == "lost")
-            assert "holds" in lost.reason
+            assert "hidden" in lost.reason
         if hidden:
             assert not update.tracked[k] and np.isnan(update.points[k]).all()
             assert update.tracked.sum() == 24

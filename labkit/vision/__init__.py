@@ -19,7 +19,7 @@ from labkit.vision.centre_correction import (
 from labkit.vision.exposure import compensate_exposure, exposure_shift, image_velocity
 from labkit.vision.grid import GridNotFound, detect_grid, grid_rotations, grid_spots, order_grid
 from labkit.vision.poses import random_target_pose, target_pose, tilt_of, twist_motion
-from labkit.vision.render import Frame, render, spot_coverage
+from labkit.vision.render import Frame, crop_to_target, render, spot_coverage
 from labkit.vision.spots import Spots, detect_spots
 from labkit.vision.target import DotGrid
 from labkit.vision.tracking import GridTracker, TrackEvent, TrackUpdate
@@ -35,6 +35,7 @@ __all__ = [
     "TrackUpdate",
     "compensate_exposure",
     "correct_centroids",
+    "crop_to_target",
     "detect_grid",
     "detect_spots",
     "exposure_shift",

@@ -23,7 +23,7 @@ from labkit.vision.camera import Camera, _as_pose
 from labkit.vision.poses import twist_motion
 from labkit.vision.target import DotGrid
 
-__all__ = ["Frame", "render", "spot_coverage", "WHITE", "BLACK"]
+__all__ = ["Frame", "render", "spot_coverage", "crop_to_target", "WHITE", "BLACK"]
 
 #: Grey level of the white background, on a 0–255 scale. Assumed: a well exposed image
 #: with headroom below saturation.
@@ -83,6 +83,37 @@ def _spot_boxes(camera: Camera, target: DotGrid, pose: np.ndarray):
     return boxes, inside
 
 
+def crop_to_target(camera: Camera, target: DotGrid, pose, margin: int = 16) -> Camera:
+    """The part of ``camera``'s image that holds ``target`` seen from ``pose``.
+
+    Rendering only that region (:meth:`Camera.crop`) gives the same pixels as the
+    whole frame around the target, at a fraction of the cost; the rest of a frame is
+    blank paper.
+
+    Parameters
+    ----------
+    camera : Camera
+    target : DotGrid
+    pose : array_like, shape (4, 4)
+        ᶜH_o.
+    margin : int
+        Pixels of paper kept around the target's outline.
+
+    Returns
+    -------
+    Camera
+        The cropped camera (its pixel (0, 0) is pixel ``(x0, y0)`` of ``camera``, with
+        ``x0 = camera.cx - crop.cx``).
+    """
+    uv = camera.project_object(target.boundaries(32).reshape(-1, 3), _as_pose(pose))
+    x0, y0 = np.maximum(np.floor(uv.min(axis=0)).astype(int) - margin, 0)
+    x1 = min(int(np.ceil(uv[:, 0].max())) + margin + 1, camera.width)
+    y1 = min(int(np.ceil(uv[:, 1].max())) + margin + 1, camera.height)
+    if x1 <= x0 or y1 <= y0:
+        raise ValueError("the target is not in the camera's image")
+    return camera.crop(x0, y0, x1 - x0, y1 - y0)
+
+
 def spot_coverage(camera: Camera, target: DotGrid, pose, supersample: int = 4) -> np.ndarray:
     """Fraction of each pixel covered by the spots, seen from ``pose``.
 
@@ -108,7 +139,7 @@ def spot_coverage(camera: Camera, target: DotGrid, pose, supersample: int = 4) -
     spots = np.flatnonzero((boxes[:, 2] > boxes[:, 0]))
     if spots.size == 0:
         return np.zeros((camera.height, camera.width), dtype=np.float32)
-    flat, owner, us, vs = [], [], [], []
+    flat, owner, us, vs, step = [], [], [], [], []
     for i in spots:
         x0, y0, x1, y1 = boxes[i]
         yy, xx = np.mgrid[y0:y1, x0:x1]
@@ -118,26 +149,48 @@ def spot_coverage(camera: Camera, target: DotGrid, pose, supersample: int = 4) -
         vs.append(yy.ravel())
     flat = np.concatenate(flat)
     owner = np.concatenate(owner)
-    off = (np.arange(s) + 0.5) / s - 0.5
-    ox, oy = np.meshgrid(off, off)
-    u = (np.concatenate(us)[:, None] + ox.ravel()[None, :]).ravel()
-    v = (np.concatenate(vs)[:, None] + oy.ravel()[None, :]).ravel()
+    u, v = np.concatenate(us).astype(np.float64), np.concatenate(vs).astype(np.float64)
+    R, t = H[:3, :3], H[:3, 3]
+    centres = target.centres()
+    r2 = target.radius**2
+
+    # Pixel centres first: a pixel whose centre lies further from the spot's edge than
+    # the pixel's own footprint on the target is wholly in or wholly out, and only the
+    # pixels along the edges need sub-samples.
+    obj, lam = _on_target(camera, R, t, u, v)
+    d = np.sqrt((obj[:, 0] - centres[owner, 0]) ** 2 + (obj[:, 1] - centres[owner, 1]) ** 2)
+    ou, _ = _on_target(camera, R, t, u + 1.0, v)
+    ov, _ = _on_target(camera, R, t, u, v + 1.0)
+    # Footprint: a pixel's half-diagonal on the target, doubled for the change of scale
+    # across the pixel under a steep perspective.
+    foot = np.hypot(np.linalg.norm(ou - obj, axis=1), np.linalg.norm(ov - obj, axis=1))
+    per_pixel = ((d <= target.radius) & (lam > 0)).astype(np.float64)
+    edge = np.flatnonzero(np.abs(d - target.radius) < foot) if s > 1 else np.zeros(0, dtype=int)
+    if edge.size:
+        off = (np.arange(s) + 0.5) / s - 0.5
+        ox, oy = np.meshgrid(off, off)
+        su = (u[edge, None] + ox.ravel()[None, :]).ravel()
+        sv = (v[edge, None] + oy.ravel()[None, :]).ravel()
+        sobj, slam = _on_target(camera, R, t, su, sv)
+        c = centres[np.repeat(owner[edge], s * s)]
+        hit = ((sobj[:, 0] - c[:, 0]) ** 2 + (sobj[:, 1] - c[:, 1]) ** 2 <= r2) & (slam > 0)
+        per_pixel[edge] = hit.reshape(-1, s * s).mean(axis=1)
+    cov = np.bincount(flat, weights=per_pixel, minlength=camera.width * camera.height).astype(np.float32)
+    np.minimum(cov, 1.0, out=cov)
+    return cov.reshape(camera.height, camera.width)
+
+
+def _on_target(camera: Camera, R: np.ndarray, t: np.ndarray, u: np.ndarray, v: np.ndarray):
+    """Where the rays through pixels ``(u, v)`` meet the target plane, in target
+    coordinates (shape (n, 3), m), and their depth parameter (positive: in front)."""
     xy = camera.undistort_pixels(np.stack([u, v], axis=1))
     # Ray (x, y, 1)·lam meets the plane n·X = n·t, with n the target's z axis.
-    R, t = H[:3, :3], H[:3, 3]
     n = R[:, 2]
     denom = xy[:, 0] * n[0] + xy[:, 1] * n[1] + n[2]
     with np.errstate(divide="ignore", invalid="ignore"):
         lam = (n @ t) / denom
     X = np.stack([xy[:, 0] * lam, xy[:, 1] * lam, lam], axis=1) - t
-    obj = X @ R  # R^T (X - t), row-wise
-    c = target.centres()[np.repeat(owner, s * s)]
-    d2 = (obj[:, 0] - c[:, 0]) ** 2 + (obj[:, 1] - c[:, 1]) ** 2
-    hit = (d2 <= target.radius**2) & (lam > 0)
-    per_pixel = hit.reshape(-1, s * s).mean(axis=1)
-    cov = np.bincount(flat, weights=per_pixel, minlength=camera.width * camera.height).astype(np.float32)
-    np.minimum(cov, 1.0, out=cov)
-    return cov.reshape(camera.height, camera.width)
+    return X @ R, lam  # R^T (X - t), row-wise
 
 
 def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | None = None,

@@ -316,6 +316,8 @@ class GridTracker:
         if not ok[i]:
             return "its window left the image"
         ratio = mass[i] / self._mass[i] if self._mass[i] > 0 else np.nan
+        if not ratio > 0.1:
+            return "no spot in its window (hidden, or moved out of the window)"
         if ratio <= MASS_RANGE[0]:
             return f"the window holds {ratio:.0%} of the spot (hidden or out of the window)"
         return f"the window holds {ratio:.0%} of the spot (another blob or shadow in it)"
