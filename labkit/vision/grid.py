@@ -11,10 +11,13 @@ template whose spots are told apart (a pose estimate, a tracker) is left to the 
 
 Method. The grid's four corners are the four sharpest turns of the convex hull of the
 spots; the homography that takes them to the corners of the integer lattice must then
-take *every* spot to within a third of a cell of a distinct lattice node, and a
-least-squares homography through all of them must fit as well. A wrong order cannot
-pass both: any other assignment puts some spot far from its node. So the answer is
-either right or a :class:`GridNotFound` that says which test failed.
+take *every* spot to within a third of a cell of a lattice node, a different node for
+each, every node taken. The order is read off those nodes, so it cannot be wrong
+unless the spots themselves were a different grid: a misplaced corner moves the
+homography and with it spots by whole fractions of a cell off their nodes. The answer
+is either right or a :class:`GridNotFound` that says which test failed.
+(:func:`homography_residual` measures how far a set of points is from a projected
+grid, for a stricter check by the caller.)
 """
 
 from __future__ import annotations
@@ -27,15 +30,14 @@ import numpy as np
 from labkit.vision._checks import check_image, check_polarity, check_shape
 from labkit.vision.spots import Spots, detect_spots
 
-__all__ = ["GridNotFound", "detect_grid", "order_grid", "grid_rotations", "LATTICE_TOLERANCE"]
+__all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "homography_residual",
+           "LATTICE_TOLERANCE"]
 
 #: Largest distance, in grid cells, between a spot mapped by the corner homography and
 #: its lattice node. Perspective is exact under a homography; the slack is for lens
 #: distortion and centroid errors. A third of a cell leaves any wrong node at least two
 #: thirds of a cell away.
 LATTICE_TOLERANCE = 0.33
-#: Largest residual, in cells, of the least-squares homography through all spots.
-FIT_TOLERANCE = 0.15
 
 
 class GridNotFound(Exception):
@@ -170,11 +172,6 @@ def order_grid(points, shape) -> np.ndarray:
             break
     if order is None:
         raise GridNotFound(f"the spots do not form a {rows}x{cols} grid: {why}", len(pts), need)
-    worst = _homography_residual(pts[order], _lattice(rows, cols))
-    if worst > FIT_TOLERANCE:
-        raise GridNotFound(
-            f"the spots are not on a projected grid: a spot is {worst:.2f} cell off the "
-            f"best homography (tolerance {FIT_TOLERANCE})", len(pts), need)
     # Among the rotations the shape allows, the one starting nearest the top-left; the
     # first spot of each rotation is one of the grid's corners.
     corner_k = [0, cols - 1, need - 1, need - cols] if rows == cols else [0, need - 1]
@@ -191,8 +188,14 @@ def _lattice(rows: int, cols: int) -> np.ndarray:
     return out
 
 
-def _homography_residual(src: np.ndarray, dst: np.ndarray) -> float:
+def homography_residual(src: np.ndarray, dst: np.ndarray) -> float:
     """Largest residual, in ``dst`` units, of the least-squares homography src → dst.
+
+    Parameters
+    ----------
+    src, dst : numpy.ndarray, shape (n, 2)
+        Matched points, n >= 4 (e.g. :func:`detect_grid`'s output and the lattice
+        ``(col, row)``).
 
     The direct linear transform with ``h33 = 1`` on centred, scaled coordinates (Hartley
     normalisation), solved through its normal equations (8×8); OpenCV's

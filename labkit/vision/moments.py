@@ -109,21 +109,16 @@ def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
     the brighter side.
     """
     S = np.asarray(S, dtype=np.float64)
-    a = S[:, 6]
     with np.errstate(divide="ignore", invalid="ignore"):
-        gb, gc = S[:, 7] / a, S[:, 8] / a
-    m0 = S[:, 0] - gb * S[:, 1] - gc * S[:, 2]
-    mx = S[:, 1] - gb * S[:, 3] - gc * S[:, 5]
-    my = S[:, 2] - gb * S[:, 5] - gc * S[:, 4]
-    with np.errstate(divide="ignore", invalid="ignore"):
+        g = S[:, 7:9] / S[:, 6:7]
+        m0 = S[:, 0] - g[:, 0] * S[:, 1] - g[:, 1] * S[:, 2]
+        mx = S[:, 1] - g[:, 0] * S[:, 3] - g[:, 1] * S[:, 5]
+        my = S[:, 2] - g[:, 0] * S[:, 5] - g[:, 1] * S[:, 4]
         dx, dy = mx / m0, my / m0
-        cov = S[:, 3:6] / S[:, :1]
         # The second moments stay those of the plain deficit: they size the spot, to a
         # few per cent, and their own correction would need third moments.
-        mean_x, mean_y = S[:, 1] / S[:, 0], S[:, 2] / S[:, 0]
-    cov[:, 0] -= mean_x**2
-    cov[:, 1] -= mean_y**2
-    cov[:, 2] -= mean_x * mean_y
+        mean = S[:, 1:3] / S[:, :1]
+        cov = S[:, 3:6] / S[:, :1] - mean[:, [0, 1, 0]] * mean[:, [0, 1, 1]]
     return WindowMoments(centres + np.stack([dx, dy], axis=1), S[:, 0], cov)
 
 

@@ -184,16 +184,18 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     extent = np.maximum(w, hgt)[keep] * (f / 2)
     room = _room(centre, extent)
 
-    m, semi, crowded, ok = _measure(image, centre, extent, room, f, margin, dark)
-    if crowded.any():
-        m, semi, inside = _refine_crowded(image, m, semi, crowded, margin, dark)
-        ok &= inside
-    at_border += int(np.count_nonzero(~ok))
-    lam = np.maximum(m.axes, 0.0)
-    area_px = 4 * np.pi * np.sqrt(lam[:, 0] * lam[:, 1])
+    # Empty or odd windows give NaNs here, which the final test drops.
     with np.errstate(divide="ignore", invalid="ignore"):
+        m, semi, crowded, ok = _measure(image, centre, extent, room, f, margin, dark)
+        if crowded.any():
+            m, semi, inside = _refine_crowded(image, m, semi, crowded, margin, dark)
+            ok &= inside
+        lam = np.maximum(m.axes, 0.0)
+        semi = np.where(crowded, semi, 2 * np.sqrt(lam[:, 0]))
+        area_px = 4 * np.pi * np.sqrt(lam[:, 0] * lam[:, 1])
         roundness = np.sqrt(lam[:, 1] / lam[:, 0])
         contrast = m.mass / area_px
+    at_border += int(np.count_nonzero(~ok))
     good = ok & (m.mass > 0) & (area_px >= min_area) & (area_px <= max_area) & (roundness >= min_roundness)
     spots = Spots(m.centroids, area_px, roundness, contrast, semi, m.angle, crowded, at_border,
                   float(hi - lo), float(threshold))
@@ -215,36 +217,34 @@ def _measure(image, centre, extent, room, f, margin, dark):
     S = np.zeros((n, 9))
     semi = extent.copy()
     crowded = np.zeros(n, dtype=bool)
-    for R in np.unique(outer[ok]):
-        R = int(R)
-        sel = np.flatnonzero(ok & (outer == R)) if len(ok) else ok
+    groups = [(int(outer[0]), np.arange(n))] if (outer == outer[0]).all() and ok.all() else \
+        [(int(R), np.flatnonzero(ok & (outer == R))) for R in np.unique(outer[ok])]
+    for R, sel in groups:
         radii = tuple(range(max(2, R - _INNER_SPAN), R + 1))
         blocks = nested_moment_matrix(R, radii, dark)
         W = gather(image, ic[sel], R)
         # First look, over the whole window: the spot's offset, size and depth.
         S1 = (W @ blocks[-1]).astype(np.float64)
         m0 = S1[:, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d = S1[:, 1:3] / m0[:, None]
-            uu = S1[:, 3] / m0 - d[:, 0] ** 2
-            vv = S1[:, 4] / m0 - d[:, 1] ** 2
-            uv = S1[:, 5] / m0 - d[:, 0] * d[:, 1]
-            half = np.sqrt(((uu - vv) / 2) ** 2 + uv**2)
-            a = 2 * np.sqrt(np.maximum((uu + vv) / 2 + half, 0.0))
-            contrast = m0 / (4 * np.pi * np.sqrt(np.maximum(uu * vv - uv**2, 0.0)))
+        d = S1[:, 1:3] / m0[:, None]
+        uu, vv, uv = (S1[:, 3:6] / m0[:, None] - d[:, [0, 1, 0]] * d[:, [0, 1, 1]]).T
+        half = np.sqrt(((uu - vv) / 2) ** 2 + uv**2)
+        a = 2 * np.sqrt(np.maximum((uu + vv) / 2 + half, 0.0))
+        contrast = m0 / (4 * np.pi * np.sqrt(np.maximum(uu * vv - uv**2, 0.0)))
         need = np.ceil(a + margin + np.abs(d).max(axis=1))
         pick = np.clip(np.nan_to_num(need, nan=R) - radii[0], 0, len(radii) - 1).astype(int)
         W = clip_to_plateau(W, S1[:, 6], contrast, dark)
-        for p in np.unique(pick):
-            rows = pick == p
-            S[sel[rows]] = W[rows] @ blocks[p]
+        if (pick == pick[0]).all():
+            S[sel] = W @ blocks[pick[0]]
+        else:
+            for p in np.unique(pick):
+                rows = pick == p
+                S[sel[rows]] = W[rows] @ blocks[p]
         semi[sel] = a
         # The disc could not grow as far as the spot needs: neighbours, the image
         # border (or a coarse extent that fell short) limited the window.
         crowded[sel] = need > R
-    m = moments_from_sums(S, ic)
-    semi = np.where(crowded, semi, 2 * np.sqrt(np.maximum(m.axes[:, 0], 0.0)))
-    return m, semi, crowded & ok, ok
+    return moments_from_sums(S, ic), semi, crowded & ok, ok
 
 
 def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds: int = 3):
