@@ -23,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 __all__ = ["WindowMoments", "window_moments", "ellipse_moments", "moment_matrix", "nested_moment_matrix",
-           "moments_from_sums", "centroids_from_sums", "clip_to_plateau", "PLATEAU", "gather", "offsets", "half_size", "RING"]
+           "moments_from_sums", "centroids_from_sums", "clip_to_plateau", "PLATEAU", "gather", "half_size", "RING"]
 
 #: Width of the background annulus, px: two pixels keep the plane fit's noise well below
 #: the disc's (its lever arm is the whole circumference).
@@ -41,16 +41,16 @@ def _grid(radius: int):
     x, y = x.ravel(), y.ravel()
     r2 = x * x + y * y
     disc = r2 <= radius**2
+    # The square's corners beyond the annulus get zero weight: they could hold a
+    # neighbour. They are still read, because reading whole squares is faster.
     bg = (r2 > radius**2) & (r2 <= (radius + RING) ** 2)
-    # Only the disc and the annulus are read: the square's corners would cost time and
-    # could hold a neighbour.
-    used = disc | bg
-    return h, x[used], y[used], disc[used], bg[used]
+    return h, x, y, disc, bg
 
 
 @lru_cache(maxsize=256)
 def moment_matrix(radius: int, dark: bool = True) -> np.ndarray:
-    """The (P, 9) matrix taking a window's P pixels to the sums behind its spot's moments.
+    """The (P, 9) matrix taking a window's P = (2h+1)² pixels (row by row) to the sums
+    behind its spot's moments.
 
     Columns: ``m0, mx, my, mxx, myy, mxy``, the raw moments (about the window centre)
     of the weights ``±(plane - image)`` over the disc, where the plane is the
@@ -80,19 +80,17 @@ def nested_moment_matrix(outer: int, radii: tuple, dark: bool = True) -> tuple:
     chosen after a first look at the spot without reading the image again. Returns one
     (P_outer, 9) matrix per radius.
     """
-    _, xo, yo, _, _ = _grid(outer)
-    h = half_size(outer)
-    side = 2 * h + 1
-    where = np.full(side * side, -1)
-    where[((yo + h) * side + xo + h).astype(int)] = np.arange(xo.size)
+    ho = half_size(outer)
+    so = 2 * ho + 1
     blocks = []
     for r in radii:
         if r > outer:
             raise ValueError(f"radius {r} exceeds the outer radius {outer}")
-        _, x, y, _, _ = _grid(int(r))
-        rows = where[((y + h) * side + x + h).astype(int)]
-        block = np.zeros((xo.size, 9), dtype=np.float32)
-        block[rows] = moment_matrix(int(r), dark)
+        h = half_size(int(r))
+        inner = moment_matrix(int(r), dark).reshape(2 * h + 1, 2 * h + 1, 9)
+        block = np.zeros((so, so, 9), dtype=np.float32)
+        block[ho - h:ho + h + 1, ho - h:ho + h + 1] = inner
+        block = block.reshape(so * so, 9)
         block.flags.writeable = False
         blocks.append(block)
     return tuple(blocks)
@@ -156,17 +154,18 @@ def clip_to_plateau(windows: np.ndarray, background, contrast, dark: bool = True
 
 
 def gather(image: np.ndarray, centres: np.ndarray, radius: int) -> np.ndarray:
-    """The pixels of each window (disc and annulus of ``radius``), shape (n, P), uint8."""
+    """The square window (disc, annulus and corners) of each spot, shape (n, (2h+1)²),
+    uint8, ``h = half_size(radius)``; ``image`` must be C-contiguous and every window
+    inside it."""
+    h = half_size(radius)
+    side = 2 * h + 1
     c = np.asarray(centres, dtype=np.intp)
-    idx = (c[:, 1] * image.shape[1] + c[:, 0])[:, None] + offsets(radius, image.shape[1])
-    return image.ravel()[idx]
-
-
-@lru_cache(maxsize=256)
-def offsets(radius: int, width: int) -> np.ndarray:
-    """Flat-index offsets, from a window's centre pixel, of the pixels it reads."""
-    _, x, y, _, _ = _grid(radius)
-    return (y * width + x).astype(np.intp)
+    # A strided view of every window position, then one fancy index that copies whole
+    # rows: several times faster than gathering pixel by pixel.
+    windows = np.lib.stride_tricks.as_strided(
+        image, shape=(image.shape[0] - side + 1, image.shape[1] - side + 1, side, side),
+        strides=image.strides * 2, writeable=False)
+    return windows[c[:, 1] - h, c[:, 0] - h].reshape(len(c), side * side)
 
 
 @dataclass(frozen=True)
