@@ -1,18 +1,28 @@
 """Background-corrected intensity moments of spots, in windows, all at once.
 
-The one measurement behind spot detection and tracking. Around each spot a window is
-cut: the pixels within ``radius`` of its centre (the disc) carry the spot, those in the
-annulus from ``radius`` to ``radius + RING`` carry the background, which is fitted by a
-plane ``a + b x + c y`` so that an illumination gradient does not pull the centroid;
-pixels beyond are ignored, so a neighbouring spot may come as close as the annulus. The
-weights are ``background - image`` for dark spots (``image - background`` for bright
-ones), not clipped, so the noise stays zero-mean and the centroid is the centroid of the
-spot's light deficit: for a uniform spot, the area centroid of its image whatever the
-blur or the pixel sampling (both are symmetric kernels, which move no centroid).
+The one measurement behind spot detection and tracking. Around each spot a square
+window is cut: the pixels within ``radius`` of its centre (the disc) carry the spot,
+those in the annulus from ``radius`` to ``radius + RING`` carry the background, fitted
+by a plane ``a + b x + c y``; the corners beyond get no weight, so a neighbouring spot
+may come as close as the annulus. The weights are ``plane - image`` for dark spots
+(``image - plane`` for bright ones), not clipped at zero, so the noise stays zero-mean
+and the centroid is the centroid of the spot's light deficit: for a uniform spot, the
+area centroid of its image whatever the blur or the pixel sampling (both are symmetric
+kernels, which move no centroid).
 
-The plane fit and the moments are both linear in the pixels, so everything is a single
-``(n, P) @ (P, 6)`` product of the windows' pixels with a fixed matrix that depends only
-on ``radius`` (cached).
+Two refinements keep real images honest:
+
+* the deficit is divided by the plane (to first order in its slope,
+  :func:`moments_from_sums`): light falls on the spot as on the paper around it, so an
+  illumination gradient scales the deficit across the spot and would pull the centroid
+  towards the brighter side;
+* pixels darker than the spot's plateau are clipped to it (:func:`clip_to_plateau`):
+  cameras that sharpen their images ring the edge of a spot with a darker line, not
+  always symmetric.
+
+The plane fit and the moments are both linear in the pixels, so the sums come from one
+``(n, P) @ (P, 9)`` product of the windows' pixels with a fixed matrix that depends only
+on ``radius`` (cached); the rest is arithmetic on ``n × 9`` numbers.
 """
 
 from __future__ import annotations

@@ -4,8 +4,12 @@ Two scales. Blobs are *found* on a copy of the image shrunk by area averaging (O
 ``INTER_AREA``: fast, and it averages the noise away), thresholded half-way between its
 darkest and brightest levels and labelled with ``cv2.connectedComponentsWithStats``.
 They are *measured* at full resolution: each blob's intensity-weighted centroid, from
-the background-corrected moments of :mod:`labkit.vision.moments`, computed for all blobs
-of a size class in one matrix product.
+the background-corrected moments of :mod:`labkit.vision.moments`. All blobs share one
+read of the image: a window wide enough for the coarse extent gives a first look (the
+spot's offset, size and depth), and from the same pixels the moments over the smallest
+disc that holds the spot and its blur, which keeps the noise down. Spots whose
+neighbours (a steep tilt) or the image border leave no room for a round disc are
+measured over ellipses fitted to their own shape, one by one.
 """
 
 from __future__ import annotations

@@ -3,12 +3,15 @@
 A full detection (:func:`labkit.vision.detect_grid`) reads the whole image; between two
 frames the spots move a few pixels, so the tracker measures each spot only in a small
 window around where it predicts it (last position plus last motion), with the same
-background-corrected moments as the detector. A spot is *lost* when its window leaves
-the image or holds too little or too much of a spot (occlusion, a passing blob, a jump
-beyond the window); lost spots are searched where the grid's homography through the
-others puts them, and when that fails a full detection runs. Spots keep their identity
-(their index in grid order) throughout: a re-detection is matched to the last known
-positions among the grid's rotations.
+background-corrected, illumination-normalised moments as the detector (without its
+plateau clipping, which would need a second pass). A spot is *lost* when its window
+leaves the image or holds too little or too much of a spot (occlusion, a passing blob,
+a jump beyond the window). In the frame where spots are lost a full detection runs; if
+it finds the grid, every spot is recovered at once, otherwise the lost spots are
+searched, frame after frame, where the grid's homography through the tracked ones puts
+them (and the full detection is tried again). Spots keep their identity (their index in
+grid order) throughout: a re-detection is matched to the last known positions among the
+grid's rotations.
 """
 
 from __future__ import annotations
