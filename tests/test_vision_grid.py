@@ -210,3 +210,26 @@ def test_homography_residual_tells_a_projected_grid_from_a_bent_one():
     bent = truth.copy()
     bent[12] += [3.0, 0.0]  # one spot 3 px off: about 0.08 of a 38 px cell
     assert homography_residual(bent, lattice) > 0.03
+
+
+def test_bright_grids_distorted_lenses_small_spots_and_odd_image_sizes():
+    rng = np.random.default_rng(11)
+    # White spots on black.
+    frame = render(CAM, GRID, target_pose(0.5, 0.4, 1.0, 0.2), rng=rng, noise=2.0, blur=0.8, polarity="bright")
+    assert _match(detect_grid(frame.image, polarity="bright"), frame.centres, (5, 5)) is not None
+    # A lens with strong barrel distortion, the grid near a corner of the image.
+    lens = Camera(960.0, 960.0, 383.5, 287.5, dist=(-0.3, 0.1, 0.0, 0.0, 0.0))
+    pose = target_pose(0.5, 0.3, 2.0, 0.5, offset=(-0.11, -0.07))
+    frame = render(lens, GRID, pose, rng=rng, noise=2.0, blur=0.8)
+    points = _match(detect_grid(frame.image), frame.centres, (5, 5))
+    assert points is not None
+    from labkit.vision import projected_spot_centroids
+    assert np.abs(points - projected_spot_centroids(lens, GRID, pose)).max() < 0.1
+    # Spots of 8 px need a smaller shrink factor.
+    far = target_pose(1.2, 0.3)
+    frame = render(CAM, GRID, far, rng=rng, noise=2.0, blur=0.8)
+    assert _match(detect_grid(frame.image, downsample=2), frame.centres, (5, 5)) is not None
+    # An image whose size is not a multiple of the shrink factor.
+    odd = Camera(960.0, 960.0, 320.0, 240.0, 641, 483)
+    frame = render(odd, GRID, target_pose(0.5, 0.2, offset=(0.08, 0.05)), rng=rng, noise=2.0, blur=0.8)
+    assert _match(detect_grid(frame.image), frame.centres, (5, 5)) is not None

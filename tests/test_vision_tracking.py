@@ -126,3 +126,14 @@ def test_bad_input():
         GridTracker().update(np.zeros((10, 10)))
     with pytest.raises(ValueError, match="margin"):
         GridTracker(margin=0)
+
+
+def test_tracks_bright_spots_too():
+    rng = np.random.default_rng(8)
+    tracker = GridTracker((5, 5), polarity="bright")
+    for k in range(5):
+        frame = render(CAM, GRID, target_pose(0.5, 0.3, 0.2, 0.1, (0.001 * k, 0.0)), rng=rng, noise=2.0,
+                       blur=0.8, polarity="bright")
+        update = tracker.update(frame.image)
+        assert update.complete and _rotation(update.points, frame.centres) is not None
+    assert not update.detected

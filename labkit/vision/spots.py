@@ -100,7 +100,7 @@ class Spots:
 
 
 def _shrink(image: np.ndarray, factor: int) -> np.ndarray:
-    small = image
+    small = image if image.flags.c_contiguous else np.ascontiguousarray(image)
     f = factor
     # Halving steps take OpenCV's fast integer INTER_AREA path; one direct resize by 4
     # is several times slower here.
@@ -166,7 +166,10 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     if max_area is None:
         max_area = width * height / 4
 
-    small = _shrink(image, f)
+    # Whole multiples of the factor, so that shrunk pixel i is exactly full pixels
+    # f·i .. f·i + f - 1 (a strip of fewer than f pixels at the right and bottom edges
+    # is not searched; a spot in it would touch the border anyway).
+    small = _shrink(image[: height - height % f, : width - width % f], f)
     lo, hi, _, _ = cv2.minMaxLoc(small)
     if hi - lo < MIN_CONTRAST:
         return _empty(0, hi - lo, np.nan)
