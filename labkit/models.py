@@ -385,6 +385,7 @@ def reduced_plant(
     exact: bool = False,
     *,
     low_level: AlterLowLevel | None = None,
+    minimal: bool = False,
 ) -> control.TransferFunction:
     """The single-rate model of the low level at ``T2 = n·T1`` (§4.1, Fig. 7).
 
@@ -399,6 +400,17 @@ def reduced_plant(
     low_level : AlterLowLevel, optional
         The chain to resample when ``exact=True`` (default: the paper's numbers); use it
         to study a different delay or arm.
+    minimal : bool
+        With ``exact=True``: leave out the arm's residual motion at the T2 instants,
+        which the exact model carries as a pole ``exp(-T2/τ2)`` next to a zero, both
+        near the origin (pole 5.1e-8 at n = 3, 1.9e-10 at n = 4, 6.9e-13 at n = 5). Such a
+        near-cancelling pair makes pole placement ill-conditioned. The result is the
+        integrator times the T2 increments of a held input, those below 1e-6 of ``n``
+        dropped and the last kept one adjusted so that the increments still add up to
+        ``n`` (the integrator's gain stays exact); for the paper's chain that is
+        ``(b1 z + (n - b1))/(z(z-1))`` with ``b1 = 3.9411`` at n = 5. Its pulse
+        response differs from the exact one by less than ``1e-6·n`` (8.5e-7 at n = 3,
+        3.1e-9 at n = 4, 1.2e-11 at n = 5).
 
     Returns
     -------
@@ -411,12 +423,40 @@ def reduced_plant(
         raise TypeError(f"exact must be True or False, got {exact!r}")
     if low_level is not None and not isinstance(low_level, AlterLowLevel):
         raise TypeError(f"low_level must be an AlterLowLevel, got {type(low_level).__name__}")
+    if not isinstance(minimal, bool):
+        raise TypeError(f"minimal must be True or False, got {minimal!r}")
     if not exact:
-        if low_level is not None:
-            raise ValueError("low_level is used only with exact=True; the paper's form is fixed")
+        if low_level is not None or minimal:
+            raise ValueError("low_level and minimal are used only with exact=True; the paper's form is fixed")
         return paper_reduced_plant(n)
     low_level = low_level or AlterLowLevel()
+    if minimal:
+        return _integrator_fir(low_level, n)
     return _trim_tf(control.ss2tf(low_level.resampled(n)))
+
+
+def _integrator_fir(low_level: AlterLowLevel, n: int, tol: float = 1e-6) -> control.TransferFunction:
+    """``G(z) = z/(z-1) · Σ g_k z^-k`` from the exact T2 increments of a held input."""
+    lift = low_level.lifted(n)
+    _, _, C, _ = low_level.matrices
+    # pulse response h_k = C A2^(k-1) B2 until it has settled at n increments
+    h, x = [0.0], lift.B2.copy()
+    for _ in range(64):
+        h.append(float(C @ x))
+        if len(h) > 2 and abs(h[-1] - n) < 1e-15 * n and abs(h[-2] - n) < 1e-15 * n:
+            break
+        x = lift.A2 @ x
+    g = np.diff(h, prepend=0.0)
+    g[np.abs(g) < tol * n] = 0.0
+    last = int(np.nonzero(g)[0][-1])
+    g = g[: last + 1]
+    g[last] += n - g.sum()
+    # Σ g_k z^-k · z/(z-1) = (Σ g_k z^(L-k)) / (z^(L-1) (z-1)), L = last
+    num = np.trim_zeros(g, "f")
+    den = np.polymul([1.0, -1.0], np.eye(1, max(last, 1), 0).ravel()) if last >= 1 else np.array([1.0, -1.0])
+    if last == 0:  # g_0 only: feedthrough, G = g0 z/(z-1)
+        return _z_tf([g[0], 0.0], [1.0, -1.0], n * low_level.T1)
+    return _z_tf(num, den, n * low_level.T1)
 
 
 def design_plant(
@@ -425,6 +465,7 @@ def design_plant(
     lens_gain_ratio: float = 1.0,
     *,
     low_level: AlterLowLevel | None = None,
+    minimal: bool = False,
 ) -> control.TransferFunction:
     """The plant controller design works on: vision delay, lens-gain ratio, reduced model.
 
@@ -442,6 +483,9 @@ def design_plant(
         ``K_l / K̂_l`` (1 when the lens gain is known exactly); must be finite and > 0.
     low_level : AlterLowLevel, optional
         Passed to :func:`reduced_plant` (``exact=True`` only).
+    minimal : bool
+        Passed to :func:`reduced_plant` (``exact=True`` only): the exact model without
+        the arm's near-cancelling residual mode, for pole placement.
 
     Returns
     -------
@@ -458,7 +502,7 @@ def design_plant(
     ``control.feedback(C * P, 1)`` is the loop from ``x_o`` to ``x_c``.
     """
     ratio = number("lens_gain_ratio K_l/K̂_l", lens_gain_ratio, minimum=0.0, strict=True)
-    G = reduced_plant(n, exact=exact, low_level=low_level)
+    G = reduced_plant(n, exact=exact, low_level=low_level, minimal=minimal)
     num = ratio * np.asarray(G.num[0][0], float)
     den = np.polymul(np.asarray(G.den[0][0], float), [1.0, 0.0])  # the vision delay z^-1
     return _z_tf(num, den, G.dt)

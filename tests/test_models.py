@@ -145,3 +145,29 @@ def test_low_level_tf_has_no_round_off_terms():
     num = np.asarray(G.num[0][0])
     assert num[0] == pytest.approx(0.9413, abs=1e-4)  # 94 % of an increment by the next tick
     assert np.allclose(pulse_response(G, 10), pulse_response(models.AlterLowLevel().discrete(), 10), atol=1e-12)
+
+
+@pytest.mark.parametrize("n", range(3, 10))
+def test_minimal_exact_model_drops_only_the_arm_residual(n):
+    G = models.reduced_plant(n, exact=True)
+    Gm = models.reduced_plant(n, exact=True, minimal=True)
+    # integrator times two increments: (b1 z + (n - b1)) / (z (z - 1)), b1 from the chain
+    assert np.allclose(Gm.den[0][0], [1, -1, 0])
+    b1, b0 = Gm.num[0][0]
+    assert b1 == pytest.approx(response_to_held_increment(n, 1), abs=1e-6 * n)
+    assert b1 + b0 == pytest.approx(n, abs=1e-12)
+    assert np.max(np.abs(pulse_response(G, 30) - pulse_response(Gm, 30))) < 1e-6 * n
+
+
+def test_minimal_model_with_a_long_delay_keeps_the_whole_pulse_response():
+    ll = models.AlterLowLevel(delay=0.2)  # longer than T2 = 84 ms at n = 3
+    G = models.reduced_plant(3, exact=True, low_level=ll)
+    Gm = models.reduced_plant(3, exact=True, low_level=ll, minimal=True)
+    assert np.max(np.abs(pulse_response(G, 30) - pulse_response(Gm, 30))) < 3e-6
+    assert pulse_response(Gm, 3).tolist() == [0.0, 0.0, 0.0]  # first arrival at 200 ms, after 168 ms
+    with pytest.raises(ValueError, match="exact=True"):
+        models.reduced_plant(5, minimal=True)
+    with pytest.raises(TypeError, match="minimal"):
+        models.reduced_plant(5, exact=True, minimal="yes")
+    with pytest.raises(TypeError, match="exact"):
+        models.reduced_plant(5, exact="no")
