@@ -27,12 +27,15 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from labkit import params
 from labkit.vision._checks import check_image, check_polarity, check_shape
 from labkit.vision.spots import Spots, detect_spots
 
 __all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "homography_residual",
            "LATTICE_TOLERANCE"]
 
+#: The template's shape, (rows, cols): 5×5 spots (§2.2).
+PAPER_GRID = (int(params.GRID_ROWS), int(params.GRID_COLS))
 #: Largest distance, in grid cells, between a spot mapped by the corner homography and
 #: its lattice node. Perspective is exact under a homography; the slack is for lens
 #: distortion and centroid errors. A third of a cell leaves any wrong node at least two
@@ -260,7 +263,7 @@ def grid_spots(image, shape, polarity: str = "dark", **spot_options) -> Spots:
     return spots.take(order)
 
 
-def detect_grid(image, shape=(5, 5), polarity: str = "dark", **spot_options) -> np.ndarray:
+def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", **spot_options) -> np.ndarray:
     """Find a rows×cols grid of spots and return their centroids in grid order.
 
     Parameters

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from labkit.vision._checks import check_image, check_polarity, check_shape
-from labkit.vision.grid import GridNotFound, grid_rotations, grid_spots
+from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_rotations, grid_spots
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
 from labkit.vision.spots import DEFAULT_MARGIN
 
@@ -120,7 +120,7 @@ class GridTracker:
     ...         use(update.points)
     """
 
-    def __init__(self, shape=(5, 5), polarity: str = "dark", *, margin: float = DEFAULT_MARGIN + 2.0,
+    def __init__(self, shape=PAPER_GRID, polarity: str = "dark", *, margin: float = DEFAULT_MARGIN + 2.0,
                  predict: bool = True, **spot_options):
         self.shape = check_shape(shape)
         self._dark = check_polarity(polarity)
