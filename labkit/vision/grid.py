@@ -100,13 +100,13 @@ def _hull_corners(points: np.ndarray) -> np.ndarray | None:
     if len(hull) < 4:
         return None
     p = points[hull]
-    nxt = np.append(np.arange(1, len(hull)), 0)
+    nxt = (np.arange(len(hull)) + 1) % len(hull)
     # Shoelace sign with v pointing down: positive means clockwise on the screen.
     area = np.sum(p[:, 0] * p[nxt, 1] - p[nxt, 0] * p[:, 1])
     if area < 0:
         hull, p = hull[::-1], p[::-1]
     e_out = p[nxt] - p
-    e_in = np.roll(e_out, 1, axis=0)
+    e_in = e_out[nxt - 2]  # the edge before each vertex (index -1 for the first)
     turn = np.arctan2(e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0],
                       (e_in * e_out).sum(axis=1))
     four = np.sort(np.argsort(-turn)[:4])
@@ -131,7 +131,7 @@ def _lattice_fit(points, corners, shape):
         return None, (f"{int((counts == 0).sum())} grid node(s) have no spot within "
                       f"{LATTICE_TOLERANCE} cell of them")
     order = np.empty(rows * cols, dtype=int)
-    order[k] = np.flatnonzero(on)
+    order[k] = on.nonzero()[0]
     return order, ""
 
 

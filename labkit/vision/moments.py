@@ -127,7 +127,11 @@ def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
         # few per cent, and their own correction would need third moments.
         mean = S[:, 1:3] / S[:, :1]
         cov = S[:, 3:6] / S[:, :1] - mean[:, [0, 1, 0]] * mean[:, [0, 1, 1]]
-    return WindowMoments(centres + np.stack([dx, dy], axis=1), S[:, 0], cov)
+    cen = np.empty((len(S), 2))
+    cen[:, 0] = dx
+    cen[:, 1] = dy
+    cen += centres
+    return WindowMoments(cen, S[:, 0], cov)
 
 
 def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
@@ -156,8 +160,8 @@ def clip_to_plateau(windows: np.ndarray, background, contrast, dark: bool = True
     """
     b, c = np.asarray(background, dtype=np.float64), np.asarray(contrast, dtype=np.float64)
     level = b - PLATEAU * c if dark else b + PLATEAU * c
-    # No usable contrast (an empty window): clip nothing.
-    level = np.clip(np.nan_to_num(level, nan=0.0 if dark else 255.0, posinf=255.0, neginf=0.0), 0.0, 255.0)
+    # No usable contrast (NaN, from an empty window) clips nothing.
+    level = np.where(np.isfinite(level), level, 0.0 if dark else 255.0).clip(0.0, 255.0)
     # Whole grey levels: the plateau's own noise is larger than the rounding.
     level = np.rint(level).astype(windows.dtype)[:, None]
     return np.maximum(windows, level) if dark else np.minimum(windows, level)
@@ -202,7 +206,10 @@ class WindowMoments:
         uu, vv, uv = self.cov.T
         mean = (uu + vv) / 2
         d = np.sqrt(np.maximum(((uu - vv) / 2) ** 2 + uv**2, 0.0))
-        return np.stack([mean + d, mean - d], axis=1)
+        out = np.empty((len(uu), 2))
+        out[:, 0] = mean + d
+        out[:, 1] = mean - d
+        return out
 
     @property
     def angle(self) -> np.ndarray:

@@ -239,7 +239,8 @@ def _measure(image, centre, extent, room, f, margin, dark):
         a = 2 * np.sqrt(np.maximum((uu + vv) / 2 + half, 0.0))
         contrast = m0 / (4 * np.pi * np.sqrt(np.maximum(uu * vv - uv**2, 0.0)))
         need = np.ceil(a + margin + np.abs(d).max(axis=1))
-        pick = np.clip(np.nan_to_num(need, nan=R) - radii[0], 0, len(radii) - 1).astype(int)
+        # (NaN, from an empty window, compares false and takes the largest disc.)
+        pick = np.where(need < R, need - radii[0], len(radii) - 1).clip(0, len(radii) - 1).astype(int)
         W = clip_to_plateau(W, S1[:, 6], contrast, dark)
         if (pick == pick[0]).all():
             S[sel] = W @ blocks[pick[0]]
@@ -285,7 +286,7 @@ def _room(centre: np.ndarray, size: np.ndarray) -> np.ndarray:
     if len(centre) < 2:
         return np.full(len(centre), 1e6)
     d = cdist(centre, centre) - size[None, :]
-    np.fill_diagonal(d, np.inf)
+    d.flat[:: len(centre) + 1] = np.inf
     return np.floor(d.min(axis=1) - 1.5)
 
 
