@@ -34,6 +34,8 @@ BLACK = 30.0
 # Sub-sample spacing in time, px of image motion: finer than a quarter pixel makes the
 # smear indistinguishable from a continuous one at the accuracies measured here.
 _MOTION_STEP_PX = 0.25
+# A cap on the instants rendered per exposure (100 px of smear at that step), so that an
+# absurd velocity costs seconds, not hours.
 _MAX_TIME_SAMPLES = 400
 
 

@@ -26,15 +26,20 @@ from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_rotations, grid_sp
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
 from labkit.vision.spots import DEFAULT_MARGIN
 
-__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE"]
+__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "TRACK_MARGIN"]
 
 #: Range, as a fraction of the spot's running mean, of the weight sum (contrast × area)
 #: a window may hold and still count as the spot: outside, it is partly hidden or
-#: something else is in the window. Half a spot missing is the limit chosen.
+#: something else is in the window. 40 % of a spot missing, or 60 % too much, is the
+#: limit chosen.
 MASS_RANGE = (0.6, 1.6)
 # Running-mean rate of the reference mass: follows lighting and scale changes over a
 # few tens of frames without absorbing a sudden occlusion.
-_MASS_RATE = 0.1
+_MASS_RATE = 0.1  # per frame
+#: Default window margin, px: the detector's blur margin plus 2 px of motion the
+#: constant-velocity prediction may miss between two frames (at T2 = 28 ms, an image
+#: acceleration of 2500 px/s²).
+TRACK_MARGIN = DEFAULT_MARGIN + 2.0
 
 
 @dataclass(frozen=True)
@@ -120,7 +125,7 @@ class GridTracker:
     ...         use(update.points)
     """
 
-    def __init__(self, shape=PAPER_GRID, polarity: str = "dark", *, margin: float = DEFAULT_MARGIN + 2.0,
+    def __init__(self, shape=PAPER_GRID, polarity: str = "dark", *, margin: float = TRACK_MARGIN,
                  predict: bool = True, **spot_options):
         self.shape = check_shape(shape)
         self._dark = check_polarity(polarity)
