@@ -198,6 +198,7 @@ class BatchResult:
         diverging loop from a stable one within a short run.
         """
         from labkit.models import reduced_plant
+        from labkit.polynomials import loop_polynomial
 
         out = np.empty(self.size)
         for g in self.groups:
@@ -207,24 +208,31 @@ class BatchResult:
             den_p = np.concatenate([np.asarray(G.den[0][0], float), [0.0]])  # × z: vision delay
             b, a = self.b[g.index], self.a[g.index]
             L = max(b.shape[1], a.shape[1] + 1)
-            # controller polynomials in z, times z^(L-1): B_c = b0 z^(L-1) + …, A_c = z^(L-1) - a1 z^(L-2) - …
-            Bc = np.zeros((b.shape[0], L))
-            Bc[:, : b.shape[1]] = b
-            Ac = np.zeros((b.shape[0], L))
-            Ac[:, 0] = 1.0
-            Ac[:, 1 : a.shape[1] + 1] = -a
             ratio = self.lens_gain_ratio[g.index]
-            char_a = np.array([np.convolve(row, den_p) for row in Ac])
-            char_b = np.array([np.convolve(row, num_p) for row in Bc])
-            char = char_a.copy()
-            char[:, char.shape[1] - char_b.shape[1]:] += ratio[:, None] * char_b
+            rows = []
+            for bi, ai, ri in zip(b, a, ratio):
+                # controller polynomials in z, times z^(L-1): b0 z^(L-1) + …, z^(L-1) - a1 z^(L-2) - …
+                Bc = np.zeros(L)
+                Bc[: bi.size] = bi
+                Ac = np.zeros(L)
+                Ac[0] = 1.0
+                Ac[1 : ai.size + 1] = -ai
+                rows.append(loop_polynomial(Bc, Ac, num_p, den_p, gain=ri))
+            width = max(r.size for r in rows)
+            char = np.array([np.concatenate([np.zeros(width - r.size), r]) for r in rows])
             out[g.index] = _max_root_modulus(char)
         return out
 
     @property
     def stable(self) -> np.ndarray:
-        """Whether each set's linear closed loop is stable (spectral radius < 1), shape (B,)."""
-        return self.spectral_radius() < 1.0
+        """Whether each set's linear closed loop is stable, shape (B,).
+
+        :func:`labkit.metrics.radius_is_stable` of :meth:`spectral_radius`: the same
+        threshold (``1 - 1e-9``) as every other stability test in labkit.
+        """
+        from labkit.metrics import radius_is_stable
+
+        return np.asarray(radius_is_stable(self.spectral_radius()), dtype=bool).reshape(self.size)
 
     def camera(self, i: int) -> "CameraTrace":
         """The T2 samples of parameter set ``i``: a :class:`CameraTrace` ``(t2, x_c2)``."""

@@ -54,6 +54,12 @@ def _cmd_reproduce(args) -> int:
 
     from labkit import reproduce
 
+    if args.figures:
+        try:
+            reproduce.check_figures_directory(args.figures)
+        except NotADirectoryError as exc:
+            print(f"python -m labkit reproduce: error: --figures: {exc}", file=sys.stderr)
+            return 2
     rep = reproduce.reproduce()
     if args.json:
         print(json.dumps(reproduce.as_json(rep), indent=2))

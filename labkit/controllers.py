@@ -30,6 +30,7 @@ with plant ``P`` is ``control.feedback(C.to_tf() * P, 1)``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 
@@ -38,7 +39,16 @@ import numpy as np
 
 from labkit import metrics as _metrics
 from labkit import params
-from labkit.polynomials import CommonFactorError, as_poly, common_roots, poly_from_roots, solve_diophantine
+from labkit._checks import is_number, number
+from labkit.polynomials import (
+    CommonFactorError,
+    as_poly,
+    common_roots,
+    loop_polynomial,
+    poly_from_roots,
+    solve_diophantine,
+    spectral_radius,
+)
 
 __all__ = [
     "DifferenceEquation",
@@ -70,18 +80,7 @@ def _check_dt(dt) -> float:
 
 
 def _check_discrete_siso(sys, name: str = "plant") -> control.TransferFunction:
-    if isinstance(sys, control.StateSpace):
-        sys = control.tf(sys)
-    if not isinstance(sys, control.TransferFunction):
-        raise TypeError(f"{name} must be a python-control TransferFunction, got {type(sys).__name__}")
-    if sys.ninputs != 1 or sys.noutputs != 1:
-        raise ValueError(f"{name} must be SISO, got {sys.ninputs} inputs and {sys.noutputs} outputs")
-    if not control.isdtime(sys, strict=True) or sys.dt is True:
-        raise ValueError(
-            f"{name} must be a discrete-time system with a numeric dt; got dt = {sys.dt!r} "
-            "(discretise it first, e.g. control.sample_system(G, Ts))"
-        )
-    return sys
+    return _metrics.check_discrete_siso(sys, name)
 
 
 def _num_den(sys) -> tuple[np.ndarray, np.ndarray]:
@@ -170,7 +169,18 @@ class DifferenceEquation:
         self._u = [0.0] * len(self._a)
 
     def step(self, error: float) -> float:
-        """Feed the error of this step (m), return the command of this step (m/tick)."""
+        """Feed the error of this step (m), return the command of this step (m/tick).
+
+        Parameters
+        ----------
+        error : float
+            The error ``x_k`` of this step, finite.
+
+        Returns
+        -------
+        float
+            The command ``x^u_k``.
+        """
         e = float(error)
         if not math.isfinite(e):
             raise ValueError(f"controller input must be finite, got {error!r}")
@@ -231,23 +241,61 @@ def closed_loop(controller, plant) -> control.TransferFunction:
 
     Parameters
     ----------
-    controller : object with ``to_tf()``, or control.TransferFunction
+    controller : object with ``to_tf()``, control.TransferFunction, or float
+        A number is a proportional gain (as :func:`labkit.sim.simulate` reads it).
     plant : control.TransferFunction
         Discrete SISO, same ``dt`` as the controller.
+
+    Returns
+    -------
+    control.TransferFunction
+
+    Raises
+    ------
+    TypeError
+        If ``controller`` is none of the above.
+    ValueError
+        If the periods differ.
     """
-    C = controller if isinstance(controller, control.TransferFunction) else controller.to_tf()
     P = _check_discrete_siso(plant)
+    C = _controller_tf(controller, float(P.dt))
     if not math.isclose(float(C.dt), float(P.dt), rel_tol=1e-9):
         raise ValueError(f"controller dt = {C.dt} s and plant dt = {P.dt} s differ; design at the plant's dt")
     return control.feedback(C * P, 1)
 
 
+def _controller_tf(controller, dt: float) -> control.TransferFunction:
+    """The controller's transfer function; a number is a proportional gain at ``dt``."""
+    if is_number(controller):
+        return proportional(controller, dt).to_tf()
+    if isinstance(controller, (control.TransferFunction, control.StateSpace)):
+        return _check_discrete_siso(controller, "controller")
+    if not callable(getattr(controller, "to_tf", None)):
+        raise TypeError(
+            "controller must be a gain, a python-control TransferFunction or an object with "
+            f"to_tf() (labkit.controllers), got {type(controller).__name__}"
+        )
+    return _check_discrete_siso(controller.to_tf(), "controller")
+
+
 def characteristic_polynomial(controller, plant) -> np.ndarray:
     """``A·P_c + B·Q_c``: the closed loop's characteristic polynomial, monic, descending powers.
 
-    Computed from the numerators and denominators directly, not from
-    ``control.feedback`` (which need not cancel anything, but also need not keep the
-    factors in a form that is easy to compare).
+    Computed from the numerators and denominators directly
+    (:func:`labkit.polynomials.loop_polynomial`), not from ``control.feedback`` (which
+    need not cancel anything, but also need not keep the factors in a form that is
+    easy to compare).
+
+    Parameters
+    ----------
+    controller : object with ``to_tf()``, control.TransferFunction, or float (a gain)
+    plant : control.TransferFunction
+        Discrete SISO.
+
+    Returns
+    -------
+    ndarray
+        Coefficients in descending powers of z, leading coefficient 1.
     """
     P = _check_discrete_siso(plant)
     if isinstance(controller, DifferenceEquation):
@@ -255,12 +303,9 @@ def characteristic_polynomial(controller, plant) -> np.ndarray:
         # python-control would drop along with a zero numerator is kept
         Bq, Pc = controller._z_polys()
     else:
-        C = controller if isinstance(controller, control.TransferFunction) else controller.to_tf()
-        Bq, Pc = _num_den(_check_discrete_siso(C, "controller"))
+        Bq, Pc = _num_den(_controller_tf(controller, float(P.dt)))
     B, A = _num_den(P)
-    chi = np.polyadd(np.polymul(A, Pc), np.polymul(B, Bq))
-    chi = as_poly(chi, "characteristic polynomial")
-    return chi / chi[0]
+    return loop_polynomial(Bq, Pc, B, A)
 
 
 # --- proportional design (§4.2) ------------------------------------------------------
@@ -302,7 +347,8 @@ class GainSweep:
     spectral_radius : ndarray, shape (k,)
         Largest closed-loop pole magnitude.
     ultimate_gain : float
-        The gain at which the loop becomes unstable (:func:`ultimate_gain`).
+        The gain at which the loop becomes unstable (:func:`ultimate_gain`); ``nan``
+        if the gains were given and no positive gain stabilises the plant.
     """
 
     gains: np.ndarray
@@ -374,55 +420,109 @@ def _nice_step(x: float) -> float:
 
 
 def _p_loop_radius(A, B, K) -> float:
-    return float(np.max(np.abs(np.roots(np.polyadd(A, K * B))))) if len(A) > 1 else 0.0
+    """Spectral radius of the loop ``K·B/A`` in unit feedback (characteristic ``A + K·B``)."""
+    return spectral_radius(loop_polynomial([1.0], [1.0], B, A, gain=K))
+
+
+def _crossing_gains(A, B) -> np.ndarray:
+    """Every real gain ``K > 0`` at which a root of ``A + K·B`` can lie on the unit circle.
+
+    On ``|z| = 1`` with real coefficients, ``A(z) + K·B(z) = 0`` implies the same for
+    the reciprocal polynomials ``Ã(z) = z^d A(1/z)``, ``B̃(z) = z^d B(1/z)``
+    (``d = deg A``), so such a ``z`` is a root of ``A·B̃ - Ã·B``; each of its roots near the
+    unit circle gives a candidate ``K = -A(z)/B(z)``. The set is finite and contains
+    every crossing (it may contain a few gains where nothing crosses, which is harmless:
+    the caller tests the intervals between them). ``z = ±1`` (a real root crossing)
+    are added explicitly, being the roots most sensitive to round-off.
+    """
+    d = len(A) - 1
+    Bp = np.concatenate([np.zeros(d + 1 - len(B)), B])  # B padded to degree d
+    At, Bt = A[::-1], Bp[::-1]
+    W = np.polysub(np.polymul(A, Bt), np.polymul(At, Bp))
+    zs = [1.0 + 0j, -1.0 + 0j]
+    W = as_poly(W, "crossing polynomial")
+    if np.any(W) and len(W) > 1:
+        r = np.roots(W)
+        zs += [z for z in r if abs(abs(z) - 1) < 1e-3]
+    ks = []
+    for z in zs:
+        z = z / abs(z)
+        bz = np.polyval(Bp, z)
+        if abs(bz) < 1e-12 * max(1.0, float(np.max(np.abs(Bp)))):
+            continue
+        k = -np.polyval(A, z) / bz
+        if k.real > 0 and abs(k.imag) <= 1e-6 * max(1.0, abs(k)):
+            ks.append(float(k.real))
+    return np.unique(np.asarray(ks, float))
 
 
 def ultimate_gain(plant, k_max: float = 1e6) -> float:
     """The gain at which the loop ``K·P/(1+K·P)`` loses stability as ``K`` grows.
 
-    The upper end of the first interval of positive gains with a stable loop, found
-    from the closed-loop roots of ``A + K·B`` (a geometric scan up from a gain that
-    barely moves the poles, then bisection to 1e-12 relative), so it needs no phase
-    crossover on a frequency grid and works for plants with poles on the unit circle
-    (an integrator: the loop is marginal at ``K = 0`` and stable just above).
+    The upper end of the first interval of positive gains with a stable loop. The
+    closed-loop roots are those of ``A + K·B``; they can cross the unit circle only at
+    a finite set of gains (:func:`_crossing_gains`: on ``|z| = 1``, ``K = -A(z)/B(z)``
+    must be real, a polynomial condition). Stability is constant between two
+    consecutive candidates, so one test per interval finds the first stable one, however
+    narrow, and bisection (to 1e-12 relative) pins its end. No frequency grid is
+    involved, and plants with poles on the unit circle are fine (an integrator: the
+    loop is marginal at ``K = 0`` and stable just above).
 
     Parameters
     ----------
     plant : control.TransferFunction
         Discrete SISO plant ``B/A`` (or a loop gain ``C·P``).
     k_max : float
-        Largest gain scanned; ``inf`` is returned if the loop is still stable there.
+        Largest gain considered; ``inf`` is returned if the loop is still stable there.
 
     Returns
     -------
     float
-        ``K_u`` in the controller's gain unit; ``0.0`` if no scanned gain gives a
-        stable loop.
+        ``K_u`` in the controller's gain unit, > 0 (``inf`` if the first stable
+        interval reaches ``k_max``).
+
+    Raises
+    ------
+    ValueError
+        If no positive gain up to ``k_max`` gives a stable loop (for example a plant
+        whose gain is negative: use ``-P`` and a negative ``K``).
     """
     P = _check_discrete_siso(plant)
+    k_max = float(k_max)
+    if not k_max > 0:
+        raise ValueError(f"k_max must be > 0, got {k_max!r}")
     B, A = _num_den(P)
     B, A = B / A[0], A / A[0]
-    limit = 1 - _metrics.STABILITY_MARGIN
-    scale = 1.0 / max(np.max(np.abs(B)), 1e-300)
-    k = 1e-6 * scale
-    while _p_loop_radius(A, B, k) >= limit:
-        k *= 1.2
-        if k > k_max:
-            return 0.0
-    lo = k
-    while _p_loop_radius(A, B, k) < limit:
-        lo = k
-        k *= 1.2
-        if k > k_max:
+    if not np.any(B):
+        raise ValueError("the plant's numerator is zero: no gain moves its poles")
+    stable = lambda k: _metrics.radius_is_stable(_p_loop_radius(A, B, k))  # noqa: E731
+    cand = _crossing_gains(A, B)
+    cand = cand[cand < k_max]
+    edges = np.concatenate([[0.0], cand, [k_max]])
+    mids = [math.sqrt(lo * hi) if lo > 0 else 0.5 * hi for lo, hi in zip(edges[:-1], edges[1:])]
+    ok = [stable(m) for m in mids]
+    if any(ok):
+        first = ok.index(True)
+        # a candidate where nothing crosses separates two stable intervals: merge them
+        last = first
+        while last + 1 < len(ok) and ok[last + 1]:
+            last += 1
+        if last == len(ok) - 1:
             return math.inf
-    hi = k
-    while hi - lo > 1e-12 * hi:
-        mid = 0.5 * (lo + hi)
-        if _p_loop_radius(A, B, mid) < limit:
-            lo = mid
-        else:
-            hi = mid
-    return float(hi)
+        # one crossing between the two midpoints (at the candidate edges[last + 1])
+        a, b = mids[last], mids[last + 1]
+        while b - a > 1e-12 * b:
+            m = 0.5 * (a + b)
+            if stable(m):
+                a = m
+            else:
+                b = m
+        return float(b)
+    raise ValueError(
+        f"no positive gain up to {k_max:g} gives a stable loop with this plant (the roots "
+        "of A + K·B stay on or outside the unit circle); if the plant's gain is negative, "
+        "design for -P and use a negative gain"
+    )
 
 
 def sweep_proportional(plant, gains=None, resolution: float | None = None, max_overshoot: float = 1.0) -> GainSweep:
@@ -437,26 +537,45 @@ def sweep_proportional(plant, gains=None, resolution: float | None = None, max_o
         ultimate gain ``K_u`` (:func:`ultimate_gain`).
     resolution : float, optional
         Grid spacing when ``gains`` is not given; by default the 1-2-5 number just
-        below ``K_u/100`` (0.001 for the paper's plant, whose ``K_u`` ≈ 0.193).
+        below ``K_u/100`` (0.001 for the paper's plant, whose ``K_u`` ≈ 0.193). Must
+        be below ``K_u``, and cannot be combined with ``gains``.
     max_overshoot : float
         Overshoot limit in percent used by ``"fastest_without_overshoot"``.
 
     Returns
     -------
     GainSweep
+        With explicit ``gains`` on a plant no positive gain stabilises, its
+        ``ultimate_gain`` is ``nan`` (every gain is then reported unstable).
+
+    Raises
+    ------
+    ValueError
+        If no positive gain stabilises the plant and ``gains`` is not given, if
+        ``resolution`` is not below ``K_u``, or if both ``gains`` and ``resolution`` are
+        given.
     """
     P = _check_discrete_siso(plant)
-    K_u = ultimate_gain(P)
+    if gains is not None and resolution is not None:
+        raise ValueError("give either gains or resolution, not both (resolution spaces the default grid)")
     if gains is None:
+        K_u = ultimate_gain(P)
         if not math.isfinite(K_u):
             raise ValueError("the plant has no finite ultimate gain; pass the gains to sweep explicitly")
         if resolution is None:
             resolution = _nice_step(K_u / 100)
-        resolution = float(resolution)
-        if not resolution > 0:
-            raise ValueError(f"resolution must be > 0, got {resolution!r}")
+        resolution = number("resolution", resolution, minimum=0.0, strict=True)
+        if resolution >= K_u:
+            raise ValueError(
+                f"resolution {resolution:g} leaves no grid gain below the ultimate gain K_u = {K_u:.4g}; "
+                "choose a resolution below K_u (the default is about K_u/100)"
+            )
         gains = np.round(resolution * np.arange(1, int(math.ceil(K_u / resolution))), 12)
     else:
+        try:
+            K_u = ultimate_gain(P)
+        except ValueError:
+            K_u = math.nan
         gains = np.sort(np.atleast_1d(np.asarray(gains, dtype=float)))
         if gains.ndim != 1 or gains.size == 0 or not np.all(np.isfinite(gains)):
             raise ValueError("gains must be a non-empty 1-D sequence of finite numbers")
@@ -466,9 +585,8 @@ def sweep_proportional(plant, gains=None, resolution: float | None = None, max_o
     ms, itae, ise, rho = [], [], [], []
     for K in gains:
         # K·B/(A + K·B) directly: control.feedback would give the same polynomials, slower
-        chi = np.polyadd(A, K * B)
-        T = control.tf(K * B, chi, dt)
-        rho.append(float(np.max(np.abs(np.roots(chi)))) if len(chi) > 1 else 0.0)
+        T = control.tf(K * B, np.polyadd(A, K * B), dt)
+        rho.append(spectral_radius(loop_polynomial([1.0], [1.0], B, A, gain=K)))
         t, y, m = _metrics._loop_step(T)
         ms.append(m)
         if m.stable:
@@ -574,14 +692,23 @@ class PolePlacement(DifferenceEquation):
 
     @property
     def p1(self) -> float:
+        """Eq. (2)'s ``p1``: the coefficient of ``z^-1`` in the denominator (0 if absent)."""
         return float(self.p[1]) if len(self.p) > 1 else 0.0
 
     @property
     def p2(self) -> float:
+        """Eq. (2)'s ``p2``: the coefficient of ``z^-2`` in the denominator (0 if absent)."""
         return float(self.p[2]) if len(self.p) > 2 else 0.0
 
     def __repr__(self) -> str:
         return f"PolePlacement(q={self.q.tolist()}, p={self.p.tolist()}, dt={self.dt})"
+
+
+#: Condition number of the Sylvester system above which :func:`pole_placement` warns:
+#: the plant's numerator and denominator are nearly coprime-defective (a zero close to
+#: a pole), the controller's gains come out large (hundreds for a zero 1e-3 from a
+#: pole) and the design is sensitive to model error. The paper's design has 44.
+CONDITION_WARNING = 1e3
 
 
 def pole_placement(plant, poles, integral: bool = False) -> PolePlacement:
@@ -621,14 +748,25 @@ def pole_placement(plant, poles, integral: bool = False) -> PolePlacement:
     Raises
     ------
     TypeError
-        If the plant is not a python-control system.
+        If the plant is not a python-control system, or ``integral`` is not a bool.
     ValueError
         If the plant is continuous or not SISO, is improper, the number of poles is
-        wrong, a complex pole has no conjugate, or a pole is not finite.
+        wrong, a complex pole has no conjugate, a pole is not finite or not strictly
+        inside the unit circle (an unstable closed loop), or ``integral=True`` on a
+        plant with a zero at ``z = 1`` (it would cancel the integrator).
     labkit.polynomials.CommonFactorError
         If ``A`` and ``B`` share a root (a cancelled mode cannot be moved); remove it
-        first with ``control.minreal``.
+        first (for the exact models: ``models.design_plant(n, exact=True, minimal=True)``).
+
+    Warns
+    -----
+    RuntimeWarning
+        If the Sylvester system's condition number exceeds :data:`CONDITION_WARNING`
+        (a plant zero close to a plant pole: large gains, a fragile design).
     """
+    if not isinstance(integral, (bool, np.bool_)):
+        raise TypeError(f"integral must be True or False, got {integral!r}")
+    integral = bool(integral)
     P = _check_discrete_siso(plant)
     B, A = _num_den(P)
     if not np.any(B):
@@ -638,19 +776,33 @@ def pole_placement(plant, poles, integral: bool = False) -> PolePlacement:
             f"the plant is improper (numerator degree {len(B) - 1} > denominator degree "
             f"{len(A) - 1}); a physical sampled plant has deg B <= deg A"
         )
+    if integral and len(B) > 1 and abs(np.polyval(B, 1.0)) <= 1e-9 * float(np.max(np.abs(B))):
+        raise ValueError(
+            "the plant has a zero at z = 1, which cancels the integrator that integral=True "
+            "puts in the controller (1/(z - 1)): that pole-zero pair could not be moved. "
+            "Use integral=False, or a plant without a zero at 1"
+        )
     shared = common_roots(A, B)
     if shared.size:
         raise CommonFactorError(
             "the plant's numerator and denominator share the root(s) "
             f"{', '.join(f'{z.real:.3g}' if abs(z.imag) < 1e-12 else f'{z:.3g}' for z in shared)} (to 1e-6): a cancelled mode cannot be "
-            "moved by feedback, and it also inflates deg A. Cancel the pair first, e.g. "
-            "control.minreal(plant, tol=1e-8) (the exact resampled models carry such a "
-            "round-off pair near z = 0), and if the cancelled root is stable, count it "
+            "moved by feedback, and it also inflates deg A. Cancel the pair first (for the "
+            "exact resampled models, which carry such a pair near z = 0: "
+            "models.design_plant(n, exact=True, minimal=True); otherwise e.g. "
+            "control.minreal(plant, tol)), and if the cancelled root is stable, count it "
             "among the closed-loop poles",
             shared,
         )
     poles = np.atleast_1d(np.asarray(poles, dtype=complex))
     A_cl = poly_from_roots(poles)
+    outside = poles[np.abs(poles) >= 1]
+    if outside.size:
+        raise ValueError(
+            "an unstable closed loop was asked for: the pole(s) "
+            f"{', '.join(f'{p.real:.4g}' if p.imag == 0 else f'{p:.4g}' for p in outside)} "
+            "lie on or outside the unit circle; give poles with |p| < 1"
+        )
     F = np.array([1.0, -1.0]) if integral else np.ones(1)
     n, nf = len(A) - 1, len(F) - 1
     needed = 2 * n - 1 + nf
@@ -667,6 +819,15 @@ def pole_placement(plant, poles, integral: bool = False) -> PolePlacement:
     deg_r = len(poles) - n - nf
     sol = solve_diophantine(AF, B, A_cl, deg_r, deg_q)
     R, Q = sol.x, sol.y
+    if sol.condition > CONDITION_WARNING:
+        warnings.warn(
+            f"pole placement is ill-conditioned (Sylvester condition number {sol.condition:.3g} > "
+            f"{CONDITION_WARNING:g}): a zero of the plant is close to one of its poles, so the "
+            "controller needs large gains and is fragile to model error; check the plant, or "
+            "cancel the near pair and place its root among the poles",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     if abs(R[0]) <= 1e-12 * max(1.0, np.max(np.abs(Q))):
         # happens only for a biproper plant: A·F·R + B·Q keeps its degree with R's lead 0
         raise ValueError(
@@ -776,11 +937,25 @@ class SmithPredictor:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the past: reset the primary controller, the model and its delay line."""
         self.primary.reset()
         self._pred.reset()
         self._hist = [0.0] * self.delay
 
     def step(self, error: float) -> float:
+        """Feed the measured error of this step, return the primary's command.
+
+        Parameters
+        ----------
+        error : float
+            ``e_k`` (m), finite.
+
+        Returns
+        -------
+        float
+            The command ``u_k`` (m/tick), computed by the primary from the corrected
+            error ``e_k - (ŷ_k - ŷ_{k-d})``.
+        """
         e = float(error)
         if not math.isfinite(e):
             raise ValueError(f"controller input must be finite, got {error!r}")
@@ -880,11 +1055,29 @@ class PID:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the past: integrator, derivative filter and previous error are zero."""
         self._i = 0.0
         self._d = 0.0
         self._e = 0.0
 
+    @property
+    def integral_state(self) -> float:
+        """The integrator's value ``I_k`` (command unit), after the last :meth:`step`."""
+        return self._i
+
     def step(self, error: float) -> float:
+        """Feed the error of this step, return the (clipped) command.
+
+        Parameters
+        ----------
+        error : float
+            ``e_k``, finite.
+
+        Returns
+        -------
+        float
+            ``u_k = clip(P_k + I_k + D_k, u_min, u_max)``.
+        """
         e = float(error)
         if not math.isfinite(e):
             raise ValueError(f"controller input must be finite, got {error!r}")
@@ -959,10 +1152,14 @@ def tune_pid(
     Raises
     ------
     ValueError
-        If no combination gives a stable loop within the overshoot limit.
+        If a grid is empty, or no combination gives a stable loop within the
+        overshoot limit.
     """
     P = _check_discrete_siso(plant)
     dt = float(P.dt)
+    for name, grid in (("Kp", Kp), ("Ki", Ki), ("Kd", Kd)):
+        if np.size(grid) == 0:
+            raise ValueError(f"the {name} grid is empty; give at least one value")
     best, best_iae = None, math.inf
     for kp in np.atleast_1d(Kp):
         for ki in np.atleast_1d(Ki):

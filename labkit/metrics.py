@@ -23,9 +23,14 @@ settling time
 overshoot
     ``max(0, (peak - y_f) / (y_f - y_0))`` in percent.
 IAE
-    ``Σ |r_k - y_k| (t_{k+1} - t_k)`` (left rectangles: exact for a signal held between
-    samples, which is how a sampled-data controller sees it), in the reference's unit
-    times seconds. A record's last sample contributes nothing.
+    ``Σ |r_k - y_k| (t_{k+1} - t_k)`` (left rectangles), in the reference's unit times
+    seconds; a record's last sample contributes nothing. This is the exact integral of
+    the error *as a sampled-data controller sees it* (each sample held until the next);
+    for a continuous signal it is only a quadrature, off by up to the change of the
+    error over one sample period. So an IAE from T2 samples and one from a finely
+    sampled continuous signal differ even for the same motion: for P control with
+    K = 0.05 on the multirate model, 28.4 mm·s from the T2 samples, 25.0 mm·s from
+    the continuous camera position. Compare IAEs only between records sampled alike.
 steady-state error
     ``r - y_f`` for a step; the limit of ``r(t) - y(t)`` for a ramp, in the reference's
     unit (``inf`` if the loop is stable but the error grows without bound).
@@ -40,6 +45,8 @@ import control
 import numpy as np
 from scipy.signal import lfilter
 
+from labkit._checks import is_number, number
+
 __all__ = [
     "SETTLING_BAND",
     "StepMetrics",
@@ -49,6 +56,8 @@ __all__ = [
     "loop_step_metrics",
     "loop_ramp_metrics",
     "is_stable",
+    "radius_is_stable",
+    "check_discrete_siso",
 ]
 
 #: Settling band, as a fraction of the step (the issue's "2 % settling time").
@@ -135,15 +144,28 @@ class RampMetrics:
 
     @classmethod
     def unstable(cls) -> "RampMetrics":
+        """The metrics of an unstable loop: ``stable=False``, every number ``None``.
+
+        Returns
+        -------
+        RampMetrics
+        """
         return cls(False, False, None, None, None)
 
     def as_dict(self) -> dict:
+        """Plain ``dict`` of the fields (floats or ``None``), for JSON."""
         return dict(self.__dict__)
 
 
 def _record(t, y, name="y"):
-    t = np.asarray(t, dtype=float).ravel()
-    y = np.asarray(y, dtype=float).ravel()
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    for arr, nm in ((t, "t"), (y, name)):
+        if arr.ndim != 1:
+            raise ValueError(
+                f"{nm} must be a 1-D array (one signal), got shape {arr.shape}; "
+                "compute the metrics of each signal separately"
+            )
     if t.shape != y.shape:
         raise ValueError(f"t and {name} must have the same length, got {t.size} and {y.size}")
     if t.size < 2:
@@ -227,7 +249,8 @@ def step_metrics(t, y, amplitude: float = 1.0, tail: float = 0.1) -> StepMetrics
         ``stable`` is ``None``: a finite record cannot prove stability.
     """
     t, y = _record(t, y)
-    amplitude = float(amplitude)
+    amplitude = number("amplitude", amplitude)
+    tail = number("tail", tail)
     if not 0 < tail < 1:
         raise ValueError(f"tail must be a fraction in (0, 1), got {tail!r}")
     if not np.all(np.isfinite(y)):
@@ -261,7 +284,8 @@ def ramp_metrics(t, y, slope: float, tail: float = 0.1) -> RampMetrics:
     RampMetrics
     """
     t, y = _record(t, y)
-    slope = float(slope)
+    slope = number("slope", slope)
+    tail = number("tail", tail)
     if not 0 < tail < 1:
         raise ValueError(f"tail must be a fraction in (0, 1), got {tail!r}")
     if not np.all(np.isfinite(y)):
@@ -275,30 +299,93 @@ def ramp_metrics(t, y, slope: float, tail: float = 0.1) -> RampMetrics:
     return RampMetrics(None, settled, ss, emax, _iae(t, e))
 
 
+def check_discrete_siso(sys, name: str = "system") -> control.TransferFunction:
+    """Return ``sys`` as a discrete SISO ``TransferFunction`` with a numeric ``dt``, or raise.
+
+    The one input check of labkit's loop code (:mod:`labkit.controllers` uses it for
+    plants and controllers, this module for closed loops).
+
+    Parameters
+    ----------
+    sys : control.TransferFunction or control.StateSpace
+    name : str
+        What it is, for the messages (``"plant"``, ``"the closed loop"``…).
+
+    Returns
+    -------
+    control.TransferFunction
+
+    Raises
+    ------
+    TypeError
+        If ``sys`` is not a python-control system.
+    ValueError
+        If it is not SISO, or not discrete with a numeric sampling period (``dt=True``,
+        "discrete, period unspecified", is refused: every time in labkit is in s).
+    """
+    if isinstance(sys, control.StateSpace):
+        sys = control.tf(sys)
+    if not isinstance(sys, control.TransferFunction):
+        raise TypeError(f"{name} must be a python-control TransferFunction, got {type(sys).__name__}")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ValueError(f"{name} must be SISO, got {sys.ninputs} inputs and {sys.noutputs} outputs")
+    if not control.isdtime(sys, strict=True) or sys.dt is True or not is_number(sys.dt):
+        raise ValueError(
+            f"{name} must be a discrete-time system with a numeric dt in s; got dt = {sys.dt!r} "
+            "(discretise it first, e.g. control.sample_system(G, Ts), or give the period)"
+        )
+    return sys
+
+
 def _check_loop(T) -> control.TransferFunction:
-    if not isinstance(T, (control.TransferFunction, control.StateSpace)):
-        raise TypeError(f"expected a python-control TransferFunction, got {type(T).__name__}")
-    if T.ninputs != 1 or T.noutputs != 1:
-        raise ValueError("the closed loop must be SISO")
-    if not control.isdtime(T, strict=True):
-        raise ValueError("the closed loop must be a discrete-time system (dt > 0)")
-    if isinstance(T, control.TransferFunction):
-        num = np.trim_zeros(np.asarray(T.num[0][0], float), "f")
-        if len(num) > len(np.asarray(T.den[0][0])):
-            raise ValueError("the closed loop is improper (deg num > deg den): it cannot be simulated causally")
+    T = check_discrete_siso(T, "the closed loop")
+    num = np.trim_zeros(np.asarray(T.num[0][0], float), "f")
+    if len(num) > len(np.asarray(T.den[0][0])):
+        raise ValueError("the closed loop is improper (deg num > deg den): it cannot be simulated causally")
     return T
 
 
+def radius_is_stable(rho):
+    """Whether a spectral radius (largest pole modulus) means an asymptotically stable loop.
+
+    ``rho < 1 - STABILITY_MARGIN``: a pole on the unit circle never settles. The one
+    stability threshold of labkit (:func:`is_stable`, :func:`labkit.controllers.ultimate_gain`,
+    :attr:`labkit.batch.BatchResult.stable`).
+
+    Parameters
+    ----------
+    rho : float or ndarray
+
+    Returns
+    -------
+    bool or ndarray of bool
+    """
+    out = np.asarray(rho) < 1 - STABILITY_MARGIN
+    return bool(out) if out.ndim == 0 else out
+
+
 def is_stable(T) -> bool:
-    """Whether a discrete SISO system is asymptotically stable (all poles inside the unit circle)."""
+    """Whether a discrete SISO system is asymptotically stable (all poles inside the unit circle).
+
+    Parameters
+    ----------
+    T : control.TransferFunction
+        Discrete SISO system.
+
+    Returns
+    -------
+    bool
+        :func:`radius_is_stable` of its largest pole modulus.
+    """
     T = _check_loop(T)
     p = control.poles(T)
-    return bool(p.size == 0 or np.max(np.abs(p)) < 1 - STABILITY_MARGIN)
+    return radius_is_stable(float(np.max(np.abs(p))) if p.size else 0.0)
 
 
 def _n_samples(T, duration) -> int:
     if duration is not None:
-        n = int(round(float(duration) / T.dt)) + 1
+        duration = number("duration", duration, minimum=0.0, strict=True, unit="s")
+        n = int(round(duration / T.dt)) + 1
         if n < 2:
             raise ValueError(f"duration must cover at least two samples of dt = {T.dt} s")
         return n
@@ -336,6 +423,7 @@ def loop_step_metrics(T, amplitude: float = 1.0, duration: float | None = None) 
 def _loop_step(T, amplitude=1.0, duration=None):
     """``(t, y, StepMetrics)`` of a discrete loop; ``t`` and ``y`` are ``None`` if unstable."""
     T = _check_loop(T)
+    amplitude = number("amplitude", amplitude)
     if not is_stable(T):
         return None, None, StepMetrics.unstable()
     n = _n_samples(T, duration)
@@ -380,9 +468,9 @@ def loop_ramp_metrics(T, slope: float = 1.0, duration: float | None = None) -> R
     RampMetrics
     """
     T = _check_loop(T)
+    slope = number("slope", slope)
     if not is_stable(T):
         return RampMetrics.unstable()
-    T = control.tf(T) if isinstance(T, control.StateSpace) else T
     num = np.asarray(T.num[0][0], float)
     den = np.asarray(T.den[0][0], float)
     # S = 1 - T = (den - num)/den ; count its zeros at z = 1 by synthetic division

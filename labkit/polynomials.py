@@ -21,7 +21,9 @@ __all__ = [
     "DiophantineSolution",
     "as_poly",
     "common_roots",
+    "loop_polynomial",
     "poly_from_roots",
+    "spectral_radius",
     "sylvester_matrix",
     "solve_diophantine",
 ]
@@ -144,7 +146,7 @@ def poly_from_roots(roots) -> np.ndarray:
         if not partner:
             raise ValueError(
                 f"complex root {z:.6g} has no conjugate partner; a real controller needs "
-                "complex poles in conjugate pairs (give both {z:.4g} and its conjugate)"
+                f"complex poles in conjugate pairs (give both {z:.4g} and its conjugate {np.conj(z):.4g})"
             )
         unmatched.pop(partner[0])
     return np.real(np.poly(r)) if r.size else np.ones(1)
@@ -194,6 +196,56 @@ def _near_common_roots(a, b) -> np.ndarray:
     return close if close.size else ra[[int(np.argmin(dist))]]
 
 
+def loop_polynomial(num_c, den_c, num_p, den_p, gain: float = 1.0) -> np.ndarray:
+    """``den_p·den_c + gain·num_p·num_c``: the characteristic polynomial of a unit-feedback loop.
+
+    The one place where labkit builds a closed loop's characteristic polynomial
+    (:func:`labkit.controllers.characteristic_polynomial`, the proportional sweep and
+    :func:`labkit.controllers.ultimate_gain`, :meth:`labkit.batch.BatchResult.spectral_radius`).
+
+    Parameters
+    ----------
+    num_c, den_c : array_like
+        Controller numerator and denominator, descending powers of z.
+    num_p, den_p : array_like
+        Plant numerator and denominator, descending powers of z.
+    gain : float
+        Extra loop gain (for example a lens-gain ratio, or ``K`` with ``num_c = den_c = 1``).
+
+    Returns
+    -------
+    ndarray
+        Coefficients in descending powers, monic (leading zeros stripped).
+
+    Raises
+    ------
+    ValueError
+        If the polynomial is zero (the loop has no characteristic equation).
+    """
+    chi = np.polyadd(np.polymul(as_poly(den_p, "plant denominator"), as_poly(den_c, "controller denominator")),
+                     float(gain) * np.polymul(as_poly(num_p, "plant numerator"), as_poly(num_c, "controller numerator")))
+    chi = as_poly(chi, "characteristic polynomial")
+    if not np.any(chi):
+        raise ValueError("the closed loop's characteristic polynomial is zero (1 + C·P = 0 identically)")
+    return chi / chi[0]
+
+
+def spectral_radius(poly) -> float:
+    """Largest root modulus of a polynomial (0 for a constant): the slowest mode of a loop.
+
+    Parameters
+    ----------
+    poly : array_like
+        Coefficients in descending powers.
+
+    Returns
+    -------
+    float
+    """
+    p = as_poly(poly)
+    return float(np.max(np.abs(np.roots(p)))) if len(p) > 1 else 0.0
+
+
 def common_roots(a, b, rtol: float = 1e-6) -> np.ndarray:
     """Roots of ``a`` that are also (to ``rtol``) roots of ``b``.
 
@@ -221,12 +273,17 @@ def common_roots(a, b, rtol: float = 1e-6) -> np.ndarray:
 def solve_diophantine(a, b, c, deg_x: int, deg_y: int) -> DiophantineSolution:
     """Solve ``a·x + b·y = c`` for polynomials ``x`` of degree ``deg_x`` and ``y`` of ``deg_y``.
 
-    The coefficients of both sides are matched power by power (the Sylvester system).
-    The system must be square and non-singular: ``deg_x + deg_y + 2`` unknowns,
-    ``N + 1`` equations with ``N = max(deg_a + deg_x, deg_b + deg_y)`` and ``c`` of
-    degree at most ``N``. It is non-singular exactly when ``a`` and ``b`` have no common
-    root and ``deg_x = deg_b - 1 + k``, ``deg_y = deg_a - 1 + k'`` are large enough;
-    for pole placement, :func:`labkit.controllers.pole_placement` picks the degrees.
+    The coefficients of both sides are matched power by power (the Sylvester system):
+    ``deg_x + deg_y + 2`` unknowns and ``N + 1`` equations, with
+    ``N = max(deg_a + deg_x, deg_b + deg_y)``; ``c`` must have degree at most ``N``.
+    The system is square exactly when
+
+    * ``deg_y = deg_a - 1``, if ``deg_a + deg_x >= deg_b + deg_y`` (``a·x`` sets the
+      degree: the usual pole-placement case, ``deg_x`` free), or
+    * ``deg_x = deg_b - 1``, if ``deg_b + deg_y >= deg_a + deg_x``.
+
+    A square system is non-singular exactly when ``a`` and ``b`` have no common root.
+    For pole placement, :func:`labkit.controllers.pole_placement` picks the degrees.
 
     Parameters
     ----------
@@ -257,8 +314,9 @@ def solve_diophantine(a, b, c, deg_x: int, deg_y: int) -> DiophantineSolution:
     if rows != cols:
         raise ValueError(
             f"a·x + b·y = c with deg x = {deg_x}, deg y = {deg_y} gives {rows} equations "
-            f"for {cols} unknowns; choose degrees with deg a + deg x = deg b + deg y + 1 "
-            "(or equal) so that the system is square"
+            f"for {cols} unknowns; the system is square when deg y = deg a - 1 "
+            f"(= {len(a) - 2}) if deg a + deg x >= deg b + deg y, else when deg x = deg b - 1 "
+            f"(= {len(b) - 2})"
         )
     if len(c) > rows:
         raise ValueError(

@@ -8,7 +8,9 @@
 3. the pole-placement controller of eq. (2) for ``(z - 0.1)^5``: ``q0, q1, q2, p1, p2``,
    the closed loop's characteristic polynomial and poles;
 4. the step metrics of P, pole placement, P + Smith and PID + Smith, on the reduced
-   model (T2 samples) and on the multirate simulator (continuous camera position).
+   model (T2 samples) and on the multirate simulator, both at its T2 samples (the same
+   quadrature as the reduced model's, so those two columns compare models) and from
+   the continuous camera position (which also shows what happens between samples).
 
 The paper gives numbers only for K, the poles and the structure of eq. (2); for the
 responses it gives statements (§4.2), printed beside our numbers.
@@ -16,6 +18,8 @@ responses it gives statements (§4.2), printed beside our numbers.
 Design choices that are ours, not the paper's (the paper does not say how it tuned
 them): the Smith predictor's primary gain and the PID are tuned on the delay-free
 model by the same criterion as the P gain (smallest IAE with at most 1 % overshoot).
+On :data:`PID_GRID` the best PID has ``Ki = 0``: the "PID + Smith" is in effect a
+PD + Smith, and the report says so.
 """
 
 from __future__ import annotations
@@ -30,7 +34,16 @@ import numpy as np
 from labkit import controllers as C
 from labkit import metrics, models, motion, params, sim
 
-__all__ = ["Check", "ControllerResult", "Reproduction", "reproduce", "format_text", "as_json", "write_figures"]
+__all__ = [
+    "Check",
+    "ControllerResult",
+    "Reproduction",
+    "reproduce",
+    "format_text",
+    "as_json",
+    "check_figures_directory",
+    "write_figures",
+]
 
 #: Step of the object position used for the responses, m. The paper does not give
 #: its amplitude; without the speed limit the loop is linear, so it only scales.
@@ -38,6 +51,13 @@ STEP_AMPLITUDE = 0.05
 
 #: Length of the simulated responses, s (every design settles within 2 s).
 DURATION = 4.2
+
+#: What counts as a significant improvement of PID + Smith over P + Smith (§4.2's
+#: "no significant improvement"): settling sooner by more than one T2, an overshoot
+#: lower by more than this many percentage points, or an IAE lower by more than this
+#: fraction.
+SIGNIFICANT_OVERSHOOT = 1.0
+SIGNIFICANT_IAE = 0.10
 
 #: PID grid for the PID + Smith design: Kp in (m/tick)/m, Ki in 1/s, Kd in s.
 PID_GRID = dict(Kp=np.round(np.arange(0.05, 0.301, 0.01), 3), Ki=(0.0, 0.01, 0.02, 0.05), Kd=(0.0, 0.005, 0.01, 0.02))
@@ -55,17 +75,28 @@ class ControllerResult:
     reduced : StepMetrics
         On the paper's reduced model, T2 samples of the camera position.
     multirate : StepMetrics
-        On the multirate simulator, continuous camera position.
+        On the multirate simulator, continuous camera position (fine T1/100 grid).
+    multirate_t2 : StepMetrics
+        On the multirate simulator, T2 samples of the camera position: the same
+        sampling (and IAE quadrature) as ``reduced``, so the difference between the two
+        is the difference between the models.
     paper : str
         What §4.2 says about it.
+    controller : object
+        The controller itself.
     """
 
     name: str
     design: str
     reduced: metrics.StepMetrics
     multirate: metrics.StepMetrics
+    multirate_t2: metrics.StepMetrics
     paper: str
     controller: object = field(repr=False, compare=False, default=None)
+
+
+#: The three measurements each controller is checked on, as (label, ControllerResult field).
+MEASUREMENTS = (("reduced", "reduced"), ("multirate, T2", "multirate_t2"), ("multirate, continuous", "multirate"))
 
 
 @dataclass(frozen=True)
@@ -78,47 +109,91 @@ class Check:
         What the paper says (§4.2).
     test : str
         The quantitative reading of it that is tested.
-    agrees : bool
+    verdict : str
+        ``"agrees"`` (every measurement agrees), ``"differs"`` (none does) or
+        ``"mixed"`` (some metrics or models agree and others do not).
     evidence : str
-        The numbers, reduced model and multirate model.
+        The numbers, on the reduced model and on the multirate model (T2 samples and
+        continuous).
     """
 
     statement: str
     test: str
-    agrees: bool
+    verdict: str
     evidence: str
+
+    @property
+    def agrees(self) -> bool:
+        """Whether the verdict is ``"agrees"``."""
+        return self.verdict == "agrees"
+
+
+def _verdict(oks) -> str:
+    oks = list(oks)
+    return "agrees" if all(oks) else ("differs" if not any(oks) else "mixed")
+
+
+def _f(v, unit="", digits=2):
+    return "—" if v is None else f"{v:.{digits}f}{unit}"
 
 
 def _checks(res: dict, T2: float) -> list:
     pp, ps, pid = res["pole placement"], res["P + Smith"], res["PID + Smith"]
     out = []
-    ts = [(m.settling_time, n.settling_time) for m, n in ((pp.reduced, ps.reduced), (pp.multirate, ps.multirate))]
-    ok = all(a is not None and b is not None and abs(a - b) <= 2 * T2 for a, b in ts)
+
+    oks, ev = [], []
+    for label, f in MEASUREMENTS:
+        a, b = getattr(pp, f).settling_time, getattr(ps, f).settling_time
+        oks.append(a is not None and b is not None and abs(a - b) <= 2 * T2)
+        ev.append(f"{_f(a, ' s')} vs {_f(b, ' s')} ({label})")
     out.append(Check(
         "P + Smith reaches the reference after approximately the same time as pole placement",
         "2 % settling times within two T2 periods of each other",
-        ok,
-        f"pole placement {ts[0][0]:.2f} s vs P + Smith {ts[0][1]:.2f} s (reduced); "
-        f"{ts[1][0]:.2f} s vs {ts[1][1]:.2f} s (multirate)",
+        _verdict(oks),
+        "pole placement vs P + Smith: " + "; ".join(ev),
     ))
-    os_ = [(pp.reduced.overshoot, ps.reduced.overshoot), (pp.multirate.overshoot, ps.multirate.overshoot)]
-    ok = all(0 < b <= 5 and b > a for a, b in os_)
+
+    oks, ev = [], []
+    for label, f in MEASUREMENTS:
+        a, b = getattr(pp, f).overshoot, getattr(ps, f).overshoot
+        oks.append(a is not None and b is not None and 0 < b <= 5 and b > a)
+        ev.append(f"{_f(a, ' %')} vs {_f(b, ' %')} ({label})")
     out.append(Check(
         "a slight overshoot can be appreciated with P + Smith",
         "P + Smith overshoots by more than pole placement, and by at most 5 %",
-        ok,
-        f"overshoot pole placement {os_[0][0]:.2f} % vs P + Smith {os_[0][1]:.2f} % (reduced); "
-        f"{os_[1][0]:.2f} % vs {os_[1][1]:.2f} % (multirate)",
+        _verdict(oks),
+        "overshoot pole placement vs P + Smith: " + "; ".join(ev),
     ))
-    tsp = [(ps.reduced.settling_time, pid.reduced.settling_time), (ps.multirate.settling_time, pid.multirate.settling_time)]
-    ok = all(b is None or b > a - T2 for a, b in tsp)
+
+    oks, ev = [], []
+    for label, f in MEASUREMENTS:
+        a, b = getattr(ps, f), getattr(pid, f)
+        parts = [f"rise {_f(a.rise_time)} vs {_f(b.rise_time)} s"]
+        for what, x, y, better in (
+            ("settling", a.settling_time, b.settling_time, lambda x, y: y < x - T2),
+            ("overshoot", a.overshoot, b.overshoot, lambda x, y: y < x - SIGNIFICANT_OVERSHOOT),
+            ("IAE", a.iae, b.iae, lambda x, y: y < (1 - SIGNIFICANT_IAE) * x),
+        ):
+            if x is None or y is None:
+                oks.append(y is None)
+                parts.append(f"{what} {_f(x)} vs {_f(y)}")
+                continue
+            improved = better(x, y)
+            oks.append(not improved)
+            if what == "IAE":
+                parts.append(f"IAE {1000 * x:.1f} vs {1000 * y:.1f} mm·s ({100 * (y - x) / x:+.0f} %)")
+            elif what == "settling":
+                parts.append(f"settling {x:.2f} vs {y:.2f} s")
+            else:
+                parts.append(f"overshoot {x:.1f} vs {y:.1f} %")
+        ev.append(f"{label}: " + ", ".join(parts))
     out.append(Check(
         "PID + Smith: no significant improvement",
-        "PID + Smith does not settle more than one T2 sooner than P + Smith",
-        ok,
-        f"settling P + Smith {tsp[0][0]:.2f} s vs PID + Smith {tsp[0][1]:.2f} s (reduced); "
-        f"{tsp[1][0]:.2f} s vs {tsp[1][1]:.2f} s (multirate), where PID + Smith overshoots "
-        f"{pid.multirate.overshoot:.1f} % between the T2 samples",
+        f"on each model, PID + Smith neither settles more than one T2 sooner than P + Smith, "
+        f"nor overshoots more than {SIGNIFICANT_OVERSHOOT:g} point less, nor has an IAE more "
+        f"than {100 * SIGNIFICANT_IAE:g} % lower",
+        _verdict(oks),
+        "P + Smith vs PID + Smith: " + "; ".join(ev),
     ))
     return out
 
@@ -132,8 +207,10 @@ class Reproduction:
     n : int
     T2 : float
         s.
-    paper_plant, exact_plant : tuple of list
-        ``(num, den)`` of the reduced model ``G'_robot``, descending powers of z.
+    paper_plant, exact_plant : control.TransferFunction
+        The reduced model ``G'_robot`` at T2: the paper's, and the exact resampling
+        without the arm's near-cancelling residual pole-zero pair
+        (``models.reduced_plant(n, exact=True, minimal=True)``).
     best_gain : float
         By the default criterion.
     gain_resolution : float
@@ -148,7 +225,7 @@ class Reproduction:
         Max coefficient difference from ``(z - 0.1)^5``.
     closed_loop_poles : list of complex
         Numerical roots of that polynomial (a five-fold root is ill-conditioned: they
-        scatter by ~1e-3 around 0.1 although the coefficients agree to 1e-15).
+        scatter by about 2e-4 around 0.1 although the coefficients agree to 1e-15).
     exact_pole_placement : dict
         ``q0 … p2`` of the same design on the exact resampled model.
     rounded_design_on_exact_poles : list of complex
@@ -157,7 +234,8 @@ class Reproduction:
     smith_gain : float
         Primary gain of P + Smith.
     pid : dict
-        ``Kp, Ki, Kd`` of PID + Smith.
+        ``Kp, Ki, Kd`` of PID + Smith, the best of :data:`PID_GRID` (``Ki = 0`` for
+        ``n = 5``: in effect PD + Smith).
     controllers : list of ControllerResult
     checks : list of Check
         The §4.2 statements, each tested against our numbers.
@@ -165,8 +243,8 @@ class Reproduction:
 
     n: int
     T2: float
-    paper_plant: tuple
-    exact_plant: tuple
+    paper_plant: control.TransferFunction
+    exact_plant: control.TransferFunction
     best_gain: float
     gain_resolution: float
     gains_by_criterion: dict
@@ -187,9 +265,8 @@ def _coeffs(tf):
 
 
 def _exact_reduced(n):
-    # the exact resampled model keeps a round-off-sized z factor in numerator and
-    # denominator (1e-11, 7e-13); minreal cancels exactly that pair
-    return control.minreal(models.reduced_plant(n, exact=True), tol=1e-8, verbose=False)
+    # the exact model without the arm's near-cancelling residual pole/zero pair
+    return models.reduced_plant(n, exact=True, minimal=True)
 
 
 def _pp_dict(pp) -> dict:
@@ -217,7 +294,7 @@ def reproduce(n: int = params.N_EXPERIMENT) -> Reproduction:
     want = np.poly([params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
     chi_err = float(np.max(np.abs(chi - want))) if chi.shape == want.shape else math.inf
 
-    P_exact = control.minreal(models.design_plant(n, exact=True), tol=1e-8, verbose=False)
+    P_exact = models.design_plant(n, exact=True, minimal=True)
     pp_exact = C.pole_placement(P_exact, [params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
     on_exact = np.roots(C.characteristic_polynomial(pp, P_exact))
 
@@ -235,8 +312,9 @@ def reproduce(n: int = params.N_EXPERIMENT) -> Reproduction:
          C.smith_predictor(C.proportional(K_s, T2), G, 1),
          "reaches the reference in about the same time as pole placement; slight overshoot"),
         ("PID + Smith",
-         f"Kp = {pid_primary.Kp:g}, Ki = {pid_primary.Ki:g} 1/s, Kd = {pid_primary.Kd:g} s "
-         "tuned on the delay-free model",
+         f"Kp = {pid_primary.Kp:g}, Ki = {pid_primary.Ki:g} 1/s, Kd = {pid_primary.Kd:g} s, "
+         "the grid's best on the delay-free model"
+         + (f" (Ki = 0 won over Ki in {list(PID_GRID['Ki'])}: in effect PD + Smith)" if pid_primary.Ki == 0 else ""),
          C.smith_predictor(pid_primary, G, 1),
          "no significant improvement"),
     ]
@@ -245,13 +323,14 @@ def reproduce(n: int = params.N_EXPERIMENT) -> Reproduction:
         red = metrics.loop_step_metrics(C.closed_loop(ctl, P), amplitude=STEP_AMPLITUDE)
         r = sim.simulate(motion.step(STEP_AMPLITUDE), ctl, n=n, duration=DURATION)
         mr = metrics.step_metrics(r.t, r.x_c, amplitude=STEP_AMPLITUDE)
-        results.append(ControllerResult(name, design, red, mr, paper, ctl))
+        m2 = metrics.step_metrics(r.t2, r.x_c2, amplitude=STEP_AMPLITUDE)
+        results.append(ControllerResult(name, design, red, mr, m2, paper, ctl))
 
     return Reproduction(
         n=n,
         T2=T2,
-        paper_plant=_coeffs(G),
-        exact_plant=_coeffs(_exact_reduced(n)),
+        paper_plant=G,
+        exact_plant=_exact_reduced(n),
         best_gain=K,
         gain_resolution=float(sweep.resolution),
         gains_by_criterion=by_crit,
@@ -296,9 +375,11 @@ def format_text(rep: Reproduction) -> str:
     L.append(f"Reproduction of §4 (T2 = {rep.n}·T1 = {rep.T2:g} s)")
     L.append("")
     L.append("Reduced model G'_robot(z) (§4.1)")
-    L.append(f"  paper : ({_poly_str(rep.paper_plant[0])}) / ({_poly_str(rep.paper_plant[1])})")
-    L.append(f"  exact : ({_poly_str(rep.exact_plant[0])}) / ({_poly_str(rep.exact_plant[1])})"
-             "   (resampled integrator + 37.5 ms delay + G_arm)")
+    pn, pd = _coeffs(rep.paper_plant)
+    en, ed = _coeffs(rep.exact_plant)
+    L.append(f"  paper : ({_poly_str(pn)}) / ({_poly_str(pd)})")
+    L.append(f"  exact : ({_poly_str(en)}) / ({_poly_str(ed)})"
+             "   (resampled integrator + 37.5 ms delay + G_arm, its residual pole-zero pair cancelled)")
     L.append("  design plant: vision delay z^-1 times the paper's model")
     L.append("")
     L.append("Best proportional gain (§4.2)")
@@ -322,18 +403,21 @@ def format_text(rep: Reproduction) -> str:
     r = max(abs(p) for p in rep.rounded_design_on_exact_poles)
     L.append(f"  eq. (2) from the rounded model, run on the exact model: largest pole |p| = {r:.3f} (not 0.1)")
     L.append("")
-    L.append(f"Step responses (x_o step of {STEP_AMPLITUDE:g} m): reduced model (T2 samples) | multirate model (continuous x_c)")
-    hdr = f"  {'controller':<15s} {'rise s':>7s} {'settle s':>8s} {'OS %':>6s} {'IAE mm·s':>8s} | {'rise s':>7s} {'settle s':>8s} {'OS %':>6s} {'IAE mm·s':>8s}"
-    L.append(hdr)
+    L.append(f"Step responses (x_o step of {STEP_AMPLITUDE:g} m), three measurements:")
+    L.append("  A reduced model, camera at the T2 samples")
+    L.append("  B multirate model, camera at the T2 samples (same sampling and IAE sum as A: A vs B compares the models)")
+    L.append("  C multirate model, continuous camera position (also sees between the samples; its IAE is the")
+    L.append("    integral of the continuous error, smaller than the T2 sum of A and B for the same motion)")
+    cols = f"{'rise s':>7s} {'settle s':>8s} {'OS %':>6s} {'IAE mm·s':>8s}"
+    L.append(f"  {'':<15s} {'A':^32s} | {'B':^32s} | {'C':^32s}")
+    L.append(f"  {'controller':<15s} {cols} | {cols} | {cols}")
     for c in rep.controllers:
-        row = f"  {c.name:<15s}"
-        for m in (c.reduced, c.multirate):
+        cells = []
+        for m in (c.reduced, c.multirate_t2, c.multirate):
             iae = None if m.iae is None else 1000 * m.iae
-            row += (f" {_fmt(m.rise_time):>7s} {_fmt(m.settling_time, digits=2):>8s} "
-                    f"{_fmt(m.overshoot, digits=2):>6s} {_fmt(iae, digits=2):>8s}")
-            if m is c.reduced:
-                row += " |"
-        L.append(row)
+            cells.append(f"{_fmt(m.rise_time):>7s} {_fmt(m.settling_time, digits=2):>8s} "
+                         f"{_fmt(m.overshoot, digits=2):>6s} {_fmt(iae, digits=2):>8s}")
+        L.append(f"  {c.name:<15s} " + " | ".join(cells))
     L.append("")
     L.append("What the paper says, and the design used here")
     for c in rep.controllers:
@@ -342,7 +426,7 @@ def format_text(rep: Reproduction) -> str:
     L.append("")
     L.append("The paper's statements, checked")
     for c in rep.checks:
-        L.append(f"  [{'agrees' if c.agrees else 'DIFFERS'}] {c.statement}")
+        L.append(f"  [{c.verdict.upper() if c.verdict != 'agrees' else 'agrees'}] {c.statement}")
         L.append(f"           test: {c.test}")
         L.append(f"           ours: {c.evidence}")
     return "\n".join(L)
@@ -358,8 +442,8 @@ def as_json(rep: Reproduction) -> dict:
         "n": rep.n,
         "T2_s": rep.T2,
         "reduced_model": {
-            "paper": {"num": rep.paper_plant[0], "den": rep.paper_plant[1]},
-            "exact": {"num": rep.exact_plant[0], "den": rep.exact_plant[1]},
+            "paper": dict(zip(("num", "den"), _coeffs(rep.paper_plant))),
+            "exact": dict(zip(("num", "den"), _coeffs(rep.exact_plant))),
         },
         "best_gain": {"paper": float(params.K_BEST), "ours": rep.best_gain,
                       "criterion": "fastest_without_overshoot", "resolution": rep.gain_resolution,
@@ -378,10 +462,11 @@ def as_json(rep: Reproduction) -> dict:
         "step_amplitude_m": STEP_AMPLITUDE,
         "controllers": [
             {"name": c.name, "design": c.design, "paper": c.paper,
-             "reduced": _metrics_dict(c.reduced), "multirate": _metrics_dict(c.multirate)}
+             "reduced": _metrics_dict(c.reduced), "multirate_t2": _metrics_dict(c.multirate_t2),
+             "multirate": _metrics_dict(c.multirate)}
             for c in rep.controllers
         ],
-        "checks": [asdict(c) for c in rep.checks],
+        "checks": [dict(asdict(c), agrees=c.agrees) for c in rep.checks],
     }
 
 
@@ -398,8 +483,29 @@ class _HeldCommand:
         return self.u
 
 
+def check_figures_directory(directory) -> Path:
+    """``directory`` as a :class:`~pathlib.Path`, or raise if it cannot hold the figures.
+
+    Raises
+    ------
+    NotADirectoryError
+        If the path exists and is not a directory (for example a file).
+    """
+    out = Path(directory)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(
+            f"{str(out)!r} exists and is not a directory; give a directory for the figures "
+            "(it is created if missing)"
+        )
+    return out
+
+
 def write_figures(rep: Reproduction, directory) -> list[Path]:
     """Write Fig. 4-, 7- and 8-style PNGs into ``directory`` (created if missing).
+
+    The figures are built as :class:`matplotlib.figure.Figure` objects and saved
+    without pyplot, so calling this from a notebook leaves its backend (inline plots)
+    alone.
 
     fig4_validation.png
         P control with K = 0.04 and 0.08 (Fig. 4): the multirate model's continuous
@@ -417,24 +523,29 @@ def write_figures(rep: Reproduction, directory) -> list[Path]:
     -------
     list of pathlib.Path
         The files written.
-    """
-    import matplotlib
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    Raises
+    ------
+    NotADirectoryError
+        If ``directory`` exists and is not a directory.
+    """
     from importlib import resources
 
-    out = Path(directory)
+    import matplotlib.style
+    from matplotlib.figure import Figure
+
+    out = check_figures_directory(directory)
     out.mkdir(parents=True, exist_ok=True)
     style = resources.files("labkit") / "styles" / "labkit.mplstyle"
     n, T2 = rep.n, rep.T2
     P = models.design_plant(n)
     written = []
-    with resources.as_file(style) as sp, plt.style.context(str(sp)):
+    with resources.as_file(style) as sp, matplotlib.style.context(str(sp)):
         # Fig. 4
-        fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+        fig = Figure(figsize=(10, 4))
+        axes = fig.subplots(1, 2, sharey=True)
         for ax, K in zip(axes, params.K_VALIDATION):
-            r = sim.simulate(motion.step(STEP_AMPLITUDE), float(K), n=n, duration=4.2)
+            r = sim.simulate(motion.step(STEP_AMPLITUDE), float(K), n=n, duration=DURATION)
             T = control.feedback(float(K) * P, 1)
             y = STEP_AMPLITUDE * control.step_response(T, timepts=r.t2).outputs
             ax.plot(r.t, 1000 * r.x_c, label="multirate model $x_c(t)$")
@@ -447,12 +558,12 @@ def write_figures(rep: Reproduction, directory) -> list[Path]:
         fig.suptitle("Fig. 4 style: model comparison under P control (robot traces not available)")
         written.append(out / "fig4_validation.png")
         fig.savefig(written[-1], dpi=100)
-        plt.close(fig)
 
         # Fig. 7
         u = 0.001
         r = sim.simulate(motion.step(0.0), _HeldCommand(u), n=n, duration=1.4)
-        fig, ax = plt.subplots(figsize=(8, 4.5))
+        fig = Figure(figsize=(8, 4.5))
+        ax = fig.subplots()
         ax.plot(r.t, 1000 * r.x_c, label="multirate chain, continuous")
         for tf, lab, mk in ((models.reduced_plant(n), "paper (4z+1)/(z(z-1))", "x"),
                             (_exact_reduced(n), "exact resampling", "o")):
@@ -464,10 +575,10 @@ def write_figures(rep: Reproduction, directory) -> list[Path]:
         ax.legend()
         written.append(out / "fig7_reduced_model.png")
         fig.savefig(written[-1], dpi=100)
-        plt.close(fig)
 
         # Fig. 8
-        fig, ax = plt.subplots(figsize=(9, 5))
+        fig = Figure(figsize=(9, 5))
+        ax = fig.subplots()
         for i, c in enumerate(rep.controllers):
             r = sim.simulate(motion.step(STEP_AMPLITUDE), c.controller, n=n, duration=DURATION)
             y = STEP_AMPLITUDE * control.step_response(C.closed_loop(c.controller, P), timepts=r.t2).outputs
@@ -481,5 +592,4 @@ def write_figures(rep: Reproduction, directory) -> list[Path]:
         ax.legend(loc="lower right")
         written.append(out / "fig8_controllers.png")
         fig.savefig(written[-1], dpi=100)
-        plt.close(fig)
     return written

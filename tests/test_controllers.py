@@ -9,7 +9,7 @@ from scipy.optimize import brentq
 from scipy.signal import lfilter
 
 from labkit import controllers as C
-from labkit import models, params
+from labkit import metrics, models, params
 
 
 def test_step_returns_python_float_and_matches_its_transfer_function():
@@ -145,3 +145,70 @@ def test_ultimate_gain_of_a_loop_gain_matches_the_frequency_domain_gain_margin()
     P = models.design_plant(5)
     L = C.pole_placement(P, [0.1] * 5).to_tf() * P
     assert C.ultimate_gain(L) == pytest.approx(control.stability_margins(L)[0], rel=1e-6)
+
+
+def test_ultimate_gain_finds_a_narrow_stable_interval():
+    # K/(z - a): the closed-loop pole is a - K, inside the unit circle only for
+    # a - 1 < K < a + 1, intervals a geometric scan with a ratio 1.2 steps over
+    # (the former one returned 0.0 for all three)
+    for a in (50.0, 300.0, 1000.0):
+        assert C.ultimate_gain(control.tf([1.0], [1.0, -a], 0.1)) == pytest.approx(a + 1, rel=1e-9)
+    sweep = C.sweep_proportional(control.tf([1.0], [1.0, -300.0], 0.1), resolution=0.5)
+    stable = [K for K, m in zip(sweep.gains, sweep.metrics) if m.stable]
+    assert stable == [299.5, 300.0, 300.5]
+
+
+def test_ultimate_gain_of_a_second_order_plant_with_a_window_of_stability():
+    # (z - 0.5)/((z - 1.2)(z - 1.1)): chi = z^2 + (K - 2.3) z + 1.32 - 0.5 K. Jury:
+    # |1.32 - 0.5K| < 1 -> 0.64 < K < 4.64; chi(1) = 0.02 + 0.5 K > 0; chi(-1) = 4.62 - 1.5 K > 0
+    # -> K < 3.08. Stable exactly for 0.64 < K < 3.08 (a complex pair enters at 0.64).
+    P = control.tf([1.0, -0.5], np.poly([1.2, 1.1]), 0.1)
+    assert C.ultimate_gain(P) == pytest.approx(3.08, rel=1e-9)
+    sweep = C.sweep_proportional(P, resolution=0.1)
+    stable = [round(K, 6) for K, m in zip(sweep.gains, sweep.metrics) if m.stable]
+    assert stable[0] == 0.7 and stable[-1] == 3.0
+
+
+def test_no_positive_stabilising_gain_is_a_clear_error():
+    with pytest.raises(ValueError, match="no positive gain"):
+        C.ultimate_gain(-models.design_plant(5))
+    with pytest.raises(ValueError, match="no positive gain"):
+        C.sweep_proportional(-models.design_plant(5))
+    with pytest.raises(ValueError, match="no positive gain"):
+        C.best_proportional_gain(control.tf([-1.0], [1.0, -3.0], 0.1))
+    # with explicit gains it is a sweep of unstable loops, not a crash
+    sweep = C.sweep_proportional(-models.design_plant(5), gains=[0.01, 0.02])
+    assert math.isnan(sweep.ultimate_gain) and not any(m.stable for m in sweep.metrics)
+
+
+def test_resolution_is_checked():
+    P = models.design_plant(5)
+    with pytest.raises(ValueError, match="below the ultimate gain"):
+        C.sweep_proportional(P, resolution=0.2)
+    with pytest.raises(ValueError, match="either gains or resolution"):
+        C.sweep_proportional(P, gains=[0.05], resolution=0.001)
+    with pytest.raises(ValueError, match="resolution"):
+        C.sweep_proportional(P, resolution=-0.001)
+
+
+def test_closed_loop_takes_a_gain_like_the_simulator():
+    P = models.design_plant(5)
+    T = C.closed_loop(0.05, P)
+    np.testing.assert_allclose(C.characteristic_polynomial(0.05, P), [1.0, -1.0, 0.2, 0.05], atol=1e-15)
+    assert control.poles(T) == pytest.approx(control.poles(C.closed_loop(C.proportional(0.05), P)))
+    with pytest.raises(TypeError, match="to_tf"):
+        C.closed_loop("0.05", P)
+
+
+def test_one_stability_threshold_everywhere():
+    # at the ultimate gain the spectral radius is within 1e-9 of 1: every stability
+    # test must call it unstable, and just below it stable
+    from labkit import batch, motion
+
+    Pe = models.design_plant(5, exact=True)
+    K_u = C.ultimate_gain(Pe)
+    for K, expected in ((K_u, False), (K_u * (1 - 1e-6), True)):
+        res = batch.simulate_batch(motion.step(0.01), [K], n=5, ticks=50)
+        assert res.stable.tolist() == [expected]
+        assert metrics.is_stable(C.closed_loop(K, Pe)) is expected
+        assert metrics.radius_is_stable(res.spectral_radius()[0]) is expected

@@ -1,5 +1,7 @@
 """Pole placement by the Diophantine equation (eq. 2), checked independently."""
 
+import warnings
+
 import control
 import numpy as np
 import pytest
@@ -71,7 +73,8 @@ def _roots(draw, k, lo=-0.95, hi=0.95):
 @st.composite
 def plant_and_poles(draw):
     n = draw(st.integers(1, 4))
-    m = draw(st.integers(0, n - 1))
+    # biproper plants (deg B = deg A) on purpose, besides strictly proper ones
+    m = draw(st.integers(0, n))
     # plant poles may be unstable or integrating; zeros may be non-minimum-phase
     a_roots = _roots(draw, n, -1.5, 1.5)
     b_roots = _roots(draw, m, -2.0, 2.0)
@@ -82,6 +85,14 @@ def plant_and_poles(draw):
     extra = draw(st.integers(0, 1))
     k = 2 * n - 1 + int(integral) + extra
     poles = _roots(draw, k, -0.9, 0.9)
+    if draw(st.booleans()):
+        # repeated poles on purpose: one pole (or conjugate pair) repeated to fill the list
+        base = poles[:2] if abs(poles[0].imag) > 0 else poles[:1]
+        poles = (base * k)[:k]
+        if len(poles) % 2 == 1 and abs(poles[-1].imag) > 0:
+            poles[-1] = complex(poles[-1].real, 0)
+    # closed-loop poles strictly inside the unit circle (others are refused)
+    poles = [p if abs(p) < 0.95 else p * 0.9 / abs(p) for p in poles]
     A = np.real(np.poly(a_roots))
     B = gain * np.real(np.poly(b_roots)) if b_roots else np.array([gain])
     return control.tf(B, A, 0.14), poles, integral
@@ -91,10 +102,24 @@ def plant_and_poles(draw):
 @given(plant_and_poles())
 def test_property_closed_loop_polynomial_is_the_requested_one(case):
     P, poles, integral = case
-    ctl = C.pole_placement(P, poles, integral=integral)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ctl = C.pole_placement(P, poles, integral=integral)
+    except ValueError as exc:
+        # only the biproper algebraic-loop case (1 + C(∞)·P(∞) = 0) may be refused
+        assert "biproper" in str(exc) and len(P.num[0][0]) == len(P.den[0][0])
+        assume(False)
+    # warned exactly when the Sylvester system is ill-conditioned
+    assert any(issubclass(w.category, RuntimeWarning) for w in caught) == (ctl.condition > C.CONDITION_WARNING)
+    # causal: the difference equation needs no future error; q and p in powers of
+    # z^-1 with p0 = 1, so x^u_k depends on e_k … e_{k-m} and past commands only
+    assert ctl.p[0] == pytest.approx(1.0) and len(ctl.q) <= len(ctl.p)
     tf = ctl.to_tf()
     num, den = np.asarray(tf.num[0][0]), np.asarray(tf.den[0][0])
-    assert len(np.trim_zeros(num, "f")) <= len(den)  # causal
+    num = num[np.argmax(np.abs(num) > 0):] if np.any(num) else num
+    den = den[np.argmax(np.abs(den) > 0):]
+    assert len(num) <= len(den) and abs(den[0]) > 1e-12  # deg num <= deg den, untrimmed padding removed
     if integral:
         assert abs(np.polyval(den, 1.0)) < 1e-9  # the integrator is in the controller
     chi = C.characteristic_polynomial(ctl, P)
@@ -158,13 +183,71 @@ def test_bad_plants():
         C.pole_placement("plant", [0.1])
 
 
-def test_exact_plant_with_a_round_off_pair_is_refused_then_designed_after_minreal():
-    # the exact resampled plant keeps a ~1e-11 zero next to a ~1e-12 pole (round-off
-    # of a cancelled z); the pair must be named, not silently inflate the design
+def test_exact_plant_with_a_round_off_pair_is_refused_then_designed_on_the_minimal_model():
+    # the exact resampled plant keeps a near-cancelling pole/zero pair; the pair must
+    # be named, not silently inflate the design
     Pe = models.design_plant(5, exact=True)
-    with pytest.raises(CommonFactorError, match="minreal"):
+    with pytest.raises(CommonFactorError, match="minimal=True"):
         C.pole_placement(Pe, [0.1] * 5)
-    Pm = control.minreal(Pe, tol=1e-8, verbose=False)
+    Pm = models.design_plant(5, exact=True, minimal=True)
     ctl = C.pole_placement(Pm, [0.1] * 5)
     np.testing.assert_allclose(C.characteristic_polynomial(ctl, Pm), np.poly([0.1] * 5), atol=1e-9)
     assert len(ctl.q) == 3 and len(ctl.p) == 3
+
+
+@pytest.mark.parametrize("n", range(3, 10))
+def test_minimal_exact_plant_for_every_n(n):
+    Pm = models.design_plant(n, exact=True, minimal=True)
+    ctl = C.pole_placement(Pm, [0.1] * 5)
+    np.testing.assert_allclose(C.characteristic_polynomial(ctl, Pm), np.poly([0.1] * 5), atol=1e-9)
+
+
+def test_repeated_complex_pair_and_biproper_plant():
+    P = control.tf([2.0, -0.4, 0.1], [1.0, -1.5, 0.7], 0.1)  # biproper, deg 2
+    pair = [0.3 + 0.2j, 0.3 - 0.2j]
+    ctl = C.pole_placement(P, pair * 2 + [0.1])
+    np.testing.assert_allclose(C.characteristic_polynomial(ctl, P), np.real(np.poly(pair * 2 + [0.1])), atol=1e-10)
+
+
+def test_integral_flag_must_be_a_bool():
+    with pytest.raises(TypeError, match="True or False"):
+        C.pole_placement(models.design_plant(5), [0.1] * 6, integral="no")
+
+
+@pytest.mark.parametrize("bad", [1.0, -1.2, 0.8 + 0.7j])
+def test_unstable_closed_loop_poles_are_refused(bad):
+    poles = [0.1] * 3 + ([bad, np.conj(bad)] if isinstance(bad, complex) else [bad, 0.1])
+    with pytest.raises(ValueError, match="unstable closed loop"):
+        C.pole_placement(models.design_plant(5), poles)
+
+
+def test_near_common_root_warns_with_the_condition_number():
+    # zero 1e-5 from the pole at 0.5: solvable, but huge gains
+    P = control.tf([1.0, -0.5 + 1e-5], [1.0, -1.5, 0.5], 0.1)
+    with pytest.warns(RuntimeWarning, match="ill-conditioned") as rec:
+        ctl = C.pole_placement(P, [0.1] * 3)
+    assert ctl.condition > C.CONDITION_WARNING and "condition number" in str(rec[0].message)
+    assert np.max(np.abs(ctl.q)) > 1e3
+    # the paper's design is far from the threshold: no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert C.pole_placement(models.design_plant(5), [0.1] * 5).condition < 100
+
+
+def test_plant_zero_at_one_clashes_with_the_requested_integrator():
+    P = control.tf([1.0, -1.0], [1.0, -0.2, -0.3], 0.1)
+    with pytest.raises(ValueError, match="zero at z = 1.*integrator"):
+        C.pole_placement(P, [0.1] * 4, integral=True)
+    C.pole_placement(P, [0.1] * 3)  # fine without the integrator
+
+
+def test_error_messages_of_the_polynomial_helpers():
+    from labkit.polynomials import loop_polynomial
+
+    with pytest.raises(ValueError, match=r"conjugate 0\.2-0\.1j"):
+        poly_from_roots([0.2 + 0.1j])
+    # a = z^2 - 1 (deg 2), b = z (deg 1): x of degree 1 needs y of degree 1 = deg a - 1
+    with pytest.raises(ValueError, match=r"deg y = deg a - 1 \(= 1\)"):
+        solve_diophantine([1, 0, -1], [1, 0], [1, 0, 0, 0], 1, 2)
+    np.testing.assert_allclose(solve_diophantine([1, 0, -1], [1, 0], [1, 0, 0, 0], 1, 1).x, [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(loop_polynomial([2.0], [1.0], [1.0], [2.0, -1.0]), [1.0, 0.5])

@@ -110,8 +110,10 @@ def test_anti_windup_keeps_the_integrator_near_the_limit():
     p = C.pid(Kp=0.0, Ki=1.0, dt=0.1, u_max=0.1, u_min=-0.1)
     out = [p.step(1.0) for _ in range(100)]
     assert max(out) == 0.1
+    # conditional integration: the integrator stopped at the limit, not beyond it
+    assert p.integral_state <= 0.1 + 1e-12
     after = [p.step(-1.0) for _ in range(3)]
-    assert after[1] < 0.1  # out of saturation within two steps
+    assert after[0] < 0.1  # out of saturation at once when the error reverses
     free = C.pid(Kp=0.0, Ki=1.0, dt=0.1)
     for _ in range(100):
         free.step(1.0)
@@ -165,3 +167,10 @@ def test_transfer_functions_have_no_spurious_poles():
     num, den = np.asarray(s.num[0][0]), np.asarray(s.den[0][0])
     np.testing.assert_allclose(num / den[0], [K, 0, 0], atol=1e-12)
     np.testing.assert_allclose(den / den[0], [1, 4 * K, K], atol=1e-12)
+
+
+def test_tune_pid_refuses_an_empty_grid():
+    with pytest.raises(ValueError, match="Kp grid is empty"):
+        C.tune_pid(models.reduced_plant(5), Kp=[])
+    with pytest.raises(ValueError, match="Kd grid is empty"):
+        C.tune_pid(models.reduced_plant(5), Kp=[0.1], Kd=())

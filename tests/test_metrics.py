@@ -111,3 +111,33 @@ def test_metrics_of_the_papers_controllers_are_in_the_expected_order():
     mpp = metrics.loop_step_metrics(C.closed_loop(C.pole_placement(P, [0.1] * 5), P))
     # pole placement at 0.1 is faster than the best P (whose slowest poles have |p| ≈ 0.6)
     assert mpp.settling_time < mp.settling_time and mpp.iae < mp.iae
+
+
+@pytest.mark.parametrize("kw", [dict(amplitude=math.nan), dict(amplitude=math.inf), dict(amplitude=True),
+                                dict(duration=math.nan), dict(duration=-1.0), dict(duration="2")])
+def test_loop_metrics_refuse_bad_scalars(kw):
+    T = C.closed_loop(0.05, models.design_plant(5))
+    with pytest.raises((ValueError, TypeError), match="amplitude|duration"):
+        metrics.loop_step_metrics(T, **kw)
+
+
+def test_ramp_and_record_metrics_refuse_bad_scalars_and_shapes():
+    T = C.closed_loop(0.05, models.design_plant(5))
+    with pytest.raises(ValueError, match="slope"):
+        metrics.loop_ramp_metrics(T, slope=math.nan)
+    t = np.arange(50) * 0.14
+    with pytest.raises(ValueError, match="slope"):
+        metrics.ramp_metrics(t, t, slope=math.nan)
+    with pytest.raises(ValueError, match="amplitude"):
+        metrics.step_metrics(t, np.ones(50), amplitude=math.nan)
+    with pytest.raises(ValueError, match="1-D"):
+        metrics.step_metrics(t, np.ones((50, 2)))
+    with pytest.raises(ValueError, match="1-D"):
+        metrics.step_metrics(t.reshape(5, 10), np.ones((5, 10)))
+
+
+def test_loop_with_an_unspecified_period_is_refused():
+    with pytest.raises(ValueError, match="numeric dt"):
+        metrics.loop_step_metrics(control.tf([0.5], [1, -0.5], True))
+    with pytest.raises(ValueError, match="numeric dt"):
+        metrics.is_stable(control.tf([0.5], [1, -0.5], True))
