@@ -41,10 +41,11 @@ from labkit.motion import ObjectMotion, as_motion
 __all__ = ["DEFAULT_LENS_GAIN", "SimResult", "simulate", "check_controller"]
 
 #: Default lens gain ``K_l`` in px/m. The paper gives none (§3.2 only says it converts
-#: metres to pixels). Derivation of this value: a 16 mm lens on a 2/3-inch PAL CCD
-#: (8.8 mm wide, 768 px: 11.5 µm pixels) has a focal length of 16 mm / 11.5 µm ≈ 1400 px;
-#: with the object plane 0.7 m away, ``K_l = f/Z ≈ 2000 px/m``. Only ``K_l/K̂_l`` changes
-#: the loop's dynamics; the absolute value matters for pixel noise.
+#: metres to pixels). Derivation: labkit.vision's default camera, an 8 mm lens on a
+#: 1/2-inch PAL CCD (6.4 mm over 768 px: 8.33 µm pixels), has f = 960 px; with the
+#: object plane 0.48 m away, ``K_l = f/Z = 2000 px/m`` (``Camera.pal().lens_gain(0.48)``).
+#: Only ``K_l/K̂_l`` changes the loop's dynamics; the absolute value matters for pixel
+#: noise.
 DEFAULT_LENS_GAIN = 2000.0
 
 

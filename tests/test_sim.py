@@ -228,3 +228,9 @@ def test_plot_draws_the_three_kinds_of_samples():
     ax = sim.simulate(1.0, 0.05, duration=2.0).plot(show_object=False)
     labels = [l.get_label() for l in ax.get_lines()]
     assert len(labels) == 3 and any("T1" in l for l in labels) and any("T2" in l for l in labels)
+
+
+def test_default_lens_gain_is_that_of_the_default_camera_at_48_cm():
+    from labkit.vision import Camera
+
+    assert Camera.pal().lens_gain(0.48) == pytest.approx(sim.DEFAULT_LENS_GAIN)
