@@ -67,7 +67,13 @@ def _cmd_reproduce(args) -> int:
         print(reproduce.format_text(rep))
     sys.stdout.flush()
     if args.figures:
-        for path in reproduce.write_figures(rep, args.figures):
+        try:
+            written = reproduce.write_figures(rep, args.figures)
+        except OSError as exc:  # e.g. a parent of the directory is a file, or no permission
+            print(f"python -m labkit reproduce: error: --figures: cannot write into {args.figures!r}: {exc}",
+                  file=sys.stderr)
+            return 2
+        for path in written:
             print(f"wrote {path}", file=sys.stderr)
     return 0
 

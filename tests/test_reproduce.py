@@ -127,6 +127,10 @@ def test_cli_figures_into_an_existing_file_is_a_clear_error(tmp_path, capsys):
     assert "not a directory" in err and "Traceback" not in err
     with pytest.raises(NotADirectoryError, match="not a directory"):
         reproduce.write_figures(None, f)
+    # a directory below a file cannot be created: also a message, not a traceback
+    assert cli.main(["reproduce", "--json", "--figures", str(f / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write into" in err and "Traceback" not in err
 
 
 def test_write_figures_leaves_the_matplotlib_backend_alone(rep, tmp_path, monkeypatch):
