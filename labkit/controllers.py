@@ -705,9 +705,11 @@ class PolePlacement(DifferenceEquation):
 
 
 #: Condition number of the Sylvester system above which :func:`pole_placement` warns:
-#: the plant's numerator and denominator are nearly coprime-defective (a zero close to
-#: a pole), the controller's gains come out large (hundreds for a zero 1e-3 from a
-#: pole) and the design is sensitive to model error. The paper's design has 44.
+#: a zero of the plant lies close to one of its poles (nearly a common factor), so the
+#: controller's gains come out large and the design is fragile to model error. For
+#: ``(z - 0.5 + δ)/((z - 1)(z - 0.5))`` with three poles at 0.1: δ = 1e-2 gives
+#: condition 942 and gains ~10, δ = 1e-3 gives 9.6e3 and gains ~130, δ = 1e-5 gives
+#: 9.7e5 and gains ~1.3e4. The paper's design has 44, its integral variant 66.
 CONDITION_WARNING = 1e3
 
 

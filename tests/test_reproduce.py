@@ -7,7 +7,7 @@ import control
 import numpy as np
 import pytest
 
-from labkit import cli, metrics, params, reproduce
+from labkit import cli, params, reproduce
 
 
 @pytest.fixture(scope="module")
