@@ -18,6 +18,7 @@ import numpy as np
 
 from labkit import params
 from labkit._checks import is_number, number
+from labkit.controllers import DifferenceEquation
 from labkit.models import AlterLowLevel, check_n
 from labkit.motion import as_motion
 
@@ -59,20 +60,9 @@ def controller_coefficients(controllers, size: int | None = None) -> Coefficient
     rows_b, rows_a = [], []
     for c in controllers:
         if hasattr(c, "to_tf"):
-            tf = c.to_tf()
-            num = np.atleast_1d(np.asarray(tf.num[0][0], float))
-            den = np.atleast_1d(np.asarray(tf.den[0][0], float))
-            if abs(den[0]) < 1e-300:
-                raise ValueError(f"controller {c!r} is not causal (leading denominator zero)")
-            # pad to a common length in z^-1: num and den as polynomials in z
-            order = max(len(num), len(den)) - 1
-            if len(num) > len(den):
-                raise ValueError(f"controller {c!r} is not causal (more zeros than poles)")
-            num = np.concatenate([np.zeros(order + 1 - len(num)), num]) / den[0]
-            den = den / den[0]
-            rows_b.append(num)
-            rows_a.append(-den[1:])
-        elif hasattr(c, "b") and hasattr(c, "a"):
+            # the paper's form of any linear controller, by the one conversion there is
+            c = DifferenceEquation.from_tf(c.to_tf())
+        if hasattr(c, "b") and hasattr(c, "a"):
             rows_b.append(np.asarray(c.b, float))
             rows_a.append(np.asarray(c.a, float))
         else:
