@@ -71,3 +71,19 @@ def test_bench_exit_code_reports_missed_targets(monkeypatch, capsys):
     assert "1 target(s) not met: speed" in capsys.readouterr().out
     monkeypatch.setitem(bench._REGISTRY, "fake", lambda: [bench.Measurement("speed", 3.0, "x", ">= 2 x", True)])
     assert cli.main(["bench", "fake"]) == 0
+
+
+def test_bdsim_peer_builds_the_same_loop_when_bdsim_is_installed():
+    import pytest
+
+    pytest.importorskip("bdsim")
+    from labkit import sim
+    from labkit.bench.bdsim_peer import bdsim_loop
+
+    t2, x_c2 = bdsim_loop(0.05, 5, 60)
+    ours = sim.simulate(1.0, 0.05, n=5, duration=60 * 0.028)
+    assert abs(x_c2 - ours.x_c2[: x_c2.size]).max() < 1e-8
+
+
+def test_note_lines_carry_no_number():
+    assert bench.Measurement.note("peer skipped").line() == "  peer skipped"

@@ -50,7 +50,14 @@ class Measurement:
     target: str = ""
     met: bool | None = None
 
+    @classmethod
+    def note(cls, text: str) -> "Measurement":
+        """A line of text without a number (e.g. a peer that is not installed)."""
+        return cls(text, float("nan"), "")
+
     def line(self) -> str:
+        if self.value != self.value:  # a note
+            return f"  {self.name}"
         verdict = {True: "met", False: "NOT met", None: ""}[self.met]
         target = f"target {self.target}" if self.target else ""
         return f"  {self.name:<58s} {self.value:>12.4g} {self.unit:<10s} {target:<18s} {verdict}"

@@ -1,4 +1,4 @@
-"""Benchmarks of the multirate simulator against python-control.
+"""Benchmarks of the multirate simulator against python-control (and bdsim, if installed).
 
 The peer is the same closed loop (P control, K = 0.05, n = 5, a unit step, 28 s =
 1,000 T1 ticks) built the way python-control documents for mixed rates: everything at
@@ -10,6 +10,8 @@ the same T2 samples; the benchmark prints their largest difference as a check.
 """
 
 from __future__ import annotations
+
+import importlib.util
 
 import control
 import numpy as np
@@ -91,6 +93,22 @@ def bench_sim() -> list[Measurement]:
     ratio = peer_time / labkit_time
     out.append(Measurement("speed-up over python-control", ratio, "x", ">= 1000 x", ratio >= 1000))
     out.append(Measurement("largest T2-sample difference between the two", agree, "m"))
+
+    if importlib.util.find_spec("bdsim") is not None:  # optional second peer, not a dependency
+        from labkit.bench.bdsim_peer import bdsim_loop
+
+        bd = {}
+
+        def bd_peer():
+            bd["t2"], bd["x_c2"] = bdsim_loop(K, N, TICKS)
+
+        bd_time = best_time(bd_peer, repeat=1)
+        bd_agree = float(np.max(np.abs(ours.x_c2[: bd["x_c2"].size] - bd["x_c2"])))
+        out.append(Measurement("bdsim, same loop", bd_time, "s"))
+        out.append(Measurement("speed-up over bdsim", bd_time / labkit_time, "x"))
+        out.append(Measurement("largest T2-sample difference to bdsim", bd_agree, "m"))
+    else:
+        out.append(Measurement.note("bdsim is not installed: its peer is skipped (pip install bdsim adds it)"))
 
     gains = np.linspace(0.01, 0.1, 10_000)
     batch_time = best_time(lambda: simulate_batch(1.0, gains, n=N, ticks=TICKS), repeat=3)
