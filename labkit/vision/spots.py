@@ -15,13 +15,16 @@ measured over ellipses fitted to their own shape, one by one.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from labkit.vision import _fast
 from labkit.vision._checks import check_image, check_polarity
 from labkit.vision.moments import (
+    PLATEAU,
     RING,
     WindowMoments,
     ellipse_moments,
@@ -166,6 +169,57 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     if max_area is None:
         max_area = width * height / 4
 
+    if _fast.ENABLED:
+        spots = _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin)
+        if spots is not None:
+            return spots
+    return _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
+
+
+def _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin) -> Spots | None:
+    """:func:`_detect_reference` in three compiled calls and two numpy ones, for the
+    usual image: a power-of-two shrink, every blob's window the same size, no spot
+    crowded. Returns None (having changed nothing) for anything else."""
+    halvings = f.bit_length() - 1
+    if f != 1 << halvings:
+        return None
+    height, width = image.shape
+    small, lo, hi = _fast.shrink(image[: height - height % f, : width - width % f], halvings)
+    lo, hi = float(lo), float(hi)
+    if hi - lo < MIN_CONTRAST:
+        return _empty(0, hi - lo, np.nan)
+    threshold = (lo + hi) / 2
+    stats, blob_centres = _fast.label_blobs(small, threshold, dark)
+    at_border, ic, outer, _ = _fast.windows(stats, blob_centres, f, width, height, float(min_area),
+                                            float(max_area), float(margin), RING)
+    if len(ic) == 0:
+        return _empty(at_border, hi - lo, threshold)
+    R = int(outer[0])
+    if R < 2 or not (outer == R).all():
+        return None
+    radii = tuple(range(max(2, R - _INNER_SPAN), R + 1))
+    cen, _, _, semi, area, roundness, contrast, angle, crowded, good = _fast.measure_windows(
+        gather(image, ic, R), ic, _stacked_blocks(R, radii, dark), radii[0], float(margin), dark, PLATEAU,
+        float(min_area), float(max_area), float(min_roundness))
+    if crowded.any():
+        # Their ellipses are fitted one by one, in numpy.
+        return None
+    spots = Spots(cen, area, roundness, contrast, semi, angle, crowded, at_border, hi - lo, threshold)
+    return spots if good.all() else spots.take(good)
+
+
+@lru_cache(maxsize=64)
+def _stacked_blocks(outer: int, radii: tuple, dark: bool) -> np.ndarray:
+    """:func:`nested_moment_matrix` as one (len(radii), P, 9) array, for the kernel."""
+    out = np.ascontiguousarray(np.stack(nested_moment_matrix(outer, radii, dark)))
+    out.flags.writeable = False
+    return out
+
+
+def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin) -> Spots:
+    """:func:`detect_spots` in OpenCV and numpy, step by step: the reference for the
+    compiled path, and the path for every case it leaves out."""
+    height, width = image.shape
     # Whole multiples of the factor, so that shrunk pixel i is exactly full pixels
     # f·i .. f·i + f - 1 (a strip of fewer than f pixels at the right and bottom edges
     # is not searched; a spot in it would touch the border anyway).

@@ -1,0 +1,427 @@
+"""Compiled kernels (numba) behind the detectors' usual case.
+
+Each kernel does, in one call, what :mod:`labkit.vision.spots` and
+:mod:`labkit.vision.moments` describe as a chain of OpenCV and numpy steps, and gives
+the same numbers: the numpy chain is the reference, kept for every case the kernels do
+not cover, and the tests compare the two. The chain spends most of its time between the
+steps (about a hundred small array operations for a 5×5 grid, each a microsecond or
+more of Python and numpy overhead) and in OpenCV's general-purpose labelling; a full
+detection must fit in a fraction of a millisecond to stay far below the vision period,
+which the numpy chain cannot.
+
+The heavy arithmetic (two products of the windows' pixels with the moment matrices)
+stays with BLAS, called from the kernel as numpy's ``@`` calls it, so the numbers are
+the reference's to the last bit on the same machine.
+
+The kernels are compiled on first use and cached on disk (``cache=True``, next to this
+file), so the compile cost (about 20 s for all of them) is paid once per installation,
+not per session or per test run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Use the kernels where they apply. False makes every detection take the numpy and
+#: OpenCV reference path (the tests compare the two).
+ENABLED = True
+
+# Every kernel uses error_model="numpy": a division by zero gives inf or NaN, as in
+# numpy (an empty window's moments), not an exception.
+
+
+@njit(cache=True, error_model="numpy")
+def _halve(src):
+    """``cv2.resize(src, (w // 2, h // 2), interpolation=cv2.INTER_AREA)`` for uint8,
+    bit for bit: OpenCV's integer path rounds each 2×2 mean half up."""
+    h2, w2 = src.shape[0] // 2, src.shape[1] // 2
+    dst = np.empty((h2, w2), np.uint8)
+    pair = np.empty(2 * w2, np.uint16)
+    for i in range(h2):
+        r0 = src[2 * i]
+        r1 = src[2 * i + 1]
+        # Rows first, as whole contiguous vectors; then the column pairs.
+        for j in range(2 * w2):
+            pair[j] = np.uint16(r0[j]) + np.uint16(r1[j])
+        for j in range(w2):
+            dst[i, j] = (pair[2 * j] + pair[2 * j + 1] + 2) >> 2
+    return dst
+
+
+@njit(cache=True, error_model="numpy")
+def shrink(image, halvings):
+    """The image shrunk by ``2**halvings`` in successive halvings (as
+    :func:`labkit.vision.spots._shrink` does for a power-of-two factor), with its
+    darkest and brightest levels."""
+    small = image
+    for _ in range(halvings):
+        small = _halve(small)
+    lo, hi = 255, 0
+    for v in small.ravel():
+        if v < lo:
+            lo = v
+        if v > hi:
+            hi = v
+    return small, lo, hi
+
+
+@njit(cache=True, error_model="numpy")
+def label_blobs(small, threshold, dark):
+    """``cv2.threshold`` then ``cv2.connectedComponentsWithStats`` (8-connected),
+    without the background: per blob ``(x, y, w, h, area)`` and the centroid of its
+    pixels, in the order of each blob's first pixel in raster order.
+
+    Blob pixels are those at or below ``threshold`` (dark) or above it (bright), as
+    ``cv2.threshold`` with ``THRESH_BINARY_INV`` / ``THRESH_BINARY`` selects them for a
+    uint8 image. Runs of blob pixels along rows are joined into blobs with a union-find
+    on the runs; a grid's frame holds a few hundred runs, not tens of thousands of
+    pixels to label.
+    """
+    height, width = small.shape
+    # cv2.threshold compares a uint8 image with floor(threshold).
+    fg = np.zeros(256, np.bool_)
+    for v in range(256):
+        fg[v] = (v <= threshold) == dark
+    cap = height * ((width + 1) // 2)
+    rrow = np.empty(cap, np.int32)
+    rx0 = np.empty(cap, np.int32)
+    rx1 = np.empty(cap, np.int32)
+    parent = np.empty(cap, np.int32)
+    n = 0
+    prev_start, prev_end = 0, 0
+    for y in range(height):
+        row = small[y]
+        start = n
+        x = 0
+        while x < width:
+            if fg[row[x]]:
+                x0 = x
+                while x < width and fg[row[x]]:
+                    x += 1
+                rrow[n], rx0[n], rx1[n], parent[n] = y, x0, x - 1, n
+                # 8-connected to every run of the row above that overlaps [x0-1, x].
+                for p in range(prev_start, prev_end):
+                    if rx0[p] <= x and rx1[p] >= x0 - 1:
+                        a = p
+                        while parent[a] != a:
+                            a = parent[a]
+                        b = n
+                        while parent[b] != b:
+                            b = parent[b]
+                        # The smaller index stays the root: the blob's first run.
+                        if a < b:
+                            parent[b] = a
+                        elif b < a:
+                            parent[a] = b
+                n += 1
+            else:
+                x += 1
+        prev_start, prev_end = start, n
+    label = np.empty(n, np.int32)
+    count = 0
+    for r in range(n):
+        a = r
+        while parent[a] != a:
+            a = parent[a]
+        if a == r:
+            label[r] = count
+            count += 1
+        else:
+            label[r] = label[a]
+    stats = np.zeros((count, 5), np.int32)
+    lo = np.full((count, 2), 1 << 30, np.int64)
+    hi = np.full((count, 2), -1, np.int64)
+    sums = np.zeros((count, 2), np.float64)
+    for r in range(n):
+        k = label[r]
+        length = rx1[r] - rx0[r] + 1
+        lo[k, 0] = min(lo[k, 0], rx0[r])
+        hi[k, 0] = max(hi[k, 0], rx1[r])
+        lo[k, 1] = min(lo[k, 1], rrow[r])
+        hi[k, 1] = max(hi[k, 1], rrow[r])
+        stats[k, 4] += length
+        sums[k, 0] += (rx0[r] + rx1[r]) * length / 2
+        sums[k, 1] += rrow[r] * length
+    centres = np.empty((count, 2), np.float64)
+    for k in range(count):
+        stats[k, 0] = lo[k, 0]
+        stats[k, 1] = lo[k, 1]
+        stats[k, 2] = hi[k, 0] - lo[k, 0] + 1
+        stats[k, 3] = hi[k, 1] - lo[k, 1] + 1
+        centres[k, 0] = sums[k, 0] / stats[k, 4]
+        centres[k, 1] = sums[k, 1] / stats[k, 4]
+    return stats, centres
+
+
+@njit(cache=True, error_model="numpy")
+def windows(stats, blob_centres, f, width, height, min_area, max_area, margin, ring):
+    """From the shrunk image's blobs to the windows that measure them, as
+    :func:`labkit.vision.spots.detect_spots` and ``_measure`` choose them.
+
+    Returns
+    -------
+    at_border : int
+        Blobs left out for touching the shrunk image's border.
+    ic : (n, 2) intp
+        Window centres (full resolution) of the blobs kept.
+    outer : (n,) intp
+        Each window's outer disc radius (< 2: no room).
+    extent : (n,) float64
+        Coarse semi-extent of each blob, px.
+    """
+    nb = stats.shape[0]
+    sh, sw = height // f, width // f
+    keep = np.zeros(nb, np.bool_)
+    at_border = 0
+    for b in range(nb):
+        x, y, w, h, area = stats[b, 0], stats[b, 1], stats[b, 2], stats[b, 3], stats[b, 4]
+        # Area in range, and the fill ratio of the bounding box (π/4 for an ellipse;
+        # lines and rings fill less).
+        k = area * (f * f) >= 0.25 * min_area and area * (f * f) <= max_area and area >= 0.3 * w * h
+        touching = x == 0 or y == 0 or x + w == sw or y + h == sh
+        if k and touching:
+            at_border += 1
+        keep[b] = k and not touching
+    idx = np.flatnonzero(keep)
+    n = idx.size
+    centre = np.empty((n, 2))
+    extent = np.empty(n)
+    for j in range(n):
+        b = idx[j]
+        # A shrunk pixel i covers full-resolution pixels f·i .. f·i + f - 1.
+        centre[j, 0] = blob_centres[b, 0] * f + (f - 1) / 2
+        centre[j, 1] = blob_centres[b, 1] * f + (f - 1) / 2
+        extent[j] = max(stats[b, 2], stats[b, 3]) * (f / 2)
+    ic = np.empty((n, 2), np.intp)
+    outer = np.empty(n, np.intp)
+    if n == 0:
+        return at_border, ic, outer, extent
+    emax = extent.max()
+    want = int(np.ceil(emax + f + margin))
+    for j in range(n):
+        # _room: distance to the nearest neighbour's edge, less 1.5 px for its blur.
+        room = 1e6
+        if n >= 2:
+            dmin = np.inf
+            for q in range(n):
+                if q != j:
+                    d = np.sqrt((centre[j, 0] - centre[q, 0]) ** 2 + (centre[j, 1] - centre[q, 1]) ** 2) - extent[q]
+                    dmin = min(dmin, d)
+            room = np.floor(dmin - 1.5)
+        u, v = np.rint(centre[j, 0]), np.rint(centre[j, 1])
+        ic[j, 0], ic[j, 1] = int(u), int(v)
+        border = min(min(ic[j, 0], width - 1 - ic[j, 0]), min(ic[j, 1], height - 1 - ic[j, 1]))
+        outer[j] = int(min(float(want), min(room, float(border)) - ring))
+    return at_border, ic, outer, extent
+
+
+@njit(cache=True, error_model="numpy")
+def measure_windows(windows, ic, blocks, r_first, margin, dark, plateau, min_area, max_area, min_roundness):
+    """:func:`labkit.vision.spots._measure` and the end of ``detect_spots`` for blobs
+    that all share one outer radius, with the same arithmetic.
+
+    Parameters
+    ----------
+    windows : (n, P) uint8
+        :func:`labkit.vision.moments.gather` of the blobs' windows.
+    ic : (n, 2) intp
+        Window centres.
+    blocks : (len(radii), P, 9) float32
+        :func:`labkit.vision.moments.nested_moment_matrix` for the radii
+        ``r_first .. r_first + len - 1``, the last the outer one.
+
+    Returns
+    -------
+    centroids, mass, cov, semi, area, roundness, contrast, angle, crowded, good
+        As :class:`labkit.vision.spots.Spots` and ``WindowMoments`` hold them
+        (``good``: passes the final area, roundness and mass tests); for crowded spots
+        the values are those of the round disc, to be refined.
+    """
+    n, P = windows.shape
+    nr = blocks.shape[0]
+    R = r_first + nr - 1
+    W = windows.astype(np.float32)
+    # Both products are BLAS's sgemm, as numpy's ``@`` is.
+    S1 = np.dot(W, blocks[nr - 1])
+    pick = np.empty(n, np.intp)
+    semi = np.empty(n)
+    crowded = np.zeros(n, np.bool_)
+    for i in range(n):
+        m0 = np.float64(S1[i, 0])
+        du, dv = S1[i, 1] / m0, S1[i, 2] / m0
+        uu = S1[i, 3] / m0 - du * du
+        vv = S1[i, 4] / m0 - dv * dv
+        uv = S1[i, 5] / m0 - du * dv
+        hd = np.sqrt(((uu - vv) / 2) ** 2 + uv * uv)
+        a = 2 * np.sqrt(max((uu + vv) / 2 + hd, 0.0))
+        contrast = m0 / (4 * np.pi * np.sqrt(max(uu * vv - uv * uv, 0.0)))
+        need = np.ceil(a + margin + max(abs(du), abs(dv)))
+        # (NaN, from an empty window, compares false and takes the largest disc.)
+        pick[i] = nr - 1
+        if need < R:
+            pick[i] = min(max(int(need) - r_first, 0), nr - 1)
+        crowded[i] = need > R
+        semi[i] = a
+        # clip_to_plateau: whole grey levels; no usable contrast clips nothing.
+        level = np.float64(S1[i, 6]) - plateau * contrast if dark else np.float64(S1[i, 6]) + plateau * contrast
+        if not np.isfinite(level):
+            level = 0.0 if dark else 255.0
+        lv = np.float32(np.rint(min(max(level, 0.0), 255.0)))
+        row = W[i]
+        if dark:
+            for p in range(P):
+                row[p] = max(row[p], lv)
+        else:
+            for p in range(P):
+                row[p] = min(row[p], lv)
+    S = np.empty((n, 9))
+    if (pick == pick[0]).all():
+        S[:] = np.dot(W, blocks[pick[0]])
+    else:
+        for k in np.unique(pick):
+            sel = np.flatnonzero(pick == k)
+            S[sel] = np.dot(W[sel], blocks[k])
+    # moments_from_sums, then the spot's size, shape and depth.
+    cen = np.empty((n, 2))
+    mass = np.empty(n)
+    cov = np.empty((n, 3))
+    area = np.empty(n)
+    roundness = np.empty(n)
+    depth = np.empty(n)
+    angle = np.empty(n)
+    good = np.empty(n, np.bool_)
+    for i in range(n):
+        g0, g1 = S[i, 7] / S[i, 6], S[i, 8] / S[i, 6]
+        m0 = S[i, 0] - g0 * S[i, 1] - g1 * S[i, 2]
+        mx = S[i, 1] - g0 * S[i, 3] - g1 * S[i, 5]
+        my = S[i, 2] - g0 * S[i, 5] - g1 * S[i, 4]
+        cen[i, 0] = mx / m0 + ic[i, 0]
+        cen[i, 1] = my / m0 + ic[i, 1]
+        mu, mv = S[i, 1] / S[i, 0], S[i, 2] / S[i, 0]
+        uu = S[i, 3] / S[i, 0] - mu * mu
+        vv = S[i, 4] / S[i, 0] - mv * mv
+        uv = S[i, 5] / S[i, 0] - mu * mv
+        mass[i] = S[i, 0]
+        cov[i, 0], cov[i, 1], cov[i, 2] = uu, vv, uv
+        mean = (uu + vv) / 2
+        d = np.sqrt(max(((uu - vv) / 2) ** 2 + uv * uv, 0.0))
+        l0, l1 = max(mean + d, 0.0), max(mean - d, 0.0)
+        if not crowded[i]:
+            semi[i] = 2 * np.sqrt(l0)
+        area[i] = 4 * np.pi * np.sqrt(l0 * l1)
+        roundness[i] = np.sqrt(l1 / l0)
+        depth[i] = mass[i] / area[i]
+        angle[i] = 0.5 * np.arctan2(2 * uv, uu - vv)
+        good[i] = mass[i] > 0 and area[i] >= min_area and area[i] <= max_area and roundness[i] >= min_roundness
+    return cen, mass, cov, semi, area, roundness, depth, angle, crowded, good
+
+
+@njit(cache=True, error_model="numpy")
+def _cross(pts, a, b, c):
+    return (pts[b, 0] - pts[a, 0]) * (pts[c, 1] - pts[a, 1]) - (pts[b, 1] - pts[a, 1]) * (pts[c, 0] - pts[a, 0])
+
+
+@njit(cache=True, error_model="numpy")
+def _hull(pts):
+    """Indices of the convex hull's vertices (Andrew's monotone chain), collinear
+    points left out, counter-clockwise with ``v`` up: clockwise on the screen."""
+    n = pts.shape[0]
+    # Sort by (u, v): by u, then insertion sort among equal u (few points).
+    order = np.argsort(pts[:, 0], kind="mergesort")
+    for i in range(1, n):
+        j = i
+        while j > 0 and pts[order[j - 1], 0] == pts[order[j], 0] and pts[order[j - 1], 1] > pts[order[j], 1]:
+            order[j - 1], order[j] = order[j], order[j - 1]
+            j -= 1
+    hull = np.empty(2 * n, np.intp)
+    k = 0
+    for t in range(n):
+        while k >= 2 and _cross(pts, hull[k - 2], hull[k - 1], order[t]) <= 0:
+            k -= 1
+        hull[k] = order[t]
+        k += 1
+    lower = k + 1
+    for t in range(n - 2, -1, -1):
+        while k >= lower and _cross(pts, hull[k - 2], hull[k - 1], order[t]) <= 0:
+            k -= 1
+        hull[k] = order[t]
+        k += 1
+    # The last vertex is the first again.
+    return hull[:k - 1]
+
+
+@njit(cache=True, error_model="numpy")
+def order_grid(pts, rows, cols, tolerance, rotations):
+    """:func:`labkit.vision.grid.order_grid` for exactly ``rows * cols`` points, the
+    same method and order; an empty array when any test fails (the reference then
+    says which).
+
+    ``rotations`` is :func:`labkit.vision.grid.grid_rotations` as a 2-D array.
+    """
+    need = rows * cols
+    fail = np.empty(0, np.intp)
+    hull = _hull(pts)
+    m = hull.size
+    if m < 4:
+        return fail
+    # Turn at each vertex, screen-clockwise order (the monotone chain runs
+    # counter-clockwise with v up: that is clockwise on the screen).
+    turn = np.empty(m)
+    for j in range(m):
+        p0, p1, p2 = hull[j - 1], hull[j], hull[(j + 1) % m]
+        ein0, ein1 = pts[p1, 0] - pts[p0, 0], pts[p1, 1] - pts[p0, 1]
+        eo0, eo1 = pts[p2, 0] - pts[p1, 0], pts[p2, 1] - pts[p1, 1]
+        turn[j] = np.arctan2(ein0 * eo1 - ein1 * eo0, ein0 * eo0 + ein1 * eo1)
+    four = np.sort(np.argsort(-turn)[:4])
+    corners = hull[four]
+    target = np.array([[0.0, 0.0], [cols - 1.0, 0.0], [cols - 1.0, rows - 1.0], [0.0, rows - 1.0]])
+    order = np.empty(need, np.intp)
+    for start in range(2):
+        # cv2.getPerspectiveTransform's 8×8 system, from float32 corners as it reads them.
+        A = np.zeros((8, 8))
+        b = np.zeros(8)
+        for c in range(4):
+            src = corners[(c + start) % 4]
+            x, y = np.float64(np.float32(pts[src, 0])), np.float64(np.float32(pts[src, 1]))
+            X, Y = target[c, 0], target[c, 1]
+            A[c, 0], A[c, 1], A[c, 2], A[c, 6], A[c, 7] = x, y, 1.0, -x * X, -y * X
+            A[c + 4, 3], A[c + 4, 4], A[c + 4, 5], A[c + 4, 6], A[c + 4, 7] = x, y, 1.0, -x * Y, -y * Y
+            b[c], b[c + 4] = X, Y
+        h = np.linalg.solve(A, b)
+        counts = np.zeros(need, np.intp)
+        bad = False
+        for i in range(pts.shape[0]):
+            x, y = pts[i, 0], pts[i, 1]
+            w = h[6] * x + h[7] * y + 1.0
+            if abs(w) <= 2.220446049250313e-16:
+                qu = qv = 0.0
+            else:
+                qu = (h[0] * x + h[1] * y + h[2]) / w
+                qv = (h[3] * x + h[4] * y + h[5]) / w
+            nu, nv = np.rint(qu), np.rint(qv)
+            if max(abs(qu - nu), abs(qv - nv)) <= tolerance and 0 <= nu < cols and 0 <= nv < rows:
+                k = int(nv) * cols + int(nu)
+                counts[k] += 1
+                if counts[k] > 1:
+                    bad = True
+                    break
+                order[k] = i
+        if bad:
+            continue
+        if (counts == 1).all():
+            # Among the rotations the shape allows, the one starting nearest the top-left.
+            if rows == cols:
+                ck = np.array([0, cols - 1, need - 1, need - cols])
+            else:
+                ck = np.array([0, need - 1])
+            best = 0
+            for r in range(1, ck.size):
+                a, bb = pts[order[ck[r]]], pts[order[ck[best]]]
+                if a[0] + a[1] < bb[0] + bb[1] or (a[0] + a[1] == bb[0] + bb[1] and a[1] < bb[1]):
+                    best = r
+            out = np.empty(need, np.intp)
+            for k in range(need):
+                out[k] = order[rotations[best, k]]
+            return out
+    return fail

@@ -1,0 +1,77 @@
+"""The compiled detection path gives the numpy/OpenCV reference's answers."""
+
+import numpy as np
+import pytest
+
+from labkit.vision import Camera, DotGrid, GridNotFound, _fast, detect_grid, detect_spots, random_target_pose, render
+from labkit.vision import spots as spots_module
+
+CAM = Camera.pal()
+GRID = DotGrid()
+
+
+def _frames(seed, n, **kw):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        pose = random_target_pose(rng, rng.uniform(0.4, 0.8), np.radians(50), 0.04)
+        out.append(render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8, **kw).image)
+    return out
+
+
+def _both(fn, *args, **kw):
+    """``fn`` with the kernels, then without; an exception counts as the answer."""
+    answers = []
+    for enabled in (True, False):
+        _fast.ENABLED = enabled
+        try:
+            answers.append(fn(*args, **kw))
+        except GridNotFound as exc:
+            answers.append(str(exc))
+        finally:
+            _fast.ENABLED = True
+    return answers
+
+
+def _sorted(spots):
+    return spots.take(np.lexsort(spots.centroids.T))
+
+
+@pytest.mark.parametrize("kw", [{}, {"polarity": "bright"}, {"downsample": 2}, {"downsample": 8}])
+def test_spots_are_the_reference_spots(kw):
+    for image in _frames(3, 12, polarity=kw.get("polarity", "dark")):
+        fast, ref = (_sorted(s) for s in _both(detect_spots, image, **kw))
+        assert len(fast) == len(ref)
+        for name in ("centroids", "areas", "roundness", "contrast", "semi_axis", "angle"):
+            np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-9, atol=1e-9)
+        assert (fast.crowded == ref.crowded).all()
+        assert (fast.at_border, fast.image_contrast, fast.threshold) == (ref.at_border, ref.image_contrast,
+                                                                         ref.threshold)
+
+
+def test_grids_and_failures_are_the_reference_ones():
+    images = _frames(4, 30)
+    # Odd sizes, a spot cut by the border, a hidden spot, a blank image.
+    images += [images[0][3:-5, 1:-2], images[1][:, 40:], images[2].copy(), np.full((576, 768), 200, np.uint8)]
+    cv = np.rint(detect_grid(images[2])[7]).astype(int)
+    images[-2][cv[1] - 12:cv[1] + 13, cv[0] - 12:cv[0] + 13] = 200
+    found = 0
+    for image in images:
+        fast, ref = _both(detect_grid, image)
+        if isinstance(ref, str):
+            assert fast == ref
+        else:
+            found += 1
+            assert np.array_equal(fast, ref)
+    assert found >= 25
+
+
+def test_the_usual_frame_takes_the_compiled_path(monkeypatch):
+    from labkit.bench.vision import frames
+
+    calls = []
+    reference = spots_module._detect_reference
+    monkeypatch.setattr(spots_module, "_detect_reference", lambda *a: calls.append(1) or reference(*a))
+    for image in frames(5):
+        detect_grid(image)
+    assert not calls
