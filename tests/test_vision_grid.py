@@ -233,3 +233,89 @@ def test_bright_grids_distorted_lenses_small_spots_and_odd_image_sizes():
     odd = Camera(960.0, 960.0, 320.0, 240.0, 641, 483)
     frame = render(odd, GRID, target_pose(0.5, 0.2, offset=(0.08, 0.05)), rng=rng, noise=2.0, blur=0.8)
     assert _match(detect_grid(frame.image), frame.centres, (5, 5)) is not None
+
+
+def _blob_at_node(shape, node, radius=9):
+    """A frontal grid and a spot-sized blob where lattice node ``node`` (row, col),
+    outside the grid, would be."""
+    target = DotGrid(*shape, 0.02, 0.01)
+    pose = target_pose(0.5, 0.0, 0.0, 0.1)
+    frame = render(CAM, target, pose)
+    x = (node[1] - (shape[1] - 1) / 2) * target.spacing
+    y = (node[0] - (shape[0] - 1) / 2) * target.spacing
+    e = CAM.project_object([[x, y, 0.0]], pose)[0]
+    img = frame.image.copy()
+    cv2.circle(img, (int(round(e[0])), int(round(e[1]))), radius, 30, -1, cv2.LINE_AA)
+    return frame, img
+
+
+@pytest.mark.parametrize("shape, node", [((2, 4), (0, -1)), ((3, 3), (-1, -1))])
+def test_a_blob_at_a_node_next_to_a_small_grid_is_an_error_not_a_wrong_order(shape, node):
+    # The blob and the grid without one of its corner spots make a grid as good as the
+    # true one: the answer must say so, not pick one.
+    frame, img = _blob_at_node(shape, node)
+    with pytest.raises(GridNotFound, match="ambiguous"):
+        detect_grid(img, shape)
+
+
+@pytest.mark.parametrize("shape", [(2, 4), (3, 3), (2, 6), (3, 5), (5, 5)])
+def test_extra_blobs_around_the_outline_never_give_a_wrong_order(shape):
+    rng = np.random.default_rng(sum(shape) + 100)
+    rows, cols = shape
+    big = DotGrid(rows + 4, cols + 4, 0.02, 0.01)  # the grid with two more nodes on each side
+    rr, cc = np.divmod(np.arange(big.n), cols + 4)
+    inner = (rr >= 2) & (rr < rows + 2) & (cc >= 2) & (cc < cols + 2)
+    ring = np.flatnonzero(~inner & (rr >= 1) & (rr <= rows + 2) & (cc >= 1) & (cc <= cols + 2))
+    ok = 0
+    for _ in range(120):
+        pose = target_pose(0.6, rng.uniform(0, np.radians(60)), rng.uniform(0, 6.3), rng.uniform(0, 6.3))
+        nodes = CAM.project_object(big.centres(), pose)
+        truth = nodes[inner]
+        n_extra = rng.integers(1, 3)
+        extra = nodes[rng.choice(ring, n_extra, replace=False)] + rng.normal(0, 3.0, (n_extra, 2))
+        pts = np.vstack([truth + rng.normal(0, 0.05, truth.shape), extra])
+        pts = pts[rng.permutation(len(pts))]
+        try:
+            order = order_grid(pts, shape)
+        except GridNotFound:
+            continue
+        assert _match(pts[order], truth, shape) is not None
+        ok += 1
+    assert ok >= 20  # not by refusing everything
+
+
+def test_a_spot_next_to_the_outline_does_not_hide_the_reason():
+    frame = render(CAM, GRID, target_pose(0.5, 0.3, 0.2, 0.1), rng=np.random.default_rng(0), noise=2, blur=0.8)
+    c = frame.centres.reshape(5, 5, 2)
+    # A blob one spacing beyond the top-right corner, along the diagonal: the grid is
+    # still found (the fit is retried without it).
+    img = frame.image.copy()
+    p = c[0, 4] + (c[0, 4] - c[0, 3]) + (c[0, 4] - c[1, 4])
+    cv2.circle(img, (int(p[0]), int(p[1])), 9, 30, -1, cv2.LINE_AA)
+    assert _match(detect_grid(img), frame.centres, (5, 5)) is not None
+    # 24 spots and a far blob: too few spots, and where the blob is.
+    img = _hide(frame.image, frame.centres[12])
+    cv2.circle(img, (40, 40), 9, 30, -1)
+    with pytest.raises(GridNotFound, match=r"too few spots: 24 .*blob\(s\) at \(40, 40\)"):
+        detect_grid(img)
+
+
+def test_a_partly_hidden_or_touched_spot_is_refused_not_returned_biased():
+    frame = render(CAM, GRID, target_pose(0.5, 0.3, 0.2, 0.1), rng=np.random.default_rng(0), noise=2, blur=0.8)
+    c = frame.centres[12]
+    # A white occluder covering about a fifth of spot 12 (its centroid 2 px off).
+    hidden = frame.image.copy()
+    cv2.circle(hidden, (int(c[0] + 16), int(c[1])), 12, 220, -1, cv2.LINE_AA)
+    # A 3 px blob touching it (centroid 1.3 px off).
+    touched = frame.image.copy()
+    cv2.circle(touched, (int(c[0] + 12), int(c[1])), 3, 30, -1, cv2.LINE_AA)
+    for img in (hidden, touched):
+        with pytest.raises(GridNotFound, match="unlike the others"):
+            detect_grid(img)
+
+
+def test_not_finite_points_are_refused_by_name():
+    truth = CAM.project_object(GRID.centres(), target_pose(0.5))
+    truth[3] = np.nan
+    with pytest.raises(ValueError, match="finite.*rows \\[3\\]"):
+        order_grid(truth, (5, 5))

@@ -47,6 +47,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
+from numba import njit
 
 from labkit import params
 from labkit.vision import _fast
@@ -272,32 +273,32 @@ def _fmt(p) -> str:
 
 
 def _fit_without_extras(pts, shape, need, why):
-    """Retry a failed fit leaving out each hull vertex (a surplus blob on the outline
-    spoils the corners), up to the number of surplus points. Returns (order, reason)."""
-    idx = np.arange(len(pts))
-    dropped = []
-    while len(idx) > need:
-        sub = pts[idx]
-        hull = cv2.convexHull(sub.astype(np.float32), returnPoints=False).ravel()
-        found, best = [], (np.inf, None)
-        for v in hull:
-            keep = np.delete(np.arange(len(sub)), v)
-            order, _, bad, _ = _fit(sub[keep], shape)
-            if order is not None:
-                found.append(idx[keep][order])
-            elif bad < best[0]:
+    """Retry a failed fit leaving out each hull vertex in turn (a surplus blob on the
+    outline spoils the corners). One level only: a fit found after leaving out two
+    points could as well have left out a real spot. Returns (order, reason)."""
+    hull = cv2.convexHull(pts.astype(np.float32), returnPoints=False).ravel()
+    found, best = [], (np.inf, None)
+    for v in hull:
+        keep = np.delete(np.arange(len(pts)), v)
+        order, _, bad, _ = _fit(pts[keep], shape)
+        if order is None:
+            if bad < best[0]:
                 best = (bad, v)
-        if found:
-            first = found[0]
-            if any(set(f.tolist()) != set(first.tolist()) for f in found[1:]):
-                return None, "ambiguous: more than one grid fits, leaving out different blobs on its outline"
-            return first, ""
-        if best[1] is None:
-            break
-        dropped.append(sub[best[1]])
-        idx = np.delete(idx, best[1])
-    where = ", ".join(_fmt(p) for p in dropped)
-    return None, f"{why}; possible extra blob at {where}" if where else why
+            continue
+        if len(keep) > need:
+            try:
+                _check_unambiguous(pts[keep], order, shape)
+            except GridNotFound as exc:
+                return None, exc.reason
+        found.append(keep[order])
+    if found:
+        first = set(found[0].tolist())
+        if any(set(f.tolist()) != first for f in found[1:]):
+            return None, "ambiguous: more than one grid fits, leaving out different blobs on its outline"
+        return found[0], ""
+    if best[1] is None:
+        return None, why
+    return None, f"{why}; possible extra blob at {_fmt(pts[best[1]])}"
 
 
 def _check_unambiguous(pts, order, shape):
@@ -459,27 +460,73 @@ def _nearest(c):
 
 def _spot_shape_outlier(spots: Spots, shape):
     """Index of the spot (in grid order) whose area or roundness is least like the
-    others', and its relative differences, or None when every spot is alike.
+    others', and its relative differences, or None when every spot is alike; and the
+    corner fit's largest distance of a spot from its node, in cells.
 
-    The area is compared after dividing by the local cell area, ``1 / w³`` up to a
-    constant for the lattice-to-image homography ``G`` through the four corners (``w``
-    its third row at the node): a spot and the cell around it are images of the same
-    small patch of the plane, so their ratio does not change with perspective.
+    The area is compared after dividing by the local cell area, ``det G / w³`` for the
+    lattice-to-image homography ``G`` through the four corners (``w`` its third row at
+    the node): a spot and the cell around it are images of the same small patch of the
+    plane, so their ratio does not change with perspective.
     """
     rows, cols = shape
-    need = rows * cols
-    L = lattice(rows, cols)
-    ck = [0, cols - 1, need - 1, need - cols]
-    G = cv2.getPerspectiveTransform(L[ck].astype(np.float32), spots.centroids[ck].astype(np.float32))
-    w = L @ G[2, :2] + G[2, 2]
-    a = spots.areas * w ** 3
-    a_dev = np.abs(a / a.mean() - 1)
-    r_dev = np.abs(spots.roundness / spots.roundness.mean() - 1)
-    score = np.maximum(a_dev / AREA_TOLERANCE, r_dev / ROUNDNESS_TOLERANCE)
-    i = int(np.argmax(score))
-    if score[i] <= 1:
-        return None
-    return i, float(a_dev[i]), float(r_dev[i])
+    dev, i, a_dev, r_dev = _grid_measures(np.ascontiguousarray(spots.centroids, dtype=np.float64),
+                                          np.ascontiguousarray(spots.areas, dtype=np.float64),
+                                          np.ascontiguousarray(spots.roundness, dtype=np.float64), rows, cols)
+    if a_dev <= AREA_TOLERANCE and r_dev <= ROUNDNESS_TOLERANCE:
+        return None, dev
+    return (int(i), a_dev, r_dev), dev
+
+
+@njit(cache=True, error_model="numpy")
+def _grid_measures(P, areas, roundness, rows, cols):
+    """The cheap tests of an ordered grid, in one compiled call (a dozen small numpy
+    steps would cost more than the whole ordering).
+
+    With ``G`` the homography taking the lattice's four corners to the corner spots
+    (``cv2.getPerspectiveTransform``'s 8×8 system) and ``w`` its third row at each node:
+
+    * ``dev``: the largest distance, in cells, of a spot from its node's image, each
+      distance divided by the local cell side ``sqrt(det G / w³)``;
+    * for each spot, the relative difference of ``area · w³ / det G`` (area over the
+      local cell area) and of its roundness from the grid's means.
+
+    Returns ``(dev, worst, area_dev, round_dev)`` with ``worst`` the spot whose larger
+    difference, relative to its tolerance, is largest.
+    """
+    n = rows * cols
+    ck = (0, cols - 1, n - 1, n - cols)
+    tx = (0.0, cols - 1.0, cols - 1.0, 0.0)
+    ty = (0.0, 0.0, rows - 1.0, rows - 1.0)
+    A = np.zeros((8, 8))
+    b = np.zeros(8)
+    for c in range(4):
+        X, Y = tx[c], ty[c]
+        x, y = P[ck[c], 0], P[ck[c], 1]
+        A[c, 0], A[c, 1], A[c, 2], A[c, 6], A[c, 7] = X, Y, 1.0, -X * x, -Y * x
+        A[c + 4, 3], A[c + 4, 4], A[c + 4, 5], A[c + 4, 6], A[c + 4, 7] = X, Y, 1.0, -X * y, -Y * y
+        b[c], b[c + 4] = x, y
+    h = np.linalg.solve(A, b)
+    det = (h[0] * (h[4] - h[5] * h[7]) - h[1] * (h[3] - h[5] * h[6]) + h[2] * (h[3] * h[7] - h[4] * h[6]))
+    cell = np.empty(n)
+    dev = 0.0
+    for k in range(n):
+        X, Y = float(k % cols), float(k // cols)
+        w = h[6] * X + h[7] * Y + 1.0
+        u = (h[0] * X + h[1] * Y + h[2]) / w
+        v = (h[3] * X + h[4] * Y + h[5]) / w
+        cell[k] = abs(det / (w * w * w))
+        e = max(abs(u - P[k, 0]), abs(v - P[k, 1])) / np.sqrt(cell[k])
+        if e > dev:
+            dev = e
+    a = areas / cell
+    am, rm = a.mean(), roundness.mean()
+    worst, score, a_w, r_w = 0, -1.0, 0.0, 0.0
+    for k in range(n):
+        da, dr = abs(a[k] / am - 1.0), abs(roundness[k] / rm - 1.0)
+        s = max(da / AREA_TOLERANCE, dr / ROUNDNESS_TOLERANCE)
+        if s > score:
+            worst, score, a_w, r_w = k, s, da, dr
+    return dev, worst, a_w, r_w
 
 
 def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_options) -> Spots:
@@ -520,32 +567,37 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
         order = _fast.order_grid(spots.centroids, rows, cols, LATTICE_TOLERANCE, _rotation_table(rows, cols))
         if len(order):
             ordered = spots.take(order)
-            try:
-                _check_residual(ordered.centroids, (rows, cols), _corner_dev(ordered.centroids, (rows, cols)),
-                                len(spots))
-            except GridNotFound as exc:
-                raise GridNotFound(exc.reason, len(spots), need, spots.at_border) from None
+    compiled = ordered is not None
     if ordered is None:
         try:
             order = order_grid(spots.centroids, (rows, cols), reference)
         except GridNotFound as exc:
-            # An isolated blob among exactly as many spots as nodes (a spot missing):
-            # say where it is.
+            # An isolated blob among no more spots than nodes (then a spot is missing,
+            # or the fit failed for it): leave it out and say where it is.
             pruned = _prune(spots, need, isolated=True)
-            extra = ""
+            reason = exc.reason
             if len(pruned) < len(spots):
-                gone = [p for p in spots.centroids if not (np.abs(pruned.centroids - p).max(axis=1) == 0).any()]
-                extra = "; possible extra blob at " + ", ".join(_fmt(p) for p in gone)
-                if len(pruned) >= need:
+                gone = ", ".join(_fmt(p) for p in spots.centroids
+                                 if not (pruned.centroids == p).all(axis=1).any())
+                if len(pruned) < need:
+                    reason = (f"too few spots: {len(pruned)} once the blob(s) at {gone}, far from the "
+                              "others, are left out (a spot hidden or outside the image?)")
+                else:
                     try:
                         ordered = pruned.take(order_grid(pruned.centroids, (rows, cols), reference))
-                    except GridNotFound:
-                        pass
+                    except GridNotFound as exc2:
+                        reason = f"{exc2.reason}; possible extra blob at {gone}"
             if ordered is None:
-                raise GridNotFound(exc.reason + extra, len(spots), need, spots.at_border) from None
+                raise GridNotFound(reason, len(spots), need, spots.at_border) from None
         else:
             ordered = spots.take(order)
-    bad = _spot_shape_outlier(ordered, (rows, cols))
+    bad, dev = _spot_shape_outlier(ordered, (rows, cols))
+    if compiled:
+        # order_grid runs the residual test; the compiled ordering does not.
+        try:
+            _check_residual(ordered.centroids, (rows, cols), dev, len(spots))
+        except GridNotFound as exc:
+            raise GridNotFound(exc.reason, len(spots), need, spots.at_border) from None
     if bad is not None:
         i, a_dev, r_dev = bad
         raise GridNotFound(
@@ -554,17 +606,6 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
             f"{ROUNDNESS_TOLERANCE:.0%}): partly hidden, or another blob touches it", len(spots), need,
             spots.at_border)
     return ordered
-
-
-def _corner_dev(ordered, shape):
-    """Largest distance, in cells, of a spot from its node under the corner homography."""
-    rows, cols = shape
-    need = rows * cols
-    L = lattice(rows, cols)
-    ck = [0, cols - 1, need - 1, need - cols]
-    H = cv2.getPerspectiveTransform(ordered[ck].astype(np.float32), L[ck].astype(np.float32))
-    q = cv2.perspectiveTransform(ordered.reshape(-1, 1, 2).astype(np.float64), H).reshape(-1, 2)
-    return float(np.abs(q - L).max())
 
 
 def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None, **spot_options) -> np.ndarray:
