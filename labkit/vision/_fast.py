@@ -80,9 +80,7 @@ def label_blobs(small, threshold, dark):
     """
     height, width = small.shape
     # cv2.threshold compares a uint8 image with floor(threshold).
-    fg = np.zeros(256, np.bool_)
-    for v in range(256):
-        fg[v] = (v <= threshold) == dark
+    it = int(np.floor(threshold))
     cap = height * ((width + 1) // 2)
     rrow = np.empty(cap, np.int32)
     rx0 = np.empty(cap, np.int32)
@@ -95,9 +93,19 @@ def label_blobs(small, threshold, dark):
         start = n
         x = 0
         while x < width:
-            if fg[row[x]]:
+            # Background is most of the image: skip it 16 pixels at a time (a loop
+            # of fixed length the compiler turns into a few vector instructions).
+            if x + 16 <= width:
+                extreme = 255 if dark else 0
+                for q in range(16):
+                    v = row[np.uintp(x + q)]
+                    extreme = min(extreme, v) if dark else max(extreme, v)
+                if (extreme > it) if dark else (extreme <= it):
+                    x += 16
+                    continue
+            if (row[x] <= it) == dark:
                 x0 = x
-                while x < width and fg[row[x]]:
+                while x < width and (row[x] <= it) == dark:
                     x += 1
                 rrow[n], rx0[n], rx1[n], parent[n] = y, x0, x - 1, n
                 # 8-connected to every run of the row above that overlaps [x0-1, x].
@@ -217,16 +225,54 @@ def windows(stats, blob_centres, f, width, height, min_area, max_area, margin, r
 
 
 @njit(cache=True, error_model="numpy")
-def measure_windows(windows, ic, blocks, r_first, margin, dark, plateau, min_area, max_area, min_roundness):
+def find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area, max_area, margin, ring):
+    """:func:`shrink`, :func:`label_blobs` and :func:`windows` in one call.
+
+    Returns ``(lo, hi, at_border, ic, outer)``; no blobs (empty ``ic``) when the shrunk
+    image's contrast ``hi - lo`` is below ``min_contrast``.
+    """
+    small, lo, hi = shrink(trimmed, halvings)
+    if hi - lo < min_contrast:
+        return lo, hi, 0, np.empty((0, 2), np.intp), np.empty(0, np.intp)
+    stats, centres = label_blobs(small, (lo + hi) / 2, dark)
+    at_border, ic, outer, _ = windows(stats, centres, 1 << halvings, width, height, min_area, max_area, margin,
+                                      ring)
+    return lo, hi, at_border, ic, outer
+
+
+@njit(cache=True, error_model="numpy")
+def gather(image, ic, half):
+    """:func:`labkit.vision.moments.gather` (windows of half-size ``half``), twice as
+    fast: flat unsigned indices, which need no wrap-around test per pixel."""
+    side = 2 * half + 1
+    n = ic.shape[0]
+    out = np.empty((n, side * side), np.uint8)
+    flat = image.ravel()
+    width = image.shape[1]
+    for i in range(n):
+        base = (ic[i, 1] - half) * width + ic[i, 0] - half
+        o = out[i]
+        for r in range(side):
+            src = base + r * width
+            dst = r * side
+            for q in range(side):
+                o[np.uintp(dst + q)] = flat[np.uintp(src + q)]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min_area, max_area, min_roundness):
     """:func:`labkit.vision.spots._measure` and the end of ``detect_spots`` for blobs
     that all share one outer radius, with the same arithmetic.
 
     Parameters
     ----------
-    windows : (n, P) uint8
-        :func:`labkit.vision.moments.gather` of the blobs' windows.
+    image : (height, width) uint8, C-contiguous
+        The image; every window lies inside it.
     ic : (n, 2) intp
         Window centres.
+    half : int
+        The windows' half-size, ``outer + RING``.
     blocks : (len(radii), P, 9) float32
         :func:`labkit.vision.moments.nested_moment_matrix` for the radii
         ``r_first .. r_first + len - 1``, the last the outer one.
@@ -238,6 +284,7 @@ def measure_windows(windows, ic, blocks, r_first, margin, dark, plateau, min_are
         (``good``: passes the final area, roundness and mass tests); for crowded spots
         the values are those of the round disc, to be refined.
     """
+    windows = gather(image, ic, half)
     n, P = windows.shape
     nr = blocks.shape[0]
     R = r_first + nr - 1

@@ -177,21 +177,20 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
 
 
 def _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin) -> Spots | None:
-    """:func:`_detect_reference` in three compiled calls and two numpy ones, for the
+    """:func:`_detect_reference` in two compiled calls, for the
     usual image: a power-of-two shrink, every blob's window the same size, no spot
     crowded. Returns None (having changed nothing) for anything else."""
     halvings = f.bit_length() - 1
     if f != 1 << halvings:
         return None
     height, width = image.shape
-    small, lo, hi = _fast.shrink(image[: height - height % f, : width - width % f], halvings)
+    lo, hi, at_border, ic, outer = _fast.find_windows(
+        image[: height - height % f, : width - width % f], halvings, dark, width, height, MIN_CONTRAST,
+        float(min_area), float(max_area), float(margin), RING)
     lo, hi = float(lo), float(hi)
     if hi - lo < MIN_CONTRAST:
         return _empty(0, hi - lo, np.nan)
     threshold = (lo + hi) / 2
-    stats, blob_centres = _fast.label_blobs(small, threshold, dark)
-    at_border, ic, outer, _ = _fast.windows(stats, blob_centres, f, width, height, float(min_area),
-                                            float(max_area), float(margin), RING)
     if len(ic) == 0:
         return _empty(at_border, hi - lo, threshold)
     R = int(outer[0])
@@ -199,7 +198,7 @@ def _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin) 
         return None
     radii = tuple(range(max(2, R - _INNER_SPAN), R + 1))
     cen, _, _, semi, area, roundness, contrast, angle, crowded, good = _fast.measure_windows(
-        gather(image, ic, R), ic, _stacked_blocks(R, radii, dark), radii[0], float(margin), dark, PLATEAU,
+        image, ic, R + RING, _stacked_blocks(R, radii, dark), radii[0], float(margin), dark, PLATEAU,
         float(min_area), float(max_area), float(min_roundness))
     if crowded.any():
         # Their ellipses are fitted one by one, in numpy.
