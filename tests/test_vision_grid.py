@@ -116,9 +116,16 @@ def test_the_documented_first_spot_and_row_direction():
     p = detect_grid(turned.image)
     assert np.argmin(turned.centres.sum(axis=1)) == np.argmin(
         np.linalg.norm(turned.centres - p[0], axis=1))
+    # ... and its first row runs along the top, to the right (screen clockwise from
+    # the first spot): the row direction is the image's u, the column direction its v.
+    row, col = p[1] - p[0], p[5] - p[0]
+    assert row[0] > abs(row[1]) and col[1] > abs(col[0])
+    assert row[0] * col[1] - row[1] * col[0] > 0  # not mirrored
+    rot = next((r for r in grid_rotations((5, 5)) if np.abs(p - turned.centres[r]).max() < 0.1), None)
+    assert rot is not None
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(
     rows=st.integers(2, 7), cols=st.integers(2, 7),
     tilt=st.floats(0, 1.0), axis=st.floats(0, 6.3), roll=st.floats(0, 6.3),

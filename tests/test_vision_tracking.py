@@ -107,9 +107,72 @@ def test_spots_leaving_the_image_are_reported_lost():
 def test_a_jump_beyond_the_windows_is_recovered_by_a_full_detection(frames):
     tracker = GridTracker((5, 5))
     tracker.update(frames[0].image)
-    update = tracker.update(frames[-1].image)  # about 30 px away
+    rot = _rotation(tracker.points, frames[0].centres)
+    update = tracker.update(frames[6].image)  # about 29 px away: three quarters of a spacing
     assert update.detected and update.complete
-    assert {e.kind for e in update.events} >= {"lost", "recovered"}
+    assert {e.kind for e in update.events} == {"lost", "recovered"}
+    # The identities are the same physical spots, and accurate.
+    assert _rotation(update.points, frames[6].centres) == rot
+    truth = frames[6].centres[grid_rotations((5, 5))[rot]]
+    assert np.abs(update.points - truth).max() < 0.3
+
+
+def test_a_jump_of_several_spacings_is_acquired_again_not_recovered(frames):
+    tracker = GridTracker((5, 5))
+    tracker.update(frames[0].image)
+    update = tracker.update(frames[-1].image)  # about 2.8 spacings away, turned 0.23 rad
+    assert update.detected and update.complete
+    kinds = [(e.kind, e.spot) for e in update.events]
+    assert ("acquired", -1) in kinds and not any(k == "recovered" for k, _ in kinds)
+    assert "identity uncertain" in next(e.reason for e in update.events if e.kind == "acquired")
+
+
+def test_a_turn_while_blind_is_not_reported_as_a_recovery():
+    rng = np.random.default_rng(0)
+    tracker = GridTracker((5, 5))
+    tracker.update(render(CAM, GRID, target_pose(0.5, 0.3, 0, 0.0), rng=rng, noise=2.0, blur=0.8).image)
+    blank = tracker.update(np.full((576, 768), 220, np.uint8))
+    assert not blank.tracked.any()
+    # Turned by 60° while nothing was seen: the order found is a guess at the old
+    # identities, so it is a new acquisition.
+    update = tracker.update(render(CAM, GRID, target_pose(0.5, 0.3, 0, np.radians(60)), rng=rng, noise=2.0,
+                                   blur=0.8).image)
+    assert update.complete
+    assert [e.kind for e in update.events if e.kind != "lost"] == ["acquired"]
+    assert "every spot had been lost" in update.events[-1].reason
+
+
+def test_a_partly_hidden_or_touched_spot_is_lost_not_tracked_biased():
+    rng = np.random.default_rng(0)
+    pose = target_pose(0.5, 0.3, 0.2, 0.1)
+    for draw in ("occluder", "blob"):
+        tracker = GridTracker((5, 5))
+        tracker.update(render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8).image)
+        frame = render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8)
+        img = frame.image.copy()
+        k = int(np.argmin(np.linalg.norm(tracker.points - frame.centres[12], axis=1)))
+        c = frame.centres[12]
+        if draw == "occluder":  # a fifth of the spot hidden: its centroid 2 px off
+            cv2.circle(img, (int(c[0] + 16), int(c[1])), 12, 220, -1, cv2.LINE_AA)
+        else:  # a blob touching it
+            cv2.circle(img, (int(c[0] + 13), int(c[1])), 4, 30, -1, cv2.LINE_AA)
+        update = tracker.update(img)
+        assert ("lost", k) in [(e.kind, e.spot) for e in update.events], draw
+        assert not update.tracked[k]
+
+
+def test_a_grid_turned_45_degrees_keeps_its_order_given_the_previous_points():
+    # At exactly 45° two corners tie for "top-left": detect_grid alone flips between
+    # rotations on noise; with reference= it keeps the one nearest the previous frame.
+    pose = target_pose(0.5, 0.0, 0.0, np.radians(45))
+    first = detect_grid(render(CAM, GRID, pose, rng=np.random.default_rng(0), noise=2.0, blur=0.8).image)
+    alone, followed = set(), set()
+    for seed in range(1, 21):
+        frame = render(CAM, GRID, pose, rng=np.random.default_rng(seed), noise=2.0, blur=0.8)
+        alone.add(_rotation(detect_grid(frame.image), frame.centres))
+        followed.add(_rotation(detect_grid(frame.image, reference=first), frame.centres))
+    assert len(alone) == 2  # the documented tie band
+    assert followed == {_rotation(first, frame.centres)}
 
 
 def test_nothing_to_acquire_then_acquired():

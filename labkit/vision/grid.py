@@ -155,7 +155,7 @@ def _rotations(rows: int, cols: int) -> tuple:
     return tuple(rots)
 
 
-def match_rotation(points, reference, shape) -> tuple[np.ndarray, float]:
+def match_rotation(points, reference, shape) -> tuple[np.ndarray, float, float]:
     """The rotation of a grid nearest a reference, and how near.
 
     Parameters
@@ -175,15 +175,18 @@ def match_rotation(points, reference, shape) -> tuple[np.ndarray, float]:
     cost : float
         Mean distance, px, between ``points[perm]`` and the known reference points
         (``inf`` when none is known).
+    runner_up : float
+        The same for the next best rotation: a runner-up close to ``cost`` means the
+        choice is a guess.
     """
     rots = _rotations(*check_shape(shape))
     ref = np.asarray(reference, dtype=float)
     known = np.isfinite(ref).all(axis=1)
     if not known.any():
-        return rots[0], float("inf")
+        return rots[0], float("inf"), float("inf")
     cost = [float(np.linalg.norm(points[r][known] - ref[known], axis=1).mean()) for r in rots]
     best = int(np.argmin(cost))
-    return rots[best], cost[best]
+    return rots[best], cost[best], min(c for i, c in enumerate(cost) if i != best)
 
 
 @lru_cache(maxsize=64)
@@ -344,7 +347,7 @@ def _pick_rotation(pts, order, shape, reference):
         ref = np.asarray(reference, dtype=float)
         if ref.shape != (need, 2):
             raise ValueError(f"reference must have shape ({need}, 2), got {ref.shape}")
-        perm, _ = match_rotation(pts[order], ref, shape)
+        perm, _, _ = match_rotation(pts[order], ref, shape)
         return order[perm]
     # Among the rotations the shape allows, the one starting nearest the top-left; the
     # first spot of each rotation is one of the grid's corners.

@@ -22,17 +22,19 @@ import cv2
 import numpy as np
 
 from labkit.vision._checks import check_image, check_polarity, check_shape
-from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_rotations, grid_spots
+from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_rotations, grid_spots, lattice, match_rotation
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
 from labkit.vision.spots import DEFAULT_MARGIN
 
-__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "TRACK_MARGIN"]
+__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "TRACK_MARGIN", "IDENTITY_TOLERANCE"]
 
 #: Range, as a fraction of the spot's running mean, of the weight sum (contrast × area)
 #: a window may hold and still count as the spot: outside, it is partly hidden or
-#: something else is in the window. 40 % of a spot missing, or 60 % too much, is the
-#: limit chosen.
-MASS_RANGE = (0.6, 1.6)
+#: something else is in the window. An intact spot's ratio varies with σ = 0.006 from
+#: frame to frame (noise 2 grey levels, blur 0.8 px, 19 px spots), so ±15 % is 25 σ of
+#: slack for lighting and scale changes faster than the running mean; a window holding
+#: 0.80 of its spot (a fifth hidden, centroid 2 px off) is outside it.
+MASS_RANGE = (0.85, 1.15)
 # Running-mean rate of the reference mass: follows lighting and scale changes over a
 # few tens of frames without absorbing a sudden occlusion.
 _MASS_RATE = 0.1  # per frame
@@ -40,6 +42,22 @@ _MASS_RATE = 0.1  # per frame
 #: constant-velocity prediction may miss between two frames (at T2 = 28 ms, an image
 #: acceleration of 2500 px/s²).
 TRACK_MARGIN = DEFAULT_MARGIN + 2.0
+#: Largest mean distance, as a fraction of the grid's spacing, between a re-detected
+#: grid (in its best rotation) and the last known positions for the identities to be
+#: kept: beyond half a spacing the grid may have moved or turned by a whole cell, and
+#: which spot is which is a guess.
+IDENTITY_TOLERANCE = 0.5
+# ... unless the best rotation beats every other by this factor: a grid that jumped by
+# most of a spacing without turning (a fast translation) is still told apart from
+# itself turned by a quarter turn, whose spots are several spacings away. A turn by θ
+# while blind gives costs in the ratio (90° − θ)/θ: 3 accepts up to 22°.
+_CLEAR_WIN = 3.0
+# Room, px, kept between a window's disc and the nearest neighbour's spot edge: one
+# pixel for the disc's rounding, half a pixel for the neighbour's blur tail.
+_NEIGHBOUR_ROOM = 1.5
+# A window holding less than this fraction of its spot's mass holds no spot at all (the
+# background's noise), as opposed to part of one.
+_EMPTY_WINDOW = 0.1
 
 
 @dataclass(frozen=True)
@@ -172,17 +190,22 @@ class GridTracker:
             return False
         pts = spots.centroids
         perm = np.arange(len(pts))
+        uncertain = ""
         if self._acquired:
             # Keep identities: the rotation of the new grid closest to the last known
             # (or homography-predicted) positions.
-            known = np.isfinite(self._pts).all(axis=1)
-            cost = [np.linalg.norm(pts[r][known] - self._pts[known], axis=1).sum() for r in self._rotations]
-            perm = self._rotations[int(np.argmin(cost))]
+            perm, cost, runner_up = match_rotation(pts, self._pts, self.shape)
+            spacing = self._spacing(pts)
+            if not self._tracked.any():
+                uncertain = "every spot had been lost"
+            elif cost > IDENTITY_TOLERANCE * spacing and runner_up < _CLEAR_WIN * cost:
+                uncertain = (f"the grid is {cost / spacing:.1f} spacing from where it was "
+                             f"(more than {IDENTITY_TOLERANCE}) and another rotation fits nearly as well")
         pts = pts[perm]
         was = self._tracked.copy()
+        old_mass = self._mass.copy()
         self._pts = pts.copy()
         self._vel[:] = 0.0
-        self._mass = (spots.contrast * spots.areas)[perm]
         self._semi = spots.semi_axis[perm]
         self._crowded = spots.crowded[perm]
         self._round = spots.roundness[perm]
@@ -194,13 +217,33 @@ class GridTracker:
         self._h = self._r0 + RING
         self._matrix = moment_matrix(self._r0, self._dark)
         self._far = float(np.min(self._radius - self._semi) - DEFAULT_MARGIN)
+        # The reference mass in the tracker's own windows (the detector's differs by a
+        # few per cent: other windows, plateau clipping).
+        ok, _, mass = self._measure(image, pts)
+        self._mass = np.where(ok & (mass > 0), mass, (spots.contrast * spots.areas)[perm])
+        if self._acquired and not uncertain:
+            back = ~was & (old_mass > 0)
+            ratio = self._mass[back] / old_mass[back]
+            off = (ratio <= MASS_RANGE[0]) | (ratio >= MASS_RANGE[1])
+            if off.any():
+                k = int(np.flatnonzero(back)[np.argmax(np.abs(np.log(ratio)))])
+                uncertain = (f"spot {k} came back with {self._mass[k] / old_mass[k]:.0%} of its mass")
         if not self._acquired:
             events.append(TrackEvent("acquired", -1, self._frame))
+        elif uncertain:
+            events.append(TrackEvent("acquired", -1, self._frame, f"identity uncertain: {uncertain}"))
         else:
             events.extend(TrackEvent("recovered", int(i), self._frame) for i in np.flatnonzero(~was))
         self._acquired = True
         self._tracked[:] = True
         return True
+
+    @staticmethod
+    def _spacing(pts) -> float:
+        """The grid's spacing in the image, px: the median nearest-neighbour distance."""
+        d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
+        np.fill_diagonal(d, np.inf)
+        return float(np.median(d.min(axis=1)))
 
     def _disc_radii(self, pts, semi) -> np.ndarray:
         # The disc must hold the spot and its motion margin without reaching a
@@ -208,7 +251,7 @@ class GridTracker:
         # everywhere) makes the whole update one matrix product.
         d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2)) - semi[None, :]
         np.fill_diagonal(d, np.inf)
-        room = np.floor(d.min(axis=1) - 1.5) - RING
+        room = np.floor(d.min(axis=1) - _NEIGHBOUR_ROOM) - RING
         want = np.ceil(semi.max() + self.margin)
         return np.maximum(np.minimum(want, room), 1).astype(int)
 
@@ -231,7 +274,9 @@ class GridTracker:
             if update is not None:
                 return update
         events: list[TrackEvent] = []
-        if not self._acquired:
+        if not self._acquired or not self._tracked.any():
+            # Nothing to start from (or every spot lost: a spot found in its old window
+            # could be any spot of a grid that moved meanwhile): a full detection.
             detected = self._detect(image, events)
             return self._answer(events, detected)
 
@@ -324,20 +369,18 @@ class GridTracker:
         if not ok[i]:
             return "its window left the image"
         ratio = mass[i] / self._mass[i] if self._mass[i] > 0 else np.nan
-        if not ratio > 0.1:
+        if not ratio > _EMPTY_WINDOW:
             return "no spot in its window (hidden, or moved out of the window)"
         if ratio <= MASS_RANGE[0]:
             return f"the window holds {ratio:.0%} of the spot (hidden or out of the window)"
         return f"the window holds {ratio:.0%} of the spot (another blob or shadow in it)"
 
     def _from_homography(self, lost) -> np.ndarray:
-        rows, cols = self.shape
-        r, c = np.divmod(np.arange(rows * cols), cols)
-        lattice = np.stack([c, r], axis=1).astype(np.float64)
-        H, _ = cv2.findHomography(lattice[~lost], self._pts[~lost], 0)
+        nodes = lattice(*self.shape)
+        H, _ = cv2.findHomography(nodes[~lost], self._pts[~lost], 0)
         if H is None:
             return self._pts[lost]
-        return cv2.perspectiveTransform(lattice[lost].reshape(-1, 1, 2), H).reshape(-1, 2)
+        return cv2.perspectiveTransform(nodes[lost].reshape(-1, 1, 2), H).reshape(-1, 2)
 
     def _answer(self, events, detected) -> TrackUpdate:
         pts = np.where(self._tracked[:, None], self._pts, np.nan)
