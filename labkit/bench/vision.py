@@ -70,7 +70,10 @@ def vision() -> list[Measurement]:
         if not all(found):
             raise RuntimeError(f"findCirclesGrid missed {found.count(False)} of the benchmark frames")
         for img in images:
-            V.detect_grid(img, (5, 5))  # also warms the caches of window matrices
+            # Warm-up: fills the caches of window matrices, and compiles (or loads from
+            # the disk cache) the detector's numba kernels, which costs about 20 s on
+            # a fresh installation and must not count as detection time.
+            V.detect_grid(img, (5, 5))
 
         def opencv():
             for img in images:
