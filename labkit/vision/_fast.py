@@ -88,43 +88,43 @@ def label_blobs(small, threshold, dark):
     parent = np.empty(cap, np.int32)
     n = 0
     prev_start, prev_end = 0, 0
+    fg = np.zeros(width + 2, np.uint8)
+    trans = np.empty(width + 1, np.int32)
     for y in range(height):
         row = small[y]
         start = n
-        x = 0
-        while x < width:
-            # Background is most of the image: skip it 16 pixels at a time (a loop
-            # of fixed length the compiler turns into a few vector instructions).
-            if x + 16 <= width:
-                extreme = 255 if dark else 0
-                for q in range(16):
-                    v = row[np.uintp(x + q)]
-                    extreme = min(extreme, v) if dark else max(extreme, v)
-                if (extreme > it) if dark else (extreme <= it):
-                    x += 16
-                    continue
-            if (row[x] <= it) == dark:
-                x0 = x
-                while x < width and (row[x] <= it) == dark:
-                    x += 1
-                rrow[n], rx0[n], rx1[n], parent[n] = y, x0, x - 1, n
-                # 8-connected to every run of the row above that overlaps [x0-1, x].
-                for p in range(prev_start, prev_end):
-                    if rx0[p] <= x and rx1[p] >= x0 - 1:
-                        a = p
-                        while parent[a] != a:
-                            a = parent[a]
-                        b = n
-                        while parent[b] != b:
-                            b = parent[b]
-                        # The smaller index stays the root: the blob's first run.
-                        if a < b:
-                            parent[b] = a
-                        elif b < a:
-                            parent[a] = b
-                n += 1
-            else:
-                x += 1
+        # Where runs of blob pixels start and end along the row, without a branch per
+        # pixel (the image's pattern defeats branch prediction, which costs more than
+        # the arithmetic): the blob mask, then every position stored and the count
+        # advanced only where the mask changes.
+        if dark:
+            for x in range(width):
+                fg[x + 1] = row[x] <= it
+        else:
+            for x in range(width):
+                fg[x + 1] = row[x] > it
+        k = 0
+        for x in range(width + 1):
+            trans[k] = x
+            k += fg[x + 1] != fg[x]
+        for r in range(0, k, 2):
+            x0, x = trans[r], trans[r + 1]
+            rrow[n], rx0[n], rx1[n], parent[n] = y, x0, x - 1, n
+            # 8-connected to every run of the row above that overlaps [x0-1, x].
+            for p in range(prev_start, prev_end):
+                if rx0[p] <= x and rx1[p] >= x0 - 1:
+                    a = p
+                    while parent[a] != a:
+                        a = parent[a]
+                    b = n
+                    while parent[b] != b:
+                        b = parent[b]
+                    # The smaller index stays the root: the blob's first run.
+                    if a < b:
+                        parent[b] = a
+                    elif b < a:
+                        parent[a] = b
+            n += 1
         prev_start, prev_end = start, n
     label = np.empty(n, np.int32)
     count = 0
