@@ -24,14 +24,12 @@ def test_projection_matches_cv2_projectPoints(dist):
 
 
 def test_project_object_matches_cv2_with_a_pose():
-    rng = np.random.default_rng(1)
     cam = Camera(900.0, 900.0, 383.5, 287.5, dist=DIST5)
     H = target_pose(0.6, tilt=0.5, tilt_axis=0.7, roll=0.3, offset=(0.02, -0.01))
     P = DotGrid().centres()
     rvec, _ = cv2.Rodrigues(H[:3, :3])
     ref, _ = cv2.projectPoints(P, rvec, H[:3, 3], cam.K, cam.dist_coeffs)
     np.testing.assert_allclose(cam.project_object(P, H), ref.reshape(-1, 2), atol=1e-6)
-    del rng
 
 
 def test_undistort_inverts_distort_to_convergence():
@@ -97,3 +95,33 @@ def test_bad_inputs_raise():
         Camera.pal().lens_gain(0.0)
     with pytest.raises(ValueError, match="4x4"):
         Camera.pal().project_object([[0, 0, 0.0]], np.eye(3))
+
+
+def test_scalar_and_array_inputs_are_checked_by_name():
+    from labkit.vision import compensate_exposure, random_target_pose, tilt_of, twist_motion
+
+    nan = float("nan")
+    with pytest.raises(ValueError, match="cx must be finite"):
+        Camera(900.0, 900.0, nan, 0.0)
+    with pytest.raises(TypeError, match="fx must be a number"):
+        Camera("a", 900.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="last row"):
+        Camera.from_opencv(np.array([[900, 0, 300], [0, 900, 200], [0, 0, 2.0]]), np.zeros(5), (640, 480))
+    with pytest.raises(TypeError, match="width must be a whole number"):
+        Camera.pal().crop(0, 0, 10.5, 10)
+    with pytest.raises(TypeError, match="depth must be a number"):
+        Camera.pal().lens_gain("x")
+    with pytest.raises(ValueError, match="tilt must be finite"):
+        target_pose(0.5, nan)
+    with pytest.raises(ValueError, match="max_tilt must be >= 0"):
+        random_target_pose(np.random.default_rng(0), 0.5, -1.0)
+    with pytest.raises(ValueError, match="dt must be finite"):
+        twist_motion(np.eye(4), np.zeros(6), nan)
+    with pytest.raises(ValueError, match="finite"):
+        tilt_of(np.full((4, 4), nan))
+    with pytest.raises(ValueError, match="exposure must be finite"):
+        compensate_exposure(np.zeros((1, 2)), [1.0, 1.0], nan)
+    with pytest.raises(ValueError, match="spacing must be finite"):
+        DotGrid(5, 5, nan, 0.01)
+    with pytest.raises(ValueError, match="points_camera must be finite"):
+        Camera.pal().project([[0.0, 0.0, nan]])

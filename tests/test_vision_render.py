@@ -83,3 +83,19 @@ def test_bad_arguments():
         render(CAM, SPOT, target_pose(0.5), blur=-1)
     with pytest.raises(ValueError, match="spacing"):
         DotGrid(5, 5, spacing=0.01, diameter=0.02)
+
+
+def test_render_checks_its_scalars_by_name():
+    cam, spot, pose = Camera.pal(), DotGrid.single_spot(), target_pose(0.5, 0.3)
+    nan = float("nan")
+    for kwargs, message in [
+        (dict(noise=nan, rng=np.random.default_rng(0)), "noise must be finite"),
+        (dict(blur=nan), "blur must be finite"),
+        (dict(exposure=nan, velocity=[1, 0, 0, 0, 0, 0]), "exposure must be finite"),
+        (dict(illumination=(1,)), "illumination must be"),
+        (dict(white=300), "8-bit grey levels"),
+        (dict(supersample=2.7), "supersample must be a positive integer"),
+        (dict(polarity="grey"), "polarity"),
+    ]:
+        with pytest.raises((TypeError, ValueError), match=message):
+            render(cam, spot, pose, **kwargs)

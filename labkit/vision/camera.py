@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from labkit._checks import is_number, number
+
 __all__ = ["Camera", "PAL_WIDTH", "PAL_HEIGHT", "PIXEL_PITCH", "DEFAULT_FOCAL_LENGTH"]
 
 #: Image width, px. A PAL CCD digitised with square pixels gives 768×576; the paper's
@@ -48,6 +50,8 @@ def _as_points(points, dim: int, name: str) -> np.ndarray:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != dim:
         raise ValueError(f"{name} must have shape (N, {dim}), got {np.shape(points)}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
     return arr
 
 
@@ -55,6 +59,8 @@ def _as_pose(pose, name: str = "pose") -> np.ndarray:
     H = np.asarray(pose, dtype=float)
     if H.shape != (4, 4):
         raise ValueError(f"{name} must be a 4x4 homogeneous transform, got shape {H.shape}")
+    if not np.isfinite(H).all():
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
     if not np.allclose(H[3], [0, 0, 0, 1]):
         raise ValueError(f"{name} must have last row [0, 0, 0, 1], got {H[3]}")
     return H
@@ -93,11 +99,19 @@ class Camera:
 
     def __post_init__(self):
         for name in ("fx", "fy"):
-            if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be a positive number of pixels, got {getattr(self, name)}")
+            object.__setattr__(self, name, number(name, getattr(self, name), minimum=0.0, strict=True, unit="px"))
+        for name in ("cx", "cy"):
+            object.__setattr__(self, name, number(name, getattr(self, name), unit="px"))
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if not is_number(v) or v != int(v):
+                raise TypeError(f"{name} must be a whole number of pixels, got {v!r}")
         if int(self.width) <= 0 or int(self.height) <= 0:
             raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
-        dist = tuple(float(d) for d in np.ravel(self.dist))
+        raw = np.ravel(self.dist)
+        if not all(is_number(d) for d in raw) or not np.isfinite(np.asarray(raw, dtype=float)).all():
+            raise ValueError(f"dist must hold finite numbers, got {tuple(raw)!r}")
+        dist = tuple(float(d) for d in raw)
         if len(dist) not in _SUPPORTED_DIST_LENGTHS:
             raise ValueError(
                 f"dist must hold 4, 5 or 8 OpenCV coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]]), "
@@ -144,9 +158,17 @@ class Camera:
         K = np.asarray(camera_matrix, dtype=float)
         if K.shape != (3, 3):
             raise ValueError(f"camera_matrix must be 3x3, got {K.shape}")
+        if not np.isfinite(K).all():
+            raise ValueError("camera_matrix must be finite")
         if abs(K[0, 1]) > 1e-9 * abs(K[0, 0]):
             raise ValueError("a skewed camera matrix (K[0, 1] != 0) is not supported")
-        width, height = image_size
+        if not np.allclose(K[1, 0], 0.0) or not np.allclose(K[2], [0.0, 0.0, 1.0]):
+            raise ValueError(f"camera_matrix must have K[1, 0] = 0 and last row [0, 0, 1] (OpenCV's form), "
+                             f"got rows {K[1].tolist()} and {K[2].tolist()}; divide by K[2, 2] if it is scaled")
+        try:
+            width, height = image_size
+        except (TypeError, ValueError):
+            raise ValueError(f"image_size must be (width, height), got {image_size!r}") from None
         return cls(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(width), int(height), tuple(np.ravel(dist_coeffs)))
 
     def crop(self, x0: int, y0: int, width: int, height: int) -> "Camera":
@@ -155,7 +177,27 @@ class Camera:
         Pixel ``(u, v)`` of the crop is pixel ``(u + x0, v + y0)`` of this camera, exactly
         (the distortion acts on normalised coordinates, so only the principal point
         moves). Rendering a crop costs less than a whole frame.
+
+        Parameters
+        ----------
+        x0, y0 : int
+            Top-left pixel of the region in this camera's image, px.
+        width, height : int
+            Size of the region, px, positive.
+
+        Returns
+        -------
+        Camera
+            The cropped camera (same lens, principal point moved by ``(-x0, -y0)``).
+
+        Raises
+        ------
+        TypeError, ValueError
+            For a value that is not a whole number, or a size that is not positive.
         """
+        for name, v in (("x0", x0), ("y0", y0), ("width", width), ("height", height)):
+            if not is_number(v) or not np.isfinite(v) or v != int(v):
+                raise TypeError(f"{name} must be a whole number of pixels, got {v!r}")
         x0, y0, width, height = int(x0), int(y0), int(width), int(height)
         return Camera(self.fx, self.fy, self.cx - x0, self.cy - y0, width, height, self.dist)
 
@@ -172,6 +214,13 @@ class Camera:
 
     @property
     def has_distortion(self) -> bool:
+        """Whether any distortion coefficient is non-zero.
+
+        Returns
+        -------
+        bool
+            False for an ideal pinhole (projection then skips :meth:`distort`).
+        """
         return any(d != 0.0 for d in self.dist)
 
     @property
@@ -312,6 +361,4 @@ class Camera:
         float
             K_l, px/m.
         """
-        if not np.isfinite(depth) or depth <= 0:
-            raise ValueError(f"depth must be a positive distance in metres, got {depth}")
-        return self.fx / float(depth)
+        return self.fx / number("depth", depth, minimum=0.0, strict=True, unit="m")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from labkit._checks import number
 from labkit.vision.camera import Camera, _as_points
 from labkit.vision.centre_correction import projected_spot_centroids
 from labkit.vision.poses import twist_motion
@@ -48,6 +49,7 @@ def image_velocity(camera: Camera, target: DotGrid, cam_H_obj, velocity, dt: flo
         px/s.
     """
     c = target.centres()
+    dt = number("dt", dt, minimum=0.0, strict=True, unit="s")
     ahead = camera.project_object(c, twist_motion(cam_H_obj, velocity, dt))
     behind = camera.project_object(c, twist_motion(cam_H_obj, velocity, -dt))
     return (ahead - behind) / (2 * dt)
@@ -78,8 +80,9 @@ def exposure_shift(camera: Camera, target: DotGrid, cam_H_obj, velocity, exposur
     numpy.ndarray, shape (n, 2)
         px; subtract it from measured centroids to undo the motion.
     """
-    if exposure < 0:
-        raise ValueError(f"exposure must be >= 0, got {exposure}")
+    exposure = number("exposure", exposure, minimum=0.0, unit="s")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise ValueError(f"samples must be a positive integer, got {samples!r}")
     now = projected_spot_centroids(camera, target, cam_H_obj)
     if exposure == 0:
         return np.zeros_like(now)
@@ -111,6 +114,7 @@ def compensate_exposure(centroids, image_velocity, exposure: float) -> np.ndarra
     v = np.asarray(image_velocity, dtype=float)
     if v.shape not in ((2,), c.shape):
         raise ValueError(f"image_velocity must have shape (2,) or {c.shape}, got {v.shape}")
-    if exposure < 0:
-        raise ValueError(f"exposure must be >= 0, got {exposure}")
+    if not np.isfinite(v).all():
+        raise ValueError("image_velocity must be finite")
+    exposure = number("exposure", exposure, minimum=0.0, unit="s")
     return c + v * (exposure / 2)

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from labkit._checks import is_number, number
+from labkit.vision._checks import check_polarity
 from labkit.vision.camera import Camera, _as_pose
 from labkit.vision.poses import twist_motion
 from labkit.vision.target import DotGrid
@@ -134,9 +136,9 @@ def spot_coverage(camera: Camera, target: DotGrid, pose, supersample: int = 4) -
         Coverage in [0, 1].
     """
     H = _as_pose(pose)
+    if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)) or supersample < 1:
+        raise ValueError(f"supersample must be a positive integer, got {supersample!r}")
     s = int(supersample)
-    if s < 1:
-        raise ValueError(f"supersample must be a positive integer, got {supersample}")
     boxes, _ = _spot_boxes(camera, target, H)
     spots = np.flatnonzero((boxes[:, 2] > boxes[:, 0]))
     if spots.size == 0:
@@ -234,15 +236,24 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
 
     Raises
     ------
-    ValueError
-        For a negative noise, blur or exposure, an unknown polarity, or noise without
+    TypeError, ValueError
+        For a noise, blur, exposure or grey level that is not a finite number (or is
+        negative), an ``illumination`` that is not two finite numbers, an unknown
+        polarity, a ``supersample`` that is not a positive integer, or noise without
         a generator.
     """
     H = _as_pose(pose)
-    if polarity not in ("dark", "bright"):
-        raise ValueError(f"polarity must be 'dark' or 'bright', got {polarity!r}")
-    if noise < 0 or blur < 0 or exposure < 0:
-        raise ValueError(f"noise, blur and exposure must be >= 0, got {noise}, {blur}, {exposure}")
+    check_polarity(polarity)
+    noise = number("noise", noise, minimum=0.0, unit="grey levels")
+    blur = number("blur", blur, minimum=0.0, unit="px")
+    exposure = number("exposure", exposure, minimum=0.0, unit="s")
+    white = number("white", white, minimum=0.0, unit="grey levels")
+    black = number("black", black, minimum=0.0, unit="grey levels")
+    if max(white, black) > 255:
+        raise ValueError(f"white and black are 8-bit grey levels (0 to 255), got {white:g} and {black:g}")
+    if np.shape(illumination) != (2,) or not all(is_number(g) and np.isfinite(g) for g in illumination):
+        raise ValueError(f"illumination must be (gx, gy), two finite numbers (relative change across the "
+                         f"image's width and height), got {illumination!r}")
     if noise > 0 and not isinstance(rng, np.random.Generator):
         raise TypeError("noise > 0 needs rng, a numpy.random.Generator")
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labkit import params
+from labkit._checks import number
 
 __all__ = ["DotGrid", "DEFAULT_SPACING", "DEFAULT_DIAMETER"]
 
@@ -54,8 +55,8 @@ class DotGrid:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        if not (np.isfinite(self.diameter) and self.diameter > 0):
-            raise ValueError(f"diameter must be a positive length in metres, got {self.diameter}")
+        object.__setattr__(self, "diameter", number("diameter", self.diameter, minimum=0.0, strict=True, unit="m"))
+        object.__setattr__(self, "spacing", number("spacing", self.spacing, minimum=0.0, strict=True, unit="m"))
         if self.rows * self.cols > 1 and not (self.spacing > self.diameter):
             raise ValueError(
                 f"spacing ({self.spacing} m) must exceed the diameter ({self.diameter} m), "
@@ -64,7 +65,18 @@ class DotGrid:
 
     @classmethod
     def single_spot(cls, diameter: float = DEFAULT_DIAMETER) -> "DotGrid":
-        """The planar-case target (§2.1): one black spot, centred on the origin."""
+        """The planar-case target (§2.1): one black spot, centred on the origin.
+
+        Parameters
+        ----------
+        diameter : float
+            Spot diameter, m.
+
+        Returns
+        -------
+        DotGrid
+            A 1×1 grid (its spacing, twice the diameter, plays no part).
+        """
         return cls(1, 1, spacing=2 * diameter, diameter=diameter)
 
     @property
@@ -90,9 +102,11 @@ class DotGrid:
         numpy.ndarray, shape (rows*cols, 3)
             ``(x, y, 0)`` of each spot, m, row by row.
         """
-        r, c = np.divmod(np.arange(self.n), self.cols)
-        x = (c - (self.cols - 1) / 2) * self.spacing
-        y = (r - (self.rows - 1) / 2) * self.spacing
+        from labkit.vision.grid import lattice  # the one lattice, (col, row) in grid order
+
+        cr = lattice(self.rows, self.cols)
+        x = (cr[:, 0] - (self.cols - 1) / 2) * self.spacing
+        y = (cr[:, 1] - (self.rows - 1) / 2) * self.spacing
         return np.stack([x, y, np.zeros(self.n)], axis=1)
 
     def boundaries(self, samples: int = 256) -> np.ndarray:

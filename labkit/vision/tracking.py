@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from labkit._checks import number
 from labkit.vision._checks import check_image, check_polarity, check_shape
 from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_rotations, grid_spots, lattice, match_rotation
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
@@ -148,9 +149,7 @@ class GridTracker:
         self.shape = check_shape(shape)
         self._dark = check_polarity(polarity)
         self.polarity = polarity
-        if not margin > 0:
-            raise ValueError(f"margin must be a positive number of pixels, got {margin}")
-        self.margin = float(margin)
+        self.margin = number("margin", margin, minimum=0.0, strict=True, unit="px")
         self.predict = bool(predict)
         self._spot_options = dict(spot_options)
         self._rotations = grid_rotations(self.shape)
