@@ -209,14 +209,14 @@ def test_bad_shapes_and_images():
 
 
 def test_homography_residual_tells_a_projected_grid_from_a_bent_one():
-    from labkit.vision.grid import _lattice, homography_residual
+    from labkit.vision.grid import homography_residual, lattice
 
-    lattice = _lattice(5, 5)
+    nodes = lattice(5, 5)
     truth = CAM.project_object(GRID.centres(), target_pose(0.5, 0.6, 1.0, 0.3))
-    assert homography_residual(truth, lattice) < 1e-6
+    assert homography_residual(truth, nodes) < 1e-6
     bent = truth.copy()
     bent[12] += [3.0, 0.0]  # one spot 3 px off: about 0.08 of a 38 px cell
-    assert homography_residual(bent, lattice) > 0.03
+    assert homography_residual(bent, nodes) > 0.03
 
 
 def test_bright_grids_distorted_lenses_small_spots_and_odd_image_sizes():

@@ -14,6 +14,7 @@ from labkit.vision import (
     render,
     target_pose,
 )
+from labkit.vision.moments import RING
 
 CAM = Camera.pal()
 GRID = DotGrid()
@@ -87,6 +88,8 @@ def test_a_hidden_spot_is_lost_then_recovered_with_its_identity(frames):
             assert update.tracked.sum() == 24
         if i == 9:
             assert ("recovered", k) in kinds
+            # The same physical spot, measured as accurately as the others.
+            assert np.abs(update.points[k] - frame.centres[truth_index]).max() < 0.3
         if not hidden:
             assert update.complete
             assert _rotation(update.points, frame.centres) == rot
@@ -96,11 +99,22 @@ def test_spots_leaving_the_image_are_reported_lost():
     rng = np.random.default_rng(3)
     tracker = GridTracker((5, 5))
     reasons = []
+    perm = None
     for k in range(30):
         frame = render(CAM, GRID, target_pose(0.5, offset=(0.12 + 0.003 * k, 0.0)), rng=rng, noise=2.0)
         update = tracker.update(frame.image)
         reasons += [e.reason for e in update.events if e.kind == "lost"]
-        assert update.tracked[frame.inside].sum() >= frame.inside.sum() - 5
+        if k == 0:
+            assert update.complete
+            perm = grid_rotations((5, 5))[_rotation(update.points, frame.centres)]
+        # A spot is measured while its whole window (disc plus background ring) is in
+        # the image, and the window is wider than the spot: every spot whose window
+        # fits, with a pixel to spare for rounding and the frame's 6 px of motion, must
+        # be tracked; those nearer the border may be lost while still "inside".
+        h = tracker._radius.max() + RING + 1 + 6
+        u = frame.centres[perm, 0]
+        fits = frame.inside[perm] & (u >= h) & (u < CAM.width - h)
+        assert update.tracked[fits].all()
     assert any("left the image" in r for r in reasons)
 
 

@@ -208,8 +208,6 @@ def lattice(rows: int, cols: int) -> np.ndarray:
     return out
 
 
-_lattice = lattice  # the old private name
-
 
 def _hull_corners(points: np.ndarray) -> np.ndarray | None:
     """Indices of the four sharpest turns of the convex hull, in the image's clockwise

@@ -23,7 +23,7 @@ import numpy as np
 
 from labkit._checks import number
 from labkit.vision._checks import check_image, check_polarity, check_shape
-from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_rotations, grid_spots, lattice, match_rotation
+from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_spots, lattice, match_rotation
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
 from labkit.vision.spots import DEFAULT_MARGIN
 
@@ -152,7 +152,6 @@ class GridTracker:
         self.margin = number("margin", margin, minimum=0.0, strict=True, unit="px")
         self.predict = bool(predict)
         self._spot_options = dict(spot_options)
-        self._rotations = grid_rotations(self.shape)
         self.reset()
 
     def reset(self) -> None:
