@@ -388,8 +388,15 @@ def order_grid(points, shape, reference=None) -> np.ndarray:
         raise GridNotFound("too few spots", len(pts), need)
     order, why, _, dev = _fit(pts, (rows, cols))
     if order is None and len(pts) > need:
+        first_why = why
         order, why = _fit_without_extras(pts, (rows, cols), need, why)
         dev = np.inf  # through the full residual test below
+        if order is not None and len(pts) > need + 1:
+            # With two or more surplus points a grid found this way may hold one of
+            # them in place of a real spot (4 in 3,000 random poses of a 2×6 grid with
+            # two blobs by its outline): name the candidates, do not guess.
+            off = np.setdiff1d(np.arange(len(pts)), order)
+            order, why = None, f"{first_why}; possible extra blobs among {', '.join(_fmt(pts[i]) for i in off)}"
     if order is None:
         reason = why if why.startswith(("the spots are", "ambiguous")) else \
             f"the spots do not form a {rows}x{cols} grid: {why}"
