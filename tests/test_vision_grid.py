@@ -326,3 +326,13 @@ def test_not_finite_points_are_refused_by_name():
     truth[3] = np.nan
     with pytest.raises(ValueError, match="finite.*rows \\[3\\]"):
         order_grid(truth, (5, 5))
+
+
+def test_noise_only_says_too_few_spots_without_warnings():
+    import warnings
+
+    img = np.random.default_rng(1).integers(0, 256, (576, 768)).astype(np.uint8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(GridNotFound, match="too few spots"):
+            detect_grid(img)

@@ -445,8 +445,8 @@ def _prune(spots: Spots, need: int, isolated: bool = False) -> Spots:
     from the median size (``_AREA_FACTOR``), then far from every other spot
     (``_ISOLATED``). With ``isolated``, isolated blobs are left out even when that
     leaves fewer than ``need`` (to say so in the error)."""
-    if len(spots) <= need and not isolated:
-        return spots
+    if (len(spots) <= need and not isolated) or len(spots) <= 4:
+        return spots  # (too few to tell a spot from a blob by its neighbours)
     a = spots.areas
     med = np.median(a)
     keep = (a > med / _AREA_FACTOR) & (a < med * _AREA_FACTOR)
