@@ -10,8 +10,10 @@ detection must fit in a fraction of a millisecond to stay far below the vision p
 which the numpy chain cannot.
 
 The heavy arithmetic (two products of the windows' pixels with the moment matrices)
-stays with BLAS, called from the kernel as numpy's ``@`` calls it, so the numbers are
-the reference's to the last bit on the same machine.
+stays with BLAS, called from the kernel as numpy's ``@`` calls it. The second product
+runs over only the square of the disc each spot was given, not the outer window with
+zero weights around it; the float32 sums then add their terms in another order, and
+the numbers match the reference's to about 1e-6 px, not to the last bit.
 
 The kernels are compiled on first use and cached on disk (``cache=True``, next to this
 file), so the compile cost (about 20 s for all of them) is paid once per installation,
@@ -50,19 +52,44 @@ def _halve(src):
 
 
 @njit(cache=True, error_model="numpy")
+def _quarter(src):
+    """Two :func:`_halve` in one pass over the image, bit for bit: each 2×2 mean is
+    rounded as the first halving rounds it, then four of them as the second does, and
+    the half-size image is never written out."""
+    h4, w4 = src.shape[0] // 4, src.shape[1] // 4
+    dst = np.empty((h4, w4), np.uint8)
+    pa = np.empty(4 * w4, np.uint16)
+    pb = np.empty(4 * w4, np.uint16)
+    qa = np.empty(2 * w4, np.uint16)
+    for i in range(h4):
+        r0, r1, r2, r3 = src[4 * i], src[4 * i + 1], src[4 * i + 2], src[4 * i + 3]
+        for j in range(4 * w4):
+            pa[j] = np.uint16(r0[j]) + np.uint16(r1[j])
+            pb[j] = np.uint16(r2[j]) + np.uint16(r3[j])
+        for j in range(2 * w4):
+            qa[j] = ((pa[2 * j] + pa[2 * j + 1] + 2) >> 2) + ((pb[2 * j] + pb[2 * j + 1] + 2) >> 2)
+        row = dst[i]
+        for j in range(w4):
+            row[j] = (qa[2 * j] + qa[2 * j + 1] + 2) >> 2
+    return dst
+
+
+@njit(cache=True, error_model="numpy")
 def shrink(image, halvings):
     """The image shrunk by ``2**halvings`` in successive halvings (as
     :func:`labkit.vision.spots._shrink` does for a power-of-two factor), with its
     darkest and brightest levels."""
     small = image
-    for _ in range(halvings):
+    while halvings >= 2:
+        small = _quarter(small)
+        halvings -= 2
+    if halvings == 1:
         small = _halve(small)
-    lo, hi = 255, 0
+    # Without a branch per pixel.
+    lo, hi = np.uint8(255), np.uint8(0)
     for v in small.ravel():
-        if v < lo:
-            lo = v
-        if v > hi:
-            hi = v
+        lo = min(lo, v)
+        hi = max(hi, v)
     return small, lo, hi
 
 
@@ -241,12 +268,13 @@ def find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area,
 
 
 @njit(cache=True, error_model="numpy")
-def gather(image, ic, half):
+def gather(image, ic, half, dtype=np.uint8):
     """:func:`labkit.vision.moments.gather` (windows of half-size ``half``), twice as
-    fast: flat unsigned indices, which need no wrap-around test per pixel."""
+    fast: flat unsigned indices, which need no wrap-around test per pixel; the pixels
+    as ``dtype`` (float32 for the products, without a second pass to convert them)."""
     side = 2 * half + 1
     n = ic.shape[0]
-    out = np.empty((n, side * side), np.uint8)
+    out = np.empty((n, side * side), dtype)
     flat = image.ravel()
     width = image.shape[1]
     for i in range(n):
@@ -274,8 +302,9 @@ def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min
     half : int
         The windows' half-size, ``outer + RING``.
     blocks : (len(radii), P, 9) float32
-        :func:`labkit.vision.moments.nested_moment_matrix` for the radii
-        ``r_first .. r_first + len - 1``, the last the outer one.
+        :func:`labkit.vision.moments.moment_matrix` for each of the radii
+        ``r_first .. r_first + len - 1`` (the last the outer one, P its pixels), each
+        in the first ``(2 (r + RING) + 1)²`` rows of its block, on its own square.
 
     Returns
     -------
@@ -284,15 +313,15 @@ def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min
         (``good``: passes the final area, roundness and mass tests); for crowded spots
         the values are those of the round disc, to be refined.
     """
-    windows = gather(image, ic, half)
-    n, P = windows.shape
+    W = gather(image, ic, half, np.float32)
+    n, P = W.shape
     nr = blocks.shape[0]
     R = r_first + nr - 1
-    W = windows.astype(np.float32)
     # Both products are BLAS's sgemm, as numpy's ``@`` is.
     S1 = np.dot(W, blocks[nr - 1])
     pick = np.empty(n, np.intp)
     semi = np.empty(n)
+    lv = np.empty(n, np.float32)
     crowded = np.zeros(n, np.bool_)
     for i in range(n):
         m0 = np.float64(S1[i, 0])
@@ -314,21 +343,33 @@ def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min
         level = np.float64(S1[i, 6]) - plateau * contrast if dark else np.float64(S1[i, 6]) + plateau * contrast
         if not np.isfinite(level):
             level = 0.0 if dark else 255.0
-        lv = np.float32(np.rint(min(max(level, 0.0), 255.0)))
-        row = W[i]
-        if dark:
-            for p in range(P):
-                row[p] = max(row[p], lv)
-        else:
-            for p in range(P):
-                row[p] = min(row[p], lv)
+        lv[i] = np.float32(np.rint(min(max(level, 0.0), 255.0)))
+    # The second product over only the square of the disc each spot was given (its
+    # own moment matrix, not the outer window's zero-padded one): the pixels beyond it
+    # carry no weight. Clipped as they are copied out of the outer windows.
     S = np.empty((n, 9))
-    if (pick == pick[0]).all():
-        S[:] = np.dot(W, blocks[pick[0]])
-    else:
-        for k in np.unique(pick):
-            sel = np.flatnonzero(pick == k)
-            S[sel] = np.dot(W[sel], blocks[k])
+    side = 2 * half + 1
+    for k in np.unique(pick):
+        sel = np.flatnonzero(pick == k)
+        hk = half - (nr - 1 - k)
+        sk = 2 * hk + 1
+        off = half - hk
+        W2 = np.empty((sel.size, sk * sk), np.float32)
+        for j in range(sel.size):
+            row = W[sel[j]]
+            out = W2[j]
+            c = lv[sel[j]]
+            for a in range(sk):
+                src = (off + a) * side + off
+                dst = a * sk
+                # (Unsigned indices: no wrap-around test per pixel.)
+                if dark:
+                    for b in range(sk):
+                        out[np.uintp(dst + b)] = max(row[np.uintp(src + b)], c)
+                else:
+                    for b in range(sk):
+                        out[np.uintp(dst + b)] = min(row[np.uintp(src + b)], c)
+        S[sel] = np.dot(W2, blocks[k, :sk * sk])
     # moments_from_sums, then the spot's size, shape and depth.
     cen = np.empty((n, 2))
     mass = np.empty(n)

@@ -30,6 +30,7 @@ from labkit.vision.moments import (
     ellipse_moments,
     gather,
     clip_to_plateau,
+    moment_matrix,
     moments_from_sums,
     nested_moment_matrix,
 )
@@ -209,8 +210,14 @@ def _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin) 
 
 @lru_cache(maxsize=64)
 def _stacked_blocks(outer: int, radii: tuple, dark: bool) -> np.ndarray:
-    """:func:`nested_moment_matrix` as one (len(radii), P, 9) array, for the kernel."""
-    out = np.ascontiguousarray(np.stack(nested_moment_matrix(outer, radii, dark)))
+    """:func:`moment_matrix` of each of ``radii`` (the last ``outer``) as one
+    (len(radii), P_outer, 9) array for the kernel, each on its own square window, in
+    the first rows of its block (the rest zero)."""
+    P = (2 * (outer + RING) + 1) ** 2
+    out = np.zeros((len(radii), P, 9), np.float32)
+    for k, r in enumerate(radii):
+        m = moment_matrix(int(r), dark)
+        out[k, :len(m)] = m
     out.flags.writeable = False
     return out
 
