@@ -308,10 +308,12 @@ def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min
 
     Returns
     -------
-    centroids, mass, cov, semi, area, roundness, contrast, angle, crowded, good
-        As :class:`labkit.vision.spots.Spots` and ``WindowMoments`` hold them
-        (``good``: passes the final area, roundness and mass tests); for crowded spots
-        the values are those of the round disc, to be refined.
+    centroids : (n, 2) float64
+    props : (7, n) float64
+        Rows ``semi, area, roundness, contrast, angle, crowded, good`` as
+        :class:`labkit.vision.spots.Spots` holds them (``crowded`` and ``good`` as 0
+        or 1; ``good``: passes the final area, roundness and mass tests); for crowded
+        spots the values are those of the round disc, to be refined.
     """
     W = gather(image, ic, half, np.float32)
     n, P = W.shape
@@ -402,7 +404,12 @@ def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min
         depth[i] = mass[i] / area[i]
         angle[i] = 0.5 * np.arctan2(2 * uv, uu - vv)
         good[i] = mass[i] > 0 and area[i] >= min_area and area[i] <= max_area and roundness[i] >= min_roundness
-    return cen, mass, cov, semi, area, roundness, depth, angle, crowded, good
+    # Two arrays rather than ten: each array handed back to Python costs about a
+    # microsecond, more than the arithmetic above for a grid's spots.
+    props = np.empty((7, n))
+    props[0], props[1], props[2], props[3], props[4] = semi, area, roundness, depth, angle
+    props[5], props[6] = crowded, good
+    return cen, props
 
 
 @njit(cache=True, error_model="numpy")

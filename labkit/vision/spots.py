@@ -197,22 +197,24 @@ def _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin) 
     R = int(outer[0])
     if R < 2 or not (outer == R).all():
         return None
-    radii = tuple(range(max(2, R - _INNER_SPAN), R + 1))
-    cen, _, _, semi, area, roundness, contrast, angle, crowded, good = _fast.measure_windows(
-        image, ic, R + RING, _stacked_blocks(R, radii, dark), radii[0], float(margin), dark, PLATEAU,
+    cen, props = _fast.measure_windows(
+        image, ic, R + RING, _stacked_blocks(R, dark), max(2, R - _INNER_SPAN), float(margin), dark, PLATEAU,
         float(min_area), float(max_area), float(min_roundness))
+    crowded, good = props[5], props[6]
     if crowded.any():
         # Their ellipses are fitted one by one, in numpy.
         return None
-    spots = Spots(cen, area, roundness, contrast, semi, angle, crowded, at_border, hi - lo, threshold)
-    return spots if good.all() else spots.take(good)
+    spots = Spots(cen, props[1], props[2], props[3], props[0], props[4], crowded != 0, at_border, hi - lo,
+                  threshold)
+    return spots if good.all() else spots.take(good != 0)
 
 
 @lru_cache(maxsize=64)
-def _stacked_blocks(outer: int, radii: tuple, dark: bool) -> np.ndarray:
-    """:func:`moment_matrix` of each of ``radii`` (the last ``outer``) as one
-    (len(radii), P_outer, 9) array for the kernel, each on its own square window, in
-    the first rows of its block (the rest zero)."""
+def _stacked_blocks(outer: int, dark: bool) -> np.ndarray:
+    """:func:`moment_matrix` of each radius ``max(2, outer - _INNER_SPAN) .. outer`` as
+    one (len(radii), P_outer, 9) array for the kernel, each on its own square window,
+    in the first rows of its block (the rest zero)."""
+    radii = range(max(2, outer - _INNER_SPAN), outer + 1)
     P = (2 * (outer + RING) + 1) ** 2
     out = np.zeros((len(radii), P, 9), np.float32)
     for k, r in enumerate(radii):
