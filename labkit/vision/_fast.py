@@ -520,3 +520,44 @@ def order_grid(pts, rows, cols, tolerance, rotations):
                 out[k] = order[rotations[best, k]]
             return out
     return fail
+
+
+@njit(cache=True, error_model="numpy")
+def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, r_blocks,
+           inner_span, plateau, min_roundness):
+    """:func:`find_windows` then :func:`measure_windows` in one call (one dispatch,
+    and nothing handed back to Python in between), when ``blocks`` are the matrices
+    for the outer radius the windows get (``r_blocks``, the caller's guess: the last
+    frame's).
+
+    Returns
+    -------
+    status : int
+        0: no contrast; 1: no blobs; 2: not the usual case (windows of different sizes,
+        no room, a crowded spot), take the reference; 3: the outer radius is not
+        ``r_blocks``, measure ``ic`` with that radius's matrices; 4: measured.
+    lo, hi, at_border, R, ic, centroids, props
+        As :func:`find_windows` and :func:`measure_windows` give them (empty where
+        the status says they were not computed).
+    """
+    height, width = image.shape
+    lo, hi, at_border, ic, outer = find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area,
+                                                max_area, margin, ring)
+    cen = np.empty((0, 2))
+    props = np.empty((7, 0))
+    if hi - lo < min_contrast:
+        return 0, lo, hi, at_border, 0, ic, cen, props
+    n = ic.shape[0]
+    if n == 0:
+        return 1, lo, hi, at_border, 0, ic, cen, props
+    R = outer[0]
+    if R < 2 or not (outer == R).all():
+        return 2, lo, hi, at_border, R, ic, cen, props
+    if R != r_blocks:
+        return 3, lo, hi, at_border, R, ic, cen, props
+    cen, props = measure_windows(image, ic, R + ring, blocks, max(2, R - inner_span), margin, dark, plateau,
+                                 min_area, max_area, min_roundness)
+    for i in range(n):
+        if props[5, i] != 0:
+            return 2, lo, hi, at_border, R, ic, cen, props
+    return 4, lo, hi, at_border, R, ic, cen, props

@@ -178,35 +178,48 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
 
 
 def _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin) -> Spots | None:
-    """:func:`_detect_reference` in two compiled calls, for the
-    usual image: a power-of-two shrink, every blob's window the same size, no spot
-    crowded. Returns None (having changed nothing) for anything else."""
+    """:func:`_detect_reference` in one compiled call (two when the windows' size
+    changed since the last image), for the usual image: a power-of-two shrink, every
+    blob's window the same size, no spot crowded. Returns None (having changed
+    nothing) for anything else."""
     halvings = f.bit_length() - 1
     if f != 1 << halvings:
         return None
     height, width = image.shape
-    lo, hi, at_border, ic, outer = _fast.find_windows(
-        image[: height - height % f, : width - width % f], halvings, dark, width, height, MIN_CONTRAST,
-        float(min_area), float(max_area), float(margin), RING)
+    r_blocks, blocks = _last_blocks.get(dark, _NO_BLOCKS)
+    status, lo, hi, at_border, R, ic, cen, props = _fast.detect(
+        image[: height - height % f, : width - width % f], image, halvings, dark, MIN_CONTRAST, float(min_area),
+        float(max_area), float(margin), RING, blocks, r_blocks, _INNER_SPAN, PLATEAU, float(min_roundness))
     lo, hi = float(lo), float(hi)
-    if hi - lo < MIN_CONTRAST:
+    if status == 0:
         return _empty(0, hi - lo, np.nan)
     threshold = (lo + hi) / 2
-    if len(ic) == 0:
+    if status == 1:
         return _empty(at_border, hi - lo, threshold)
-    R = int(outer[0])
-    if R < 2 or not (outer == R).all():
+    if status == 3:
+        # A new window size: its matrices, kept for the next image.
+        blocks = _stacked_blocks(int(R), dark)
+        _last_blocks[dark] = (int(R), blocks)
+        cen, props = _fast.measure_windows(
+            image, ic, R + RING, blocks, max(2, R - _INNER_SPAN), float(margin), dark, PLATEAU,
+            float(min_area), float(max_area), float(min_roundness))
+        if props[5].any():
+            status = 2
+    if status == 2:
+        # Windows of different sizes, or crowded spots: their ellipses are fitted
+        # one by one, in numpy.
         return None
-    cen, props = _fast.measure_windows(
-        image, ic, R + RING, _stacked_blocks(R, dark), max(2, R - _INNER_SPAN), float(margin), dark, PLATEAU,
-        float(min_area), float(max_area), float(min_roundness))
-    crowded, good = props[5], props[6]
-    if crowded.any():
-        # Their ellipses are fitted one by one, in numpy.
-        return None
-    spots = Spots(cen, props[1], props[2], props[3], props[0], props[4], crowded != 0, at_border, hi - lo,
+    good = props[6]
+    spots = Spots(cen, props[1], props[2], props[3], props[0], props[4], props[5] != 0, at_border, hi - lo,
                   threshold)
     return spots if good.all() else spots.take(good != 0)
+
+
+#: The outer radius of the last image's windows and its matrices, per polarity: the
+#: compiled call's guess for the next image.
+_last_blocks: dict = {}
+_NO_BLOCKS = (-1, np.zeros((1, 1, 9), np.float32))
+_NO_BLOCKS[1].flags.writeable = False
 
 
 @lru_cache(maxsize=64)
