@@ -124,12 +124,19 @@ def label_blobs(small, threshold, dark):
         # pixel (the image's pattern defeats branch prediction, which costs more than
         # the arithmetic): the blob mask, then every position stored and the count
         # advanced only where the mask changes.
+        some = 0
         if dark:
             for x in range(width):
                 fg[x + 1] = row[x] <= it
+                some += fg[x + 1]
         else:
             for x in range(width):
                 fg[x + 1] = row[x] > it
+                some += fg[x + 1]
+        if some == 0:
+            # Most rows hold no blob: no runs, and no serial scan for them.
+            prev_start, prev_end = n, n
+            continue
         k = 0
         for x in range(width + 1):
             trans[k] = x
