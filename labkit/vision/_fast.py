@@ -124,21 +124,27 @@ def label_blobs(small, threshold, dark):
         # pixel (the image's pattern defeats branch prediction, which costs more than
         # the arithmetic): the blob mask, then every position stored and the count
         # advanced only where the mask changes.
-        some = 0
+        # The row's first and last blob pixels, also without a branch.
+        first, last = width, -1
         if dark:
             for x in range(width):
-                fg[x + 1] = row[x] <= it
-                some += fg[x + 1]
+                f = np.int64(row[x] <= it)
+                fg[x + 1] = f
+                first = min(first, x + (1 - f) * width)
+                last = max(last, f * x - (1 - f))
         else:
             for x in range(width):
-                fg[x + 1] = row[x] > it
-                some += fg[x + 1]
-        if some == 0:
+                f = np.int64(row[x] > it)
+                fg[x + 1] = f
+                first = min(first, x + (1 - f) * width)
+                last = max(last, f * x - (1 - f))
+        if last < 0:
             # Most rows hold no blob: no runs, and no serial scan for them.
             prev_start, prev_end = n, n
             continue
+        # Runs start and end (one past) between them.
         k = 0
-        for x in range(width + 1):
+        for x in range(first, last + 2):
             trans[k] = x
             k += fg[x + 1] != fg[x]
         for r in range(0, k, 2):
