@@ -250,9 +250,7 @@ def step_metrics(t, y, amplitude: float = 1.0, tail: float = 0.1) -> StepMetrics
     """
     t, y = _record(t, y)
     amplitude = number("amplitude", amplitude)
-    tail = number("tail", tail)
-    if not 0 < tail < 1:
-        raise ValueError(f"tail must be a fraction in (0, 1), got {tail!r}")
+    tail = _tail_fraction(tail)
     if not np.all(np.isfinite(y)):
         return StepMetrics(None, False, None, None, None, None, None, None)
     y_final = float(y[-1])
@@ -285,9 +283,7 @@ def ramp_metrics(t, y, slope: float, tail: float = 0.1) -> RampMetrics:
     """
     t, y = _record(t, y)
     slope = number("slope", slope)
-    tail = number("tail", tail)
-    if not 0 < tail < 1:
-        raise ValueError(f"tail must be a fraction in (0, 1), got {tail!r}")
+    tail = _tail_fraction(tail)
     if not np.all(np.isfinite(y)):
         return RampMetrics(None, False, None, None, None)
     e = slope * (t - t[0]) - y
@@ -495,3 +491,11 @@ def loop_ramp_metrics(T, slope: float = 1.0, duration: float | None = None) -> R
     emax = float(np.max(np.abs(e)))
     settled = math.isfinite(ss) and abs(e[-1] - ss) <= SETTLING_BAND * max(emax, abs(ss))
     return RampMetrics(True, bool(settled), ss, emax, _iae(t, e))
+
+
+def _tail_fraction(tail) -> float:
+    """The share of a record taken as its final part: a number in (0, 1), or raise."""
+    tail = number("tail", tail)
+    if not 0 < tail < 1:
+        raise ValueError(f"tail must be a fraction in (0, 1), got {tail!r}")
+    return tail
