@@ -55,49 +55,64 @@ def _halve(src):
 def _quarter(src):
     """Two :func:`_halve` in one pass over the image, bit for bit: each 2×2 mean is
     rounded as the first halving rounds it, then four of them as the second does, and
-    the half-size image is never written out."""
+    the half-size image is never written out. ``src``'s width is a multiple of 4.
+
+    Each output pixel comes from one 4-byte word of each of four rows, with the pair
+    sums of its bytes in two 16-bit lanes of the word (no sum exceeds 1020), so the
+    compiler processes eight or sixteen words at a time.
+    """
     h4, w4 = src.shape[0] // 4, src.shape[1] // 4
     dst = np.empty((h4, w4), np.uint8)
-    pa = np.empty(4 * w4, np.uint16)
-    pb = np.empty(4 * w4, np.uint16)
-    qa = np.empty(2 * w4, np.uint16)
+    # (A copy only for an image cut out of a wider one.)
+    words = np.ascontiguousarray(src).view(np.uint32)
+    low = np.uint32(0x00FF00FF)
+    two = np.uint32(0x00020002)
+    low10 = np.uint32(0x03FF03FF)
+    eight, shift2, sixteen = np.uint32(8), np.uint32(2), np.uint32(16)
     for i in range(h4):
-        r0, r1, r2, r3 = src[4 * i], src[4 * i + 1], src[4 * i + 2], src[4 * i + 3]
-        for j in range(4 * w4):
-            pa[j] = np.uint16(r0[j]) + np.uint16(r1[j])
-            pb[j] = np.uint16(r2[j]) + np.uint16(r3[j])
-        for j in range(2 * w4):
-            qa[j] = ((pa[2 * j] + pa[2 * j + 1] + 2) >> 2) + ((pb[2 * j] + pb[2 * j + 1] + 2) >> 2)
+        w0, w1, w2, w3 = words[4 * i], words[4 * i + 1], words[4 * i + 2], words[4 * i + 3]
         row = dst[i]
         for j in range(w4):
-            row[j] = (qa[2 * j] + qa[2 * j + 1] + 2) >> 2
+            x0, x1, x2, x3 = w0[j], w1[j], w2[j], w3[j]
+            a = (x0 & low) + ((x0 >> eight) & low) + (x1 & low) + ((x1 >> eight) & low)
+            b = (x2 & low) + ((x2 >> eight) & low) + (x3 & low) + ((x3 >> eight) & low)
+            # The first halving's rounding in each lane, then the second's across them.
+            q = (((a + two) >> shift2) & low10) + (((b + two) >> shift2) & low10)
+            row[j] = np.uint8(((q & np.uint32(0xFFFF)) + (q >> sixteen) + shift2) >> shift2)
     return dst
 
 
 @njit(cache=True, error_model="numpy")
 def shrink(image, halvings):
     """The image shrunk by ``2**halvings`` in successive halvings (as
-    :func:`labkit.vision.spots._shrink` does for a power-of-two factor), with its
-    darkest and brightest levels."""
+    :func:`labkit.vision.spots._shrink` does for a power-of-two factor), with the
+    darkest and brightest level of each of its rows (the labelling skips the rows that
+    hold no blob pixel)."""
     small = image
     while halvings >= 2:
         small = _quarter(small)
         halvings -= 2
     if halvings == 1:
         small = _halve(small)
-    # Without a branch per pixel.
-    lo, hi = np.uint8(255), np.uint8(0)
-    for v in small.ravel():
-        lo = min(lo, v)
-        hi = max(hi, v)
-    return small, lo, hi
+    rows = small.shape[0]
+    row_lo = np.empty(rows, np.uint8)
+    row_hi = np.empty(rows, np.uint8)
+    for y in range(rows):
+        # Without a branch per pixel.
+        lo, hi = np.uint8(255), np.uint8(0)
+        for v in small[y]:
+            lo = min(lo, v)
+            hi = max(hi, v)
+        row_lo[y], row_hi[y] = lo, hi
+    return small, row_lo, row_hi
 
 
 @njit(cache=True, error_model="numpy")
-def label_blobs(small, threshold, dark):
+def label_blobs(small, threshold, dark, row_lo, row_hi):
     """``cv2.threshold`` then ``cv2.connectedComponentsWithStats`` (8-connected),
     without the background: per blob ``(x, y, w, h, area)`` and the centroid of its
-    pixels, in the order of each blob's first pixel in raster order.
+    pixels, in the order of each blob's first pixel in raster order. ``row_lo`` and
+    ``row_hi`` are each row's darkest and brightest levels (:func:`shrink`).
 
     Blob pixels are those at or below ``threshold`` (dark) or above it (bright), as
     ``cv2.threshold`` with ``THRESH_BINARY_INV`` / ``THRESH_BINARY`` selects them for a
@@ -118,6 +133,10 @@ def label_blobs(small, threshold, dark):
     fg = np.zeros(width + 2, np.uint8)
     trans = np.empty(width + 1, np.int32)
     for y in range(height):
+        if (row_lo[y] > it) if dark else (row_hi[y] <= it):
+            # Most rows hold no blob: not even a pass over their pixels.
+            prev_start, prev_end = n, n
+            continue
         row = small[y]
         start = n
         # Where runs of blob pixels start and end along the row, without a branch per
@@ -138,10 +157,6 @@ def label_blobs(small, threshold, dark):
                 fg[x + 1] = f
                 first = min(first, x + (1 - f) * width)
                 last = max(last, f * x - (1 - f))
-        if last < 0:
-            # Most rows hold no blob: no runs, and no serial scan for them.
-            prev_start, prev_end = n, n
-            continue
         # Runs start and end (one past) between them.
         k = 0
         for x in range(first, last + 2):
@@ -271,10 +286,11 @@ def find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area,
     Returns ``(lo, hi, at_border, ic, outer)``; no blobs (empty ``ic``) when the shrunk
     image's contrast ``hi - lo`` is below ``min_contrast``.
     """
-    small, lo, hi = shrink(trimmed, halvings)
+    small, row_lo, row_hi = shrink(trimmed, halvings)
+    lo, hi = row_lo.min(), row_hi.max()
     if hi - lo < min_contrast:
         return lo, hi, 0, np.empty((0, 2), np.intp), np.empty(0, np.intp)
-    stats, centres = label_blobs(small, (lo + hi) / 2, dark)
+    stats, centres = label_blobs(small, (lo + hi) / 2, dark, row_lo, row_hi)
     at_border, ic, outer, _ = windows(stats, centres, 1 << halvings, width, height, min_area, max_area, margin,
                                       ring)
     return lo, hi, at_border, ic, outer
