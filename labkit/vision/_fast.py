@@ -590,3 +590,107 @@ def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, mar
         if props[5, i] != 0:
             return 2, lo, hi, at_border, R, ic, cen, props
     return 4, lo, hi, at_border, R, ic, cen, props
+
+
+@njit(cache=True, error_model="numpy")
+def grid_measures(P, areas, roundness, rows, cols, area_tolerance, roundness_tolerance):
+    """The cheap tests of an ordered grid (:func:`labkit.vision.grid._spot_shape_outlier`),
+    in one compiled call (a dozen small numpy steps would cost more than the whole
+    ordering).
+
+    With ``G`` the homography taking the lattice's four corners to the corner spots
+    (``cv2.getPerspectiveTransform``'s 8×8 system) and ``w`` its third row at each node:
+
+    * ``dev``: the largest distance, in cells, of a spot from its node's image, each
+      distance divided by the local cell side ``sqrt(det G / w³)``;
+    * for each spot, the relative difference of ``area · w³ / det G`` (area over the
+      local cell area) and of its roundness from the grid's means.
+
+    Returns ``(dev, worst, area_dev, round_dev)`` with ``worst`` the spot whose larger
+    difference, relative to its tolerance, is largest.
+    """
+    n = rows * cols
+    ck = (0, cols - 1, n - 1, n - cols)
+    tx = (0.0, cols - 1.0, cols - 1.0, 0.0)
+    ty = (0.0, 0.0, rows - 1.0, rows - 1.0)
+    A = np.zeros((8, 8))
+    b = np.zeros(8)
+    for c in range(4):
+        X, Y = tx[c], ty[c]
+        x, y = P[ck[c], 0], P[ck[c], 1]
+        A[c, 0], A[c, 1], A[c, 2], A[c, 6], A[c, 7] = X, Y, 1.0, -X * x, -Y * x
+        A[c + 4, 3], A[c + 4, 4], A[c + 4, 5], A[c + 4, 6], A[c + 4, 7] = X, Y, 1.0, -X * y, -Y * y
+        b[c], b[c + 4] = x, y
+    h = np.linalg.solve(A, b)
+    det = (h[0] * (h[4] - h[5] * h[7]) - h[1] * (h[3] - h[5] * h[6]) + h[2] * (h[3] * h[7] - h[4] * h[6]))
+    cell = np.empty(n)
+    dev = 0.0
+    for k in range(n):
+        X, Y = float(k % cols), float(k // cols)
+        w = h[6] * X + h[7] * Y + 1.0
+        u = (h[0] * X + h[1] * Y + h[2]) / w
+        v = (h[3] * X + h[4] * Y + h[5]) / w
+        cell[k] = abs(det / (w * w * w))
+        e = max(abs(u - P[k, 0]), abs(v - P[k, 1])) / np.sqrt(cell[k])
+        if e > dev:
+            dev = e
+    a = areas / cell
+    am, rm = a.mean(), roundness.mean()
+    worst, score, a_w, r_w = 0, -1.0, 0.0, 0.0
+    for k in range(n):
+        da, dr = abs(a[k] / am - 1.0), abs(roundness[k] / rm - 1.0)
+        s = max(da / area_tolerance, dr / roundness_tolerance)
+        if s > score:
+            worst, score, a_w, r_w = k, s, da, dr
+    return dev, worst, a_w, r_w
+
+
+@njit(cache=True, error_model="numpy")
+def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, r_blocks,
+                inner_span, plateau, min_roundness, rows, cols, tolerance, rotations, gate, area_tolerance,
+                roundness_tolerance):
+    """:func:`detect` then, for exactly ``rows * cols`` good spots, :func:`order_grid`
+    and :func:`grid_measures`: :func:`labkit.vision.grid.detect_grid` for the usual
+    frame, in one call.
+
+    Returns
+    -------
+    status : int
+        As :func:`detect` (3: measure again with the matrices of radius ``R``), or 5:
+        not the usual grid (another count of spots, an ordering or a test that failed),
+        take the reference; 6: found.
+    lo, hi, at_border, R
+        As :func:`detect`.
+    points : (rows*cols, 2) float64
+        The grid's centroids in grid order (status 6; empty otherwise).
+    """
+    status, lo, hi, at_border, R, ic, cen, props = detect(
+        trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, r_blocks,
+        inner_span, plateau, min_roundness)
+    none = np.empty((0, 2))
+    if status != 4:
+        return status, lo, hi, at_border, R, none
+    good = np.flatnonzero(props[6])
+    need = rows * cols
+    if good.size != need:
+        return 5, lo, hi, at_border, R, none
+    pts = np.empty((need, 2))
+    for k in range(need):
+        pts[k] = cen[good[k]]
+    order = order_grid(pts, rows, cols, tolerance, rotations)
+    if order.size == 0:
+        return 5, lo, hi, at_border, R, none
+    ordered = np.empty((need, 2))
+    areas = np.empty(need)
+    roundness = np.empty(need)
+    for k in range(need):
+        i = good[order[k]]
+        ordered[k] = cen[i]
+        areas[k] = props[1, i]
+        roundness[k] = props[2, i]
+    dev, _, a_dev, r_dev = grid_measures(ordered, areas, roundness, rows, cols, area_tolerance,
+                                         roundness_tolerance)
+    # (Each test as grid_spots makes it: passed when not above its bound.)
+    if not (dev <= gate and a_dev <= area_tolerance and r_dev <= roundness_tolerance):
+        return 5, lo, hi, at_border, R, none
+    return 6, lo, hi, at_border, R, ordered

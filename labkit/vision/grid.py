@@ -47,12 +47,11 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
-from numba import njit
 
 from labkit import params
 from labkit.vision import _fast
 from labkit.vision._checks import check_image, check_polarity, check_shape
-from labkit.vision.spots import MIN_CONTRAST, Spots, detect_spots
+from labkit.vision.spots import MIN_CONTRAST, Spots, _settings, compiled, detect_spots
 
 __all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "match_rotation",
            "homography_residual", "lattice", "LATTICE_TOLERANCE", "RESIDUAL_TOLERANCE", "RESIDUAL_GATE",
@@ -477,64 +476,13 @@ def _spot_shape_outlier(spots: Spots, shape):
     plane, so their ratio does not change with perspective.
     """
     rows, cols = shape
-    dev, i, a_dev, r_dev = _grid_measures(np.ascontiguousarray(spots.centroids, dtype=np.float64),
-                                          np.ascontiguousarray(spots.areas, dtype=np.float64),
-                                          np.ascontiguousarray(spots.roundness, dtype=np.float64), rows, cols)
+    dev, i, a_dev, r_dev = _fast.grid_measures(np.ascontiguousarray(spots.centroids, dtype=np.float64),
+                                               np.ascontiguousarray(spots.areas, dtype=np.float64),
+                                               np.ascontiguousarray(spots.roundness, dtype=np.float64), rows, cols,
+                                               AREA_TOLERANCE, ROUNDNESS_TOLERANCE)
     if a_dev <= AREA_TOLERANCE and r_dev <= ROUNDNESS_TOLERANCE:
         return None, dev
     return (int(i), a_dev, r_dev), dev
-
-
-@njit(cache=True, error_model="numpy")
-def _grid_measures(P, areas, roundness, rows, cols):
-    """The cheap tests of an ordered grid, in one compiled call (a dozen small numpy
-    steps would cost more than the whole ordering).
-
-    With ``G`` the homography taking the lattice's four corners to the corner spots
-    (``cv2.getPerspectiveTransform``'s 8×8 system) and ``w`` its third row at each node:
-
-    * ``dev``: the largest distance, in cells, of a spot from its node's image, each
-      distance divided by the local cell side ``sqrt(det G / w³)``;
-    * for each spot, the relative difference of ``area · w³ / det G`` (area over the
-      local cell area) and of its roundness from the grid's means.
-
-    Returns ``(dev, worst, area_dev, round_dev)`` with ``worst`` the spot whose larger
-    difference, relative to its tolerance, is largest.
-    """
-    n = rows * cols
-    ck = (0, cols - 1, n - 1, n - cols)
-    tx = (0.0, cols - 1.0, cols - 1.0, 0.0)
-    ty = (0.0, 0.0, rows - 1.0, rows - 1.0)
-    A = np.zeros((8, 8))
-    b = np.zeros(8)
-    for c in range(4):
-        X, Y = tx[c], ty[c]
-        x, y = P[ck[c], 0], P[ck[c], 1]
-        A[c, 0], A[c, 1], A[c, 2], A[c, 6], A[c, 7] = X, Y, 1.0, -X * x, -Y * x
-        A[c + 4, 3], A[c + 4, 4], A[c + 4, 5], A[c + 4, 6], A[c + 4, 7] = X, Y, 1.0, -X * y, -Y * y
-        b[c], b[c + 4] = x, y
-    h = np.linalg.solve(A, b)
-    det = (h[0] * (h[4] - h[5] * h[7]) - h[1] * (h[3] - h[5] * h[6]) + h[2] * (h[3] * h[7] - h[4] * h[6]))
-    cell = np.empty(n)
-    dev = 0.0
-    for k in range(n):
-        X, Y = float(k % cols), float(k // cols)
-        w = h[6] * X + h[7] * Y + 1.0
-        u = (h[0] * X + h[1] * Y + h[2]) / w
-        v = (h[3] * X + h[4] * Y + h[5]) / w
-        cell[k] = abs(det / (w * w * w))
-        e = max(abs(u - P[k, 0]), abs(v - P[k, 1])) / np.sqrt(cell[k])
-        if e > dev:
-            dev = e
-    a = areas / cell
-    am, rm = a.mean(), roundness.mean()
-    worst, score, a_w, r_w = 0, -1.0, 0.0, 0.0
-    for k in range(n):
-        da, dr = abs(a[k] / am - 1.0), abs(roundness[k] / rm - 1.0)
-        s = max(da / AREA_TOLERANCE, dr / ROUNDNESS_TOLERANCE)
-        if s > score:
-            worst, score, a_w, r_w = k, s, da, dr
-    return dev, worst, a_w, r_w
 
 
 def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_options) -> Spots:
@@ -648,4 +596,12 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
     TypeError, ValueError
         For an image that is not 2-D uint8, an empty image, or a bad shape.
     """
+    if _fast.ENABLED and reference is None:
+        rows, cols = check_shape(shape)
+        found = compiled(_fast.detect_grid, _settings(image, polarity, **spot_options), rows, cols,
+                         LATTICE_TOLERANCE, _rotation_table(rows, cols), RESIDUAL_GATE, AREA_TOLERANCE,
+                         ROUNDNESS_TOLERANCE)
+        if found is not None and found[0] == 6:
+            return found[5]
+        # Anything else, or a failure, goes the whole way: it says why.
     return grid_spots(image, shape, polarity, reference, **spot_options).centroids

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from labkit._checks import number
 from labkit.vision import _fast
 from labkit.vision._checks import check_image, check_polarity
 from labkit.vision.moments import (
@@ -154,57 +155,94 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     Raises
     ------
     TypeError
-        If the image is not a uint8 numpy array.
+        If the image is not a uint8 numpy array; if an area, ``min_roundness`` or
+        ``margin`` is not a number.
     ValueError
         If it is not 2-D, is empty, or is smaller than the shrink factor; for an unknown
-        polarity or a non-positive ``downsample``.
+        polarity, a ``downsample`` that is not a positive integer, a negative or
+        non-finite area or margin, ``max_area < min_area``, or ``min_roundness``
+        outside [0, 1].
     """
+    s = _settings(image, polarity, downsample, min_area, max_area, min_roundness, margin)
+    if _fast.ENABLED:
+        found = compiled(_fast.detect, s)
+        if found is not None:
+            spots = _spots_from_kernel(*found)
+            if spots is not None:
+                return spots
+    return _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin)
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """:func:`detect_spots`'s arguments, checked."""
+
+    image: np.ndarray
+    dark: bool
+    downsample: int
+    min_area: float
+    max_area: float
+    min_roundness: float
+    margin: float
+
+
+def _settings(image, polarity="dark", downsample=4, min_area=12.0, max_area=None, min_roundness=0.2,
+              margin=DEFAULT_MARGIN) -> _Settings:
     image = check_image(image)
     dark = check_polarity(polarity)
+    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
+        raise ValueError(f"downsample must be a positive integer, got {downsample!r}")
     f = int(downsample)
-    if f < 1:
-        raise ValueError(f"downsample must be a positive integer, got {downsample}")
     height, width = image.shape
     if height < 4 * f or width < 4 * f:
         raise ValueError(f"image {width}x{height} is too small for downsample={f}")
+    min_area = number("min_area", min_area, minimum=0.0, unit="px²")
+    max_area = number("max_area", max_area, minimum=min_area, unit="px²", allow_none=True)
     if max_area is None:
         max_area = width * height / 4
+    min_roundness = number("min_roundness", min_roundness, minimum=0.0)
+    if min_roundness > 1:
+        raise ValueError(f"min_roundness is a ratio of axes, at most 1, got {min_roundness!r}")
+    margin = number("margin", margin, minimum=0.0, unit="px")
+    return _Settings(image, dark, f, min_area, max_area, min_roundness, margin)
 
-    if _fast.ENABLED:
-        spots = _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin)
-        if spots is not None:
-            return spots
-    return _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
 
+def compiled(kernel, s: _Settings, *extra):
+    """Run ``kernel``, :func:`labkit.vision._fast.detect` or a kernel that starts with
+    it and takes its arguments (then ``extra``), for the settings ``s``; None when the
+    shrink factor is not a power of two (the kernels halve).
 
-def _detect_compiled(image, dark, f, min_area, max_area, min_roundness, margin) -> Spots | None:
-    """:func:`_detect_reference` in one compiled call (two when the windows' size
-    changed since the last image), for the usual image: a power-of-two shrink, every
-    blob's window the same size, no spot crowded. Returns None (having changed
-    nothing) for anything else."""
+    The kernels take the window matrices of the outer radius they guess, the last
+    image's; when the windows of this image want another (status 3), its matrices are
+    made, kept for the next image, and the kernel runs again.
+    """
+    f = s.downsample
     halvings = f.bit_length() - 1
     if f != 1 << halvings:
         return None
+    image = s.image
     height, width = image.shape
-    r_blocks, blocks = _last_blocks.get(dark, _NO_BLOCKS)
-    status, lo, hi, at_border, R, ic, cen, props = _fast.detect(
-        image[: height - height % f, : width - width % f], image, halvings, dark, MIN_CONTRAST, float(min_area),
-        float(max_area), float(margin), RING, blocks, r_blocks, _INNER_SPAN, PLATEAU, float(min_roundness))
+    trimmed = image[: height - height % f, : width - width % f]
+    for _ in range(2):
+        r_blocks, blocks = _last_blocks.get(s.dark, _NO_BLOCKS)
+        found = kernel(trimmed, image, halvings, s.dark, MIN_CONTRAST, s.min_area, s.max_area, s.margin, RING,
+                       blocks, r_blocks, _INNER_SPAN, PLATEAU, s.min_roundness, *extra)
+        if found[0] != 3:
+            return found
+        R = int(found[4])
+        _last_blocks[s.dark] = (R, _stacked_blocks(R, s.dark))
+    raise AssertionError("the window matrices were made for the radius the kernel asked for")
+
+
+def _spots_from_kernel(status, lo, hi, at_border, R, ic, cen, props) -> Spots | None:
+    """The :class:`Spots` of :func:`labkit.vision._fast.detect`'s answer, or None when
+    it left the image to the reference path."""
     lo, hi = float(lo), float(hi)
     if status == 0:
         return _empty(0, hi - lo, np.nan)
     threshold = (lo + hi) / 2
     if status == 1:
         return _empty(at_border, hi - lo, threshold)
-    if status == 3:
-        # A new window size: its matrices, kept for the next image.
-        blocks = _stacked_blocks(int(R), dark)
-        _last_blocks[dark] = (int(R), blocks)
-        cen, props = _fast.measure_windows(
-            image, ic, R + RING, blocks, max(2, R - _INNER_SPAN), float(margin), dark, PLATEAU,
-            float(min_area), float(max_area), float(min_roundness))
-        if props[5].any():
-            status = 2
     if status == 2:
         # Windows of different sizes, or crowded spots: their ellipses are fitted
         # one by one, in numpy.
