@@ -6,6 +6,7 @@ import pytest
 from labkit.vision import (
     Camera,
     DotGrid,
+    detect_grid,
     detect_spots,
     projected_spot_centroids,
     render,
@@ -99,3 +100,16 @@ def test_bad_images_raise_clear_errors():
         detect_spots(np.zeros((100, 100), np.uint8), "grey")
     with pytest.raises(ValueError, match="downsample"):
         detect_spots(np.zeros((100, 100), np.uint8), downsample=0)
+
+
+@pytest.mark.parametrize("option, value, error", [
+    ("downsample", 2.5, ValueError), ("downsample", True, ValueError), ("min_area", float("nan"), ValueError),
+    ("min_area", -1.0, ValueError), ("max_area", 5.0, ValueError), ("min_roundness", 2.0, ValueError),
+    ("min_roundness", "round", TypeError), ("margin", -5.0, ValueError), ("margin", float("inf"), ValueError),
+])
+def test_bad_options_raise_clear_errors(option, value, error):
+    # max_area=5 is below the default min_area of 12 px².
+    with pytest.raises(error, match=option):
+        detect_spots(np.full((100, 100), 200, np.uint8), **{option: value})
+    with pytest.raises(error, match=option):
+        detect_grid(np.full((100, 100), 200, np.uint8), **{option: value})
