@@ -113,3 +113,25 @@ def test_bad_options_raise_clear_errors(option, value, error):
         detect_spots(np.full((100, 100), 200, np.uint8), **{option: value})
     with pytest.raises(error, match=option):
         detect_grid(np.full((100, 100), 200, np.uint8), **{option: value})
+
+
+def test_the_first_look_at_every_second_pixel_estimates_the_full_moments():
+    from labkit.vision.moments import gather, moment_matrix, moments_from_sums
+
+    rng = np.random.default_rng(11)
+    R = 17
+    for k in range(12):
+        pose = target_pose(0.5, tilt=rng.uniform(0, 0.8), tilt_axis=rng.uniform(0, np.pi),
+                           offset=tuple(rng.uniform(-0.05, 0.05, 2)))
+        frame = render(CAM, SPOT, pose, rng=rng, noise=2.0, blur=0.8)
+        # A window centre up to 2 px off the spot, as the shrunk image gives it.
+        ic = np.rint(frame.centres + rng.uniform(-2, 2, (1, 2))).astype(np.intp)
+        full, sub = gather(frame.image, ic, R), gather(frame.image, ic, R, 2)
+        side = 2 * (R + 2) + 1
+        # Every second pixel of every second row, the centre among them.
+        np.testing.assert_array_equal(sub, full.reshape(side, side)[1::2, 1::2].reshape(1, -1))
+        a = moments_from_sums(full @ moment_matrix(R), ic)
+        b = moments_from_sums(sub @ moment_matrix(R, step=2), ic)
+        assert np.abs(b.centroids - a.centroids).max() < 0.1
+        assert np.sqrt(b.axes[0, 0]) == pytest.approx(np.sqrt(a.axes[0, 0]), abs=0.1)
+        assert b.mass[0] == pytest.approx(a.mass[0], rel=0.03)

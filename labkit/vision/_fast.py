@@ -297,28 +297,31 @@ def find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area,
 
 
 @njit(cache=True, error_model="numpy")
-def gather(image, ic, half, dtype=np.uint8):
-    """:func:`labkit.vision.moments.gather` (windows of half-size ``half``), twice as
-    fast: flat unsigned indices, which need no wrap-around test per pixel; the pixels
-    as ``dtype`` (float32 for the products, without a second pass to convert them)."""
-    side = 2 * half + 1
+def gather(image, ic, half, dtype=np.uint8, step=1):
+    """:func:`labkit.vision.moments.gather` (windows of half-size ``half``, every
+    ``step``-th pixel), twice as fast: flat unsigned indices, which need no wrap-around
+    test per pixel; the pixels as ``dtype`` (float32 for the products, without a second
+    pass to convert them)."""
+    k = half - half % step
+    side = 2 * k // step + 1
     n = ic.shape[0]
     out = np.empty((n, side * side), dtype)
     flat = image.ravel()
     width = image.shape[1]
     for i in range(n):
-        base = (ic[i, 1] - half) * width + ic[i, 0] - half
+        base = (ic[i, 1] - k) * width + ic[i, 0] - k
         o = out[i]
         for r in range(side):
-            src = base + r * width
+            src = base + r * step * width
             dst = r * side
             for q in range(side):
-                o[np.uintp(dst + q)] = flat[np.uintp(src + q)]
+                o[np.uintp(dst + q)] = flat[np.uintp(src + q * step)]
     return out
 
 
 @njit(cache=True, error_model="numpy")
-def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min_area, max_area, min_roundness):
+def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark, plateau, min_area, max_area,
+                    min_roundness):
     """:func:`labkit.vision.spots._measure` and the end of ``detect_spots`` for blobs
     that all share one outer radius, with the same arithmetic.
 
@@ -334,6 +337,8 @@ def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min
         :func:`labkit.vision.moments.moment_matrix` for each of the radii
         ``r_first .. r_first + len - 1`` (the last the outer one, P its pixels), each
         in the first ``(2 (r + RING) + 1)²`` rows of its block, on its own square.
+    first, step
+        The first look's ``moment_matrix(outer, dark, step)``, and ``step``.
 
     Returns
     -------
@@ -344,12 +349,11 @@ def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min
         or 1; ``good``: passes the final area, roundness and mass tests); for crowded
         spots the values are those of the round disc, to be refined.
     """
-    W = gather(image, ic, half, np.float32)
-    n, P = W.shape
+    n = ic.shape[0]
     nr = blocks.shape[0]
     R = r_first + nr - 1
     # Both products are BLAS's sgemm, as numpy's ``@`` is.
-    S1 = np.dot(W, blocks[nr - 1])
+    S1 = np.dot(gather(image, ic, half, np.float32, step), first)
     pick = np.empty(n, np.intp)
     semi = np.empty(n)
     lv = np.empty(n, np.float32)
@@ -377,29 +381,30 @@ def measure_windows(image, ic, half, blocks, r_first, margin, dark, plateau, min
         lv[i] = np.float32(np.rint(min(max(level, 0.0), 255.0)))
     # The second product over only the square of the disc each spot was given (its
     # own moment matrix, not the outer window's zero-padded one): the pixels beyond it
-    # carry no weight. Clipped as they are copied out of the outer windows.
+    # carry no weight. Clipped as they are read.
     S = np.empty((n, 9))
-    side = 2 * half + 1
+    flat = image.ravel()
+    width = image.shape[1]
     for k in np.unique(pick):
         sel = np.flatnonzero(pick == k)
         hk = half - (nr - 1 - k)
         sk = 2 * hk + 1
-        off = half - hk
         W2 = np.empty((sel.size, sk * sk), np.float32)
         for j in range(sel.size):
-            row = W[sel[j]]
+            i = sel[j]
+            base = (ic[i, 1] - hk) * width + ic[i, 0] - hk
             out = W2[j]
-            c = lv[sel[j]]
+            c = lv[i]
             for a in range(sk):
-                src = (off + a) * side + off
+                src = base + a * width
                 dst = a * sk
                 # (Unsigned indices: no wrap-around test per pixel.)
                 if dark:
                     for b in range(sk):
-                        out[np.uintp(dst + b)] = max(row[np.uintp(src + b)], c)
+                        out[np.uintp(dst + b)] = max(np.float32(flat[np.uintp(src + b)]), c)
                 else:
                     for b in range(sk):
-                        out[np.uintp(dst + b)] = min(row[np.uintp(src + b)], c)
+                        out[np.uintp(dst + b)] = min(np.float32(flat[np.uintp(src + b)]), c)
         S[sel] = np.dot(W2, blocks[k, :sk * sk])
     # moments_from_sums, then the spot's size, shape and depth.
     cen = np.empty((n, 2))
@@ -552,12 +557,12 @@ def order_grid(pts, rows, cols, tolerance, rotations):
 
 
 @njit(cache=True, error_model="numpy")
-def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, r_blocks,
-           inner_span, plateau, min_roundness):
+def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, first, step,
+           r_blocks, inner_span, plateau, min_roundness):
     """:func:`find_windows` then :func:`measure_windows` in one call (one dispatch,
-    and nothing handed back to Python in between), when ``blocks`` are the matrices
-    for the outer radius the windows get (``r_blocks``, the caller's guess: the last
-    frame's).
+    and nothing handed back to Python in between), when ``blocks`` and ``first`` are
+    the matrices for the outer radius the windows get (``r_blocks``, the caller's
+    guess: the last frame's).
 
     Returns
     -------
@@ -584,8 +589,8 @@ def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, mar
         return 2, lo, hi, at_border, R, ic, cen, props
     if R != r_blocks:
         return 3, lo, hi, at_border, R, ic, cen, props
-    cen, props = measure_windows(image, ic, R + ring, blocks, max(2, R - inner_span), margin, dark, plateau,
-                                 min_area, max_area, min_roundness)
+    cen, props = measure_windows(image, ic, R + ring, blocks, first, step, max(2, R - inner_span), margin, dark,
+                                 plateau, min_area, max_area, min_roundness)
     for i in range(n):
         if props[5, i] != 0:
             return 2, lo, hi, at_border, R, ic, cen, props
@@ -646,9 +651,9 @@ def grid_measures(P, areas, roundness, rows, cols, area_tolerance, roundness_tol
 
 
 @njit(cache=True, error_model="numpy")
-def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, r_blocks,
-                inner_span, plateau, min_roundness, rows, cols, tolerance, rotations, gate, area_tolerance,
-                roundness_tolerance):
+def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, first, step,
+                r_blocks, inner_span, plateau, min_roundness, rows, cols, tolerance, rotations, gate,
+                area_tolerance, roundness_tolerance):
     """:func:`detect` then, for exactly ``rows * cols`` good spots, :func:`order_grid`
     and :func:`grid_measures`: :func:`labkit.vision.grid.detect_grid` for the usual
     frame, in one call.
@@ -665,8 +670,8 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
         The grid's centroids in grid order (status 6; empty otherwise).
     """
     status, lo, hi, at_border, R, ic, cen, props = detect(
-        trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, r_blocks,
-        inner_span, plateau, min_roundness)
+        trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, first, step,
+        r_blocks, inner_span, plateau, min_roundness)
     none = np.empty((0, 2))
     if status != 4:
         return status, lo, hi, at_border, R, none

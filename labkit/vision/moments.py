@@ -45,9 +45,10 @@ def half_size(radius: int) -> int:
     return int(radius) + RING
 
 
-def _grid(radius: int):
+def _grid(radius: int, step: int = 1):
     h = half_size(radius)
-    y, x = np.mgrid[-h:h + 1, -h:h + 1].astype(np.float64)
+    k = h - h % step
+    y, x = np.mgrid[-k:k + 1:step, -k:k + 1:step].astype(np.float64)
     x, y = x.ravel(), y.ravel()
     r2 = x * x + y * y
     disc = r2 <= radius**2
@@ -58,7 +59,7 @@ def _grid(radius: int):
 
 
 @lru_cache(maxsize=256)
-def moment_matrix(radius: int, dark: bool = True) -> np.ndarray:
+def moment_matrix(radius: int, dark: bool = True, step: int = 1) -> np.ndarray:
     """The (P, 9) matrix taking a window's P = (2h+1)² pixels (row by row) to the sums
     behind its spot's moments.
 
@@ -66,8 +67,13 @@ def moment_matrix(radius: int, dark: bool = True) -> np.ndarray:
     of the weights ``±(plane - image)`` over the disc, where the plane is the
     least-squares fit ``a + b x + c y`` to the annulus; then ``a, b, c``. Fit and moments
     are both linear in the pixels, so they fold into one matrix.
+
+    With ``step`` > 1 the matrix is for the window's pixels at offsets that are
+    multiples of ``step`` from its centre (:func:`gather` with that step), and the
+    moments are estimates of the whole disc's (each pixel stands for ``step²``): a
+    first look at a spot, at a fraction of the cost.
     """
-    h, x, y, disc, bg = _grid(radius)
+    h, x, y, disc, bg = _grid(radius, step)
     A = np.stack([np.ones(bg.sum()), x[bg], y[bg]], axis=1)
     G = np.zeros((x.size, 3))
     G[bg] = np.linalg.pinv(A).T
@@ -75,7 +81,7 @@ def moment_matrix(radius: int, dark: bool = True) -> np.ndarray:
     F = np.stack([d, d * x, d * y, d * x * x, d * y * y, d * x * y], axis=1)
     # Background moments: sum over the disc of f_k · (a + b x + c y), (a, b, c) = Gᵀ I.
     P = np.stack([F.sum(axis=0), (F * x[:, None]).sum(axis=0), (F * y[:, None]).sum(axis=0)], axis=0)
-    M = G @ P - F
+    M = (G @ P - F) * step**2
     if not dark:
         M = -M
     return np.ascontiguousarray(np.concatenate([M, G], axis=1).astype(np.float32))
@@ -167,19 +173,21 @@ def clip_to_plateau(windows: np.ndarray, background, contrast, dark: bool = True
     return np.maximum(windows, level) if dark else np.minimum(windows, level)
 
 
-def gather(image: np.ndarray, centres: np.ndarray, radius: int) -> np.ndarray:
+def gather(image: np.ndarray, centres: np.ndarray, radius: int, step: int = 1) -> np.ndarray:
     """The square window (disc, annulus and corners) of each spot, shape (n, (2h+1)²),
     uint8, ``h = half_size(radius)``; ``image`` must be C-contiguous and every window
-    inside it."""
+    inside it. With ``step`` > 1, only the pixels at offsets from the centre that are
+    multiples of ``step`` (for ``moment_matrix(radius, dark, step)``)."""
     h = half_size(radius)
-    side = 2 * h + 1
+    k = h - h % step
+    side = 2 * k // step + 1
     c = np.asarray(centres, dtype=np.intp)
     # A strided view of every window position, then one fancy index that copies whole
     # rows: several times faster than gathering pixel by pixel.
     windows = np.lib.stride_tricks.as_strided(
-        image, shape=(image.shape[0] - side + 1, image.shape[1] - side + 1, side, side),
-        strides=image.strides * 2, writeable=False)
-    return windows[c[:, 1] - h, c[:, 0] - h].reshape(len(c), side * side)
+        image, shape=(image.shape[0] - 2 * k, image.shape[1] - 2 * k, side, side),
+        strides=image.strides + (image.strides[0] * step, image.strides[1] * step), writeable=False)
+    return windows[c[:, 1] - k, c[:, 0] - k].reshape(len(c), side * side)
 
 
 @dataclass(frozen=True)

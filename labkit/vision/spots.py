@@ -46,6 +46,13 @@ MIN_CONTRAST = 20.0
 #: Margin, px, between a spot's measured semi-major axis and the edge of the disc its
 #: moments are taken over: the blur's tail, 3σ for an optical blur of σ up to 1 px.
 DEFAULT_MARGIN = 3.0
+# Pixel step of the first look at each blob (its offset, size and depth, which choose
+# the measuring disc, to a whole pixel, and the plateau level): every second pixel of
+# every second row: a quarter of the pixels. Against the look at every pixel, over 667
+# isolated spots of 60 random grid views (noise 2, blur 0.8): semi-axis within 0.06 px
+# rms, offset 0.03 px rms, depth 0.9 % rms; the disc's whole-pixel radius changes for
+# one spot in 25, and the centroid accuracy not at all (0.0387 vs 0.0386 px rms).
+FIRST_LOOK_STEP = 2
 # Smaller discs offered inside a blob's first window, px: the first window overshoots
 # the spot by the coarse extent's error (the shrink factor) and by the spread of sizes
 # across a grid seen in perspective.
@@ -224,13 +231,13 @@ def compiled(kernel, s: _Settings, *extra):
     height, width = image.shape
     trimmed = image[: height - height % f, : width - width % f]
     for _ in range(2):
-        r_blocks, blocks = _last_blocks.get(s.dark, _NO_BLOCKS)
+        r_blocks, blocks, first = _last_blocks.get(s.dark, _NO_BLOCKS)
         found = kernel(trimmed, image, halvings, s.dark, MIN_CONTRAST, s.min_area, s.max_area, s.margin, RING,
-                       blocks, r_blocks, _INNER_SPAN, PLATEAU, s.min_roundness, *extra)
+                       blocks, first, FIRST_LOOK_STEP, r_blocks, _INNER_SPAN, PLATEAU, s.min_roundness, *extra)
         if found[0] != 3:
             return found
         R = int(found[4])
-        _last_blocks[s.dark] = (R, _stacked_blocks(R, s.dark))
+        _last_blocks[s.dark] = (R, _stacked_blocks(R, s.dark), moment_matrix(R, s.dark, FIRST_LOOK_STEP))
     raise AssertionError("the window matrices were made for the radius the kernel asked for")
 
 
@@ -256,8 +263,8 @@ def _spots_from_kernel(status, lo, hi, at_border, R, ic, cen, props) -> Spots | 
 #: The outer radius of the last image's windows and its matrices, per polarity: the
 #: compiled call's guess for the next image.
 _last_blocks: dict = {}
-_NO_BLOCKS = (-1, np.zeros((1, 1, 9), np.float32))
-_NO_BLOCKS[1].flags.writeable = False
+_NO_BLOCKS = (-1, np.zeros((1, 1, 9), np.float32), np.zeros((1, 9), np.float32))
+_NO_BLOCKS[1].flags.writeable = _NO_BLOCKS[2].flags.writeable = False
 
 
 @lru_cache(maxsize=64)
@@ -343,8 +350,9 @@ def _measure(image, centre, extent, room, f, margin, dark):
         radii = tuple(range(max(2, R - _INNER_SPAN), R + 1))
         blocks = nested_moment_matrix(R, radii, dark)
         W = gather(image, ic[sel], R)
-        # First look, over the whole window: the spot's offset, size and depth.
-        S1 = (W @ blocks[-1]).astype(np.float64)
+        # First look, over the whole window: the spot's offset, size and depth, from
+        # every FIRST_LOOK_STEP-th pixel of its rows and columns.
+        S1 = (gather(image, ic[sel], R, FIRST_LOOK_STEP) @ moment_matrix(R, dark, FIRST_LOOK_STEP)).astype(np.float64)
         m0 = S1[:, 0]
         d = S1[:, 1:3] / m0[:, None]
         uu, vv, uv = (S1[:, 3:6] / m0[:, None] - d[:, [0, 1, 0]] * d[:, [0, 1, 1]]).T
