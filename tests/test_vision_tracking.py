@@ -65,6 +65,21 @@ def test_tracks_a_moving_grid_without_events_and_keeps_identities(frames):
     assert rms(err_track) < 1.5 * rms(err_full)
 
 
+def test_the_compiled_frame_is_the_general_paths_frame(frames):
+    fast, general = GridTracker((5, 5)), GridTracker((5, 5))
+    used = 0
+    for frame in frames:
+        used += fast._fast
+        general._fast = False  # every frame through the numpy path
+        a, b = fast.update(frame.image), general.update(frame.image)
+        assert a.complete and b.complete and not a.events[1:] and not b.events[1:]
+        # The same float32 products (another BLAS build: the last bits differ).
+        np.testing.assert_allclose(a.points, b.points, atol=1e-4)
+        np.testing.assert_allclose(fast._mass, general._mass, rtol=1e-5)
+        np.testing.assert_allclose(fast._vel, general._vel, atol=1e-4)
+    assert used == len(frames) - 1
+
+
 def test_a_hidden_spot_is_lost_then_recovered_with_its_identity(frames):
     tracker = GridTracker((5, 5))
     tracker.update(frames[0].image)

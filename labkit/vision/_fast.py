@@ -699,3 +699,46 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
     if not (dev <= gate and a_dev <= area_tolerance and r_dev <= roundness_tolerance):
         return 5, lo, hi, at_border, R, none
     return 6, lo, hi, at_border, R, ordered
+
+
+@njit(cache=True, error_model="numpy")
+def track(image, pts, vel, half, matrix, mass, far, low, high, rate):
+    """:meth:`labkit.vision.GridTracker._fast_update`'s frame in one call: every
+    spot measured in its window of half-size ``half`` around ``pts + vel`` (rounded),
+    with the tracker's moment ``matrix``, and the frame accepted when every window lies
+    inside the image, every centroid within ``far`` px of its window's centre and every
+    mass within ``(low, high)`` times the running mean ``mass``.
+
+    When accepted, ``vel``, ``pts`` and ``mass`` are updated in place (``mass`` by the
+    running-mean ``rate``) and the centroids returned; otherwise nothing changes and
+    the answer is empty.
+    """
+    n = pts.shape[0]
+    height, width = image.shape
+    ic = np.empty((n, 2), np.intp)
+    none = np.empty((0, 2))
+    for i in range(n):
+        u, v = np.rint(pts[i, 0] + vel[i, 0]), np.rint(pts[i, 1] + vel[i, 1])
+        # (NaN compares false: refused.)
+        if not (half <= u < width - half and half <= v < height - half):
+            return none
+        ic[i, 0], ic[i, 1] = int(u), int(v)
+    S = np.dot(gather(image, ic, half, np.float32), matrix)
+    cen = np.empty((n, 2))
+    m = np.empty(n)
+    for i in range(n):
+        # centroids_from_sums, in float64.
+        a = np.float64(S[i, 6])
+        gb, gc = S[i, 7] / a, S[i, 8] / a
+        m0 = S[i, 0] - gb * S[i, 1] - gc * S[i, 2]
+        cen[i, 0] = (S[i, 1] - gb * S[i, 3] - gc * S[i, 5]) / m0 + ic[i, 0]
+        cen[i, 1] = (S[i, 2] - gb * S[i, 5] - gc * S[i, 4]) / m0 + ic[i, 1]
+        m[i] = S[i, 0]
+        ratio = m[i] / mass[i]
+        if not (abs(cen[i, 0] - ic[i, 0]) <= far and abs(cen[i, 1] - ic[i, 1]) <= far and low < ratio < high):
+            return none
+    for i in range(n):
+        vel[i, 0], vel[i, 1] = cen[i, 0] - pts[i, 0], cen[i, 1] - pts[i, 1]
+        pts[i, 0], pts[i, 1] = cen[i, 0], cen[i, 1]
+        mass[i] += rate * (m[i] - mass[i])
+    return cen

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from labkit._checks import number
+from labkit.vision import _fast
 from labkit.vision._checks import check_image, check_polarity, check_shape
 from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_spots, lattice, match_rotation
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
@@ -317,21 +318,16 @@ class GridTracker:
         return self._answer(events, detected)
 
     def _fast_update(self, image):
-        """The usual frame: every spot tracked, one window size, nothing odd. Returns
-        None (having changed nothing) when anything is odd, for the general path."""
-        pred = self._pts + self._vel if self.predict else self._pts
-        ic = np.rint(pred).astype(np.intp)
-        height, width = image.shape
-        if ic.min() < self._h or ic[:, 0].max() >= width - self._h or ic[:, 1].max() >= height - self._h:
+        """The usual frame: every spot tracked, one window size, nothing odd, in one
+        compiled call. Returns None (having changed nothing) when anything is odd, for
+        the general path."""
+        if not self.predict:
+            self._vel[:] = 0.0
+        cen = _fast.track(image, self._pts, self._vel, self._h, self._matrix, self._mass, self._far,
+                          MASS_RANGE[0], MASS_RANGE[1], _MASS_RATE)
+        if not len(cen):
             return None
-        cen, mass = centroids_from_sums(gather(image, ic, self._r0) @ self._matrix, ic)
-        ratio = mass / self._mass
-        if not (np.abs(cen - ic).max() <= self._far and MASS_RANGE[0] < ratio.min() and ratio.max() < MASS_RANGE[1]):
-            return None
-        self._vel = cen - self._pts
-        self._pts = cen
-        self._mass += _MASS_RATE * (mass - self._mass)
-        return TrackUpdate(self._frame, cen.copy(), self._all, (), False)
+        return TrackUpdate(self._frame, cen, self._all, (), False)
 
     def _measure(self, image, centres, which=None):
         n = len(centres)
