@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -180,9 +181,9 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     return _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin)
 
 
-@dataclass(frozen=True)
-class _Settings:
-    """:func:`detect_spots`'s arguments, checked."""
+class _Settings(NamedTuple):
+    """:func:`detect_spots`'s arguments, checked (a named tuple: a frozen dataclass
+    takes microseconds to make, a noticeable part of a detection)."""
 
     image: np.ndarray
     dark: bool
@@ -197,21 +198,33 @@ def _settings(image, polarity="dark", downsample=4, min_area=12.0, max_area=None
               margin=DEFAULT_MARGIN) -> _Settings:
     image = check_image(image)
     dark = check_polarity(polarity)
-    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
-        raise ValueError(f"downsample must be a positive integer, got {downsample!r}")
-    f = int(downsample)
+    options = (downsample, min_area, max_area, min_roundness, margin)
+    try:
+        f, min_area, max_area, min_roundness, margin = _options(*options)
+    except TypeError:
+        # An unhashable option (an array, say): checked again, uncached, for the message.
+        f, min_area, max_area, min_roundness, margin = _options.__wrapped__(*options)
     height, width = image.shape
     if height < 4 * f or width < 4 * f:
         raise ValueError(f"image {width}x{height} is too small for downsample={f}")
-    min_area = number("min_area", min_area, minimum=0.0, unit="px²")
-    max_area = number("max_area", max_area, minimum=min_area, unit="px²", allow_none=True)
     if max_area is None:
         max_area = width * height / 4
+    return _Settings(image, dark, f, min_area, max_area, min_roundness, margin)
+
+
+@lru_cache(maxsize=16)
+def _options(downsample, min_area, max_area, min_roundness, margin) -> tuple:
+    """The scalar options of :func:`detect_spots`, checked (cached: a detection must
+    not spend microseconds on the same checks frame after frame)."""
+    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
+        raise ValueError(f"downsample must be a positive integer, got {downsample!r}")
+    min_area = number("min_area", min_area, minimum=0.0, unit="px²")
+    max_area = number("max_area", max_area, minimum=min_area, unit="px²", allow_none=True)
     min_roundness = number("min_roundness", min_roundness, minimum=0.0)
     if min_roundness > 1:
         raise ValueError(f"min_roundness is a ratio of axes, at most 1, got {min_roundness!r}")
     margin = number("margin", margin, minimum=0.0, unit="px")
-    return _Settings(image, dark, f, min_area, max_area, min_roundness, margin)
+    return int(downsample), min_area, max_area, min_roundness, margin
 
 
 def compiled(kernel, s: _Settings, *extra):
