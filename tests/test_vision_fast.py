@@ -80,3 +80,23 @@ def test_the_usual_frame_takes_the_compiled_path(monkeypatch):
     for image in frames(5):
         detect_grid(image)
     assert not calls
+
+
+@pytest.mark.parametrize("halvings", [0, 1, 2, 3, 4])
+def test_the_compiled_shrink_is_the_reference_bit_for_bit(halvings):
+    f = 1 << halvings
+    image = np.random.default_rng(halvings).integers(0, 256, (581, 771), dtype=np.uint8)
+    cut = image[: 576 - 576 % f, : 768 - 768 % f]  # a view into a wider image
+    small, row_lo, row_hi = _fast.shrink(cut, halvings)
+    np.testing.assert_array_equal(small, spots_module.shrink(cut, f))
+    np.testing.assert_array_equal(row_lo, small.min(axis=1))
+    np.testing.assert_array_equal(row_hi, small.max(axis=1))
+
+
+def test_the_shrink_averages_the_middle_rows_of_each_block_rounding_half_up():
+    image = np.zeros((8, 8), np.uint8)
+    image[1:3, :4] = [[10, 10, 10, 10], [10, 10, 10, 11]]  # mean 10.125
+    image[1:3, 4:] = [[10, 10, 10, 10], [11, 11, 11, 11]]  # mean 10.5: rounds up
+    image[[0, 3], :] = 255  # the rows outside the middle half of a block of 4
+    image[4:] = 7
+    np.testing.assert_array_equal(spots_module.shrink(image, 4), [[10, 11], [7, 7]])

@@ -11,7 +11,11 @@ across the image as it would between vision samples), measured in the same run:
 OpenCV is limited to one thread for both sides (``cv2.setNumThreads(1)``), so neither
 gains from the machine's cores. Each side is timed over the whole sequence, in rounds
 that alternate the three, and the best round is kept (the least disturbed by other
-work on the machine).
+work on the machine). Within a round each side's timed pass follows an untimed pass
+over the same frames, so that no side pays for the caches the previous one filled
+(findCirclesGrid's buffers evict the detector's matrices: about 30 µs a frame on the
+next pass). The frames themselves are twenty different images, 8.8 MB in all, more
+than the caches keep: each is read from memory, as a new camera frame would be.
 """
 
 from __future__ import annotations
@@ -83,6 +87,10 @@ def vision() -> list[Measurement]:
             for img in images:
                 V.detect_grid(img, (5, 5))
 
+        def warm_then_time(run):
+            run()
+            return _per_frame(run, len(images))
+
         def labkit_track():
             tracker = V.GridTracker((5, 5))
             tracker.update(images[0])
@@ -95,8 +103,9 @@ def vision() -> list[Measurement]:
 
         t_cv = t_det = t_trk = float("inf")
         for _ in range(ROUNDS):
-            t_cv = min(t_cv, _per_frame(opencv, len(images)))
-            t_det = min(t_det, _per_frame(labkit_detect, len(images)))
+            t_cv = min(t_cv, warm_then_time(opencv))
+            t_det = min(t_det, warm_then_time(labkit_detect))
+            labkit_track()
             t_trk = min(t_trk, labkit_track())
     finally:
         cv2.setNumThreads(threads)

@@ -34,66 +34,57 @@ ENABLED = True
 
 
 @njit(cache=True, error_model="numpy")
-def _halve(src):
-    """``cv2.resize(src, (w // 2, h // 2), interpolation=cv2.INTER_AREA)`` for uint8,
-    bit for bit: OpenCV's integer path rounds each 2×2 mean half up."""
-    h2, w2 = src.shape[0] // 2, src.shape[1] // 2
-    dst = np.empty((h2, w2), np.uint8)
-    pair = np.empty(2 * w2, np.uint16)
-    for i in range(h2):
-        r0 = src[2 * i]
-        r1 = src[2 * i + 1]
-        # Rows first, as whole contiguous vectors; then the column pairs.
-        for j in range(2 * w2):
-            pair[j] = np.uint16(r0[j]) + np.uint16(r1[j])
-        for j in range(w2):
-            dst[i, j] = (pair[2 * j] + pair[2 * j + 1] + 2) >> 2
-    return dst
-
-
-@njit(cache=True, error_model="numpy")
-def _quarter(src):
-    """Two :func:`_halve` in one pass over the image, bit for bit: each 2×2 mean is
-    rounded as the first halving rounds it, then four of them as the second does, and
-    the half-size image is never written out. ``src``'s width is a multiple of 4.
-
-    Each output pixel comes from one 4-byte word of each of four rows, with the pair
-    sums of its bytes in two 16-bit lanes of the word (no sum exceeds 1020), so the
-    compiler processes eight or sixteen words at a time.
-    """
-    h4, w4 = src.shape[0] // 4, src.shape[1] // 4
-    dst = np.empty((h4, w4), np.uint8)
-    # (A copy only for an image cut out of a wider one.)
-    words = np.ascontiguousarray(src).view(np.uint32)
-    low = np.uint32(0x00FF00FF)
-    two = np.uint32(0x00020002)
-    low10 = np.uint32(0x03FF03FF)
-    eight, shift2, sixteen = np.uint32(8), np.uint32(2), np.uint32(16)
-    for i in range(h4):
-        w0, w1, w2, w3 = words[4 * i], words[4 * i + 1], words[4 * i + 2], words[4 * i + 3]
-        row = dst[i]
-        for j in range(w4):
-            x0, x1, x2, x3 = w0[j], w1[j], w2[j], w3[j]
-            a = (x0 & low) + ((x0 >> eight) & low) + (x1 & low) + ((x1 >> eight) & low)
-            b = (x2 & low) + ((x2 >> eight) & low) + (x3 & low) + ((x3 >> eight) & low)
-            # The first halving's rounding in each lane, then the second's across them.
-            q = (((a + two) >> shift2) & low10) + (((b + two) >> shift2) & low10)
-            row[j] = np.uint8(((q & np.uint32(0xFFFF)) + (q >> sixteen) + shift2) >> shift2)
-    return dst
-
-
-@njit(cache=True, error_model="numpy")
 def shrink(image, halvings):
-    """The image shrunk by ``2**halvings`` in successive halvings (as
-    :func:`labkit.vision.spots._shrink` does for a power-of-two factor), with the
-    darkest and brightest level of each of its rows (the labelling skips the rows that
-    hold no blob pixel)."""
-    small = image
-    while halvings >= 2:
-        small = _quarter(small)
-        halvings -= 2
-    if halvings == 1:
-        small = _halve(small)
+    """:func:`labkit.vision.spots.shrink` for a factor ``f = 2**halvings``, bit for
+    bit, with the darkest and brightest level of each of its rows (the labelling skips
+    the rows that hold no blob pixel).
+
+    For ``f >= 4`` each group of four pixels of a row comes from one 4-byte word, the
+    pair sums of its bytes in two 16-bit lanes, so the compiler handles eight or
+    sixteen words at a time; ``image``'s width is a multiple of ``f``.
+    """
+    f = 1 << halvings
+    height, width = image.shape
+    hs, ws = height // f, width // f
+    count, first = shrink_rows(f)
+    n = f * count
+    if f == 1:
+        small = image.copy()
+    elif f == 2:
+        small = np.empty((hs, ws), np.uint8)
+        for i in range(hs):
+            row, out = image[2 * i], small[i]
+            for j in range(ws):
+                out[j] = (np.uint16(row[2 * j]) + np.uint16(row[2 * j + 1]) + 1) >> 1
+    else:
+        small = np.empty((hs, ws), np.uint8)
+        # (A copy only for an image cut out of a wider one.)
+        words = np.ascontiguousarray(image).view(np.uint32)
+        low = np.uint32(0x00FF00FF)
+        eight, sixteen = np.uint32(8), np.uint32(16)
+        groups = f // 4
+        acc = np.empty(width // 4, np.uint32)
+        # n = f · f/2 = 2**(2 halvings - 1).
+        shift = np.uint32(2 * halvings - 1)
+        half = np.uint32(n // 2)
+        for i in range(hs):
+            acc[:] = 0
+            for r in range(first, first + count):
+                w = words[i * f + r]
+                for g in range(width // 4):
+                    x = w[g]
+                    a = (x & low) + ((x >> eight) & low)
+                    acc[g] += (a & np.uint32(0xFFFF)) + (a >> sixteen)
+            out = small[i]
+            if groups == 1:
+                for j in range(ws):
+                    out[j] = np.uint8((acc[j] + half) >> shift)
+            else:
+                for j in range(ws):
+                    t = np.uint32(0)
+                    for g in range(groups):
+                        t += acc[j * groups + g]
+                    out[j] = np.uint8((t + half) >> shift)
     rows = small.shape[0]
     row_lo = np.empty(rows, np.uint8)
     row_hi = np.empty(rows, np.uint8)
@@ -105,6 +96,14 @@ def shrink(image, halvings):
             hi = max(hi, v)
         row_lo[y], row_hi[y] = lo, hi
     return small, row_lo, row_hi
+
+
+@njit(cache=True)
+def shrink_rows(f):
+    """How many rows of each block of ``f`` the shrink averages, and the first: the
+    middle half, ``ceil(f / 2)`` rows."""
+    count = (f + 1) // 2
+    return count, (f - count) // 2
 
 
 @njit(cache=True, error_model="numpy")

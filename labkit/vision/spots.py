@@ -1,7 +1,7 @@
 """Spot detection: every dark (or bright) blob with a subpixel centroid.
 
-Two scales. Blobs are *found* on a copy of the image shrunk by area averaging (OpenCV's
-``INTER_AREA``: fast, and it averages the noise away), thresholded half-way between its
+Two scales. Blobs are *found* on a copy of the image shrunk by block averaging
+(:func:`shrink`: it averages the noise away), thresholded half-way between its
 darkest and brightest levels and labelled with ``cv2.connectedComponentsWithStats``.
 They are *measured* at full resolution: each blob's intensity-weighted centroid, from
 the background-corrected moments of :mod:`labkit.vision.moments`. All blobs share one
@@ -112,17 +112,34 @@ class Spots:
                      self.at_border, self.image_contrast, self.threshold)
 
 
-def _shrink(image: np.ndarray, factor: int) -> np.ndarray:
-    small = image if image.flags.c_contiguous else np.ascontiguousarray(image)
-    f = factor
-    # Halving steps take OpenCV's fast integer INTER_AREA path; one direct resize by 4
-    # is several times slower here.
-    while f % 2 == 0 and f > 1:
-        small = cv2.resize(small, (small.shape[1] // 2, small.shape[0] // 2), interpolation=cv2.INTER_AREA)
-        f //= 2
-    if f > 1:
-        small = cv2.resize(small, (small.shape[1] // f, small.shape[0] // f), interpolation=cv2.INTER_AREA)
-    return small
+def shrink(image: np.ndarray, factor: int) -> np.ndarray:
+    """The image in which blobs are found: each ``factor × factor`` block replaced by
+    the mean, rounded half up, of its middle ``ceil(factor / 2)`` rows.
+
+    Parameters
+    ----------
+    image : numpy.ndarray, shape (height, width), uint8
+        Height and width multiples of ``factor``.
+    factor : int
+        Shrink factor, >= 1.
+
+    Returns
+    -------
+    numpy.ndarray, shape (height // factor, width // factor), uint8
+
+    Notes
+    -----
+    Half the rows: the blobs to be found are several blocks tall, the noise is
+    averaged over ``factor²/2`` pixels (σ/√8 for the default 4), and reading the
+    image from memory is most of the shrink's time (about 20 µs of a 768×576 frame,
+    which the skipped rows halve).
+    """
+    f = int(factor)
+    count, first = _fast.shrink_rows(f)
+    h, w = image.shape[0] // f, image.shape[1] // f
+    blocks = image[: h * f, : w * f].reshape(h, f, w, f)[:, first:first + count]
+    n = f * count
+    return ((blocks.sum(axis=(1, 3), dtype=np.uint32) + n // 2) // n).astype(np.uint8)
 
 
 def _empty(at_border: int, contrast: float, threshold: float) -> Spots:
@@ -302,7 +319,7 @@ def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
     # Whole multiples of the factor, so that shrunk pixel i is exactly full pixels
     # f·i .. f·i + f - 1 (a strip of fewer than f pixels at the right and bottom edges
     # is not searched; a spot in it would touch the border anyway).
-    small = _shrink(image[: height - height % f, : width - width % f], f)
+    small = shrink(image[: height - height % f, : width - width % f], f)
     lo, hi, _, _ = cv2.minMaxLoc(small)
     if hi - lo < MIN_CONTRAST:
         return _empty(0, hi - lo, np.nan)
