@@ -93,9 +93,17 @@ def test_render_checks_its_scalars_by_name():
         (dict(blur=nan), "blur must be finite"),
         (dict(exposure=nan, velocity=[1, 0, 0, 0, 0, 0]), "exposure must be finite"),
         (dict(illumination=(1,)), "illumination must be"),
+        (dict(illumination=(-1.5, 0.6)), "unlit or negative"),
         (dict(white=300), "8-bit grey levels"),
         (dict(supersample=2.7), "supersample must be a positive integer"),
         (dict(polarity="grey"), "polarity"),
     ]:
         with pytest.raises((TypeError, ValueError), match=message):
             render(cam, spot, pose, **kwargs)
+
+
+def test_a_strong_but_positive_illumination_gradient_is_allowed():
+    # Darker on the right: 1 - 1.8 * 0.5 = 0.1 at the right edge, still lit.
+    frame = render(Camera.pal(), DotGrid.single_spot(), target_pose(0.5, 0.3), illumination=(-1.8, 0.0))
+    assert frame.image[:, -1].mean() < 0.2 * frame.image[:, 0].mean()
+

@@ -226,7 +226,7 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
         held during the exposure.
     exposure : float
         Exposure time, s; with ``velocity``, the image is the mean of the scene over
-        ``[-exposure, 0]``.
+        ``[-exposure, 0]`` (without it the camera is still and the image sharp).
     supersample : int
         Sub-samples per pixel along each axis.
 
@@ -238,7 +238,8 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
     ------
     TypeError, ValueError
         For a noise, blur, exposure or grey level that is not a finite number (or is
-        negative), an ``illumination`` that is not two finite numbers, an unknown
+        negative), an ``illumination`` that is not two finite numbers or leaves part
+        of the image unlit (``|gx| + |gy| >= 2``), an unknown
         polarity, a ``supersample`` that is not a positive integer, or noise without
         a generator.
     """
@@ -254,6 +255,11 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
     if np.shape(illumination) != (2,) or not all(is_number(g) and np.isfinite(g) for g in illumination):
         raise ValueError(f"illumination must be (gx, gy), two finite numbers (relative change across the "
                          f"image's width and height), got {illumination!r}")
+    gx, gy = (float(g) for g in illumination)
+    # The factor's smallest value over the image, at a corner (|u|, |v| <= 1/2).
+    if 1 - (abs(gx) + abs(gy)) / 2 <= 0:
+        raise ValueError(f"illumination {illumination!r} makes part of the image unlit or negative: the "
+                         "factor 1 + gx u + gy v must stay positive, |gx| + |gy| < 2")
     if noise > 0 and not isinstance(rng, np.random.Generator):
         raise TypeError("noise > 0 needs rng, a numpy.random.Generator")
 
@@ -278,7 +284,6 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
     background, spot = (white, black) if polarity == "dark" else (black, white)
     img = cov * np.float32(spot - background)
     img += np.float32(background)
-    gx, gy = illumination
     if gx or gy:
         u = ((np.arange(camera.width) - camera.cx) / camera.width).astype(np.float32)
         v = ((np.arange(camera.height) - camera.cy) / camera.height).astype(np.float32)
