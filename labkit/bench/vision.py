@@ -34,7 +34,7 @@ DETECT_SPEEDUP_TARGET = 40.0  # x, findCirclesGrid time / detect_grid time
 TRACK_TIME_TARGET = 0.1e-3  # s per tracking update
 #: Frames in the sequence and rounds of timing.
 N_FRAMES = 20
-ROUNDS = 7
+ROUNDS = 15
 #: Seed of the sequence's noise; any fixed value makes the frames reproducible.
 SEED = 5
 
