@@ -190,6 +190,27 @@ def test_a_partly_hidden_or_touched_spot_is_lost_not_tracked_biased():
         assert not update.tracked[k]
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_a_small_blob_touching_a_spot_changes_its_shape_and_it_is_lost(seed):
+    # A 2 px blob at the spot's edge adds about 5 % to its mass (inside MASS_RANGE) but
+    # pulls its centroid 0.65 px: the spread test catches it.
+    rng = np.random.default_rng(seed)
+    pose = target_pose(0.5, 0.3, 0.2, 0.1)
+    tracker = GridTracker((5, 5))
+    tracker.update(render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8).image)
+    frame = render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8)
+    clean = tracker.update(frame.image)
+    assert clean.complete and not clean.events
+    img = frame.image.copy()
+    c = frame.centres[12]
+    k = int(np.argmin(np.linalg.norm(tracker.points - c, axis=1)))
+    cv2.circle(img, (int(c[0] + 13), int(c[1])), 2, 30, -1, cv2.LINE_AA)
+    update = tracker.update(img)
+    lost = [e for e in update.events if e.kind == "lost"]
+    assert [e.spot for e in lost] == [k]
+    assert "shape changed" in lost[0].reason
+
+
 def test_a_grid_turned_45_degrees_keeps_its_order_given_the_previous_points():
     # At exactly 45° two corners tie for "top-left": detect_grid alone flips between
     # rotations on noise; with reference= it keeps the one nearest the previous frame.

@@ -357,6 +357,8 @@ def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark,
     semi = np.empty(n)
     lv = np.empty(n, np.float32)
     crowded = np.zeros(n, np.bool_)
+    # Each spot's own window: around the first look's centroid, rounded.
+    ic2 = ic.copy()
     for i in range(n):
         m0 = np.float64(S1[i, 0])
         du, dv = S1[i, 1] / m0, S1[i, 2] / m0
@@ -366,12 +368,17 @@ def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark,
         hd = np.sqrt(((uu - vv) / 2) ** 2 + uv * uv)
         a = 2 * np.sqrt(max((uu + vv) / 2 + hd, 0.0))
         contrast = m0 / (4 * np.pi * np.sqrt(max(uu * vv - uv * uv, 0.0)))
-        need = np.ceil(a + margin + max(abs(du), abs(dv)))
-        # (NaN, from an empty window, compares false and takes the largest disc.)
+        # recentred(): the disc that holds the spot around the rounded centroid.
         pick[i] = nr - 1
-        if need < R:
-            pick[i] = min(max(int(need) - r_first, 0), nr - 1)
-        crowded[i] = need > R
+        if np.isfinite(du) and np.isfinite(dv) and np.isfinite(a):
+            su, sv = np.rint(du), np.rint(dv)
+            r = max(np.ceil(a + margin + max(abs(du - su), abs(dv - sv))), r_first)
+            if r + max(abs(su), abs(sv)) <= R:
+                pick[i] = int(r) - r_first
+                ic2[i, 0] += int(su)
+                ic2[i, 1] += int(sv)
+            else:
+                crowded[i] = True
         semi[i] = a
         # clip_to_plateau: whole grey levels; no usable contrast clips nothing.
         level = np.float64(S1[i, 6]) - plateau * contrast if dark else np.float64(S1[i, 6]) + plateau * contrast
@@ -391,7 +398,7 @@ def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark,
         W2 = np.empty((sel.size, sk * sk), np.float32)
         for j in range(sel.size):
             i = sel[j]
-            base = (ic[i, 1] - hk) * width + ic[i, 0] - hk
+            base = (ic2[i, 1] - hk) * width + ic2[i, 0] - hk
             out = W2[j]
             c = lv[i]
             for a in range(sk):
@@ -419,8 +426,8 @@ def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark,
         m0 = S[i, 0] - g0 * S[i, 1] - g1 * S[i, 2]
         mx = S[i, 1] - g0 * S[i, 3] - g1 * S[i, 5]
         my = S[i, 2] - g0 * S[i, 5] - g1 * S[i, 4]
-        cen[i, 0] = mx / m0 + ic[i, 0]
-        cen[i, 1] = my / m0 + ic[i, 1]
+        cen[i, 0] = mx / m0 + ic2[i, 0]
+        cen[i, 1] = my / m0 + ic2[i, 1]
         mu, mv = S[i, 1] / S[i, 0], S[i, 2] / S[i, 0]
         uu = S[i, 3] / S[i, 0] - mu * mu
         vv = S[i, 4] / S[i, 0] - mv * mv
@@ -701,16 +708,18 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
 
 
 @njit(cache=True, error_model="numpy")
-def track(image, pts, vel, half, matrix, mass, far, low, high, rate):
+def track(image, pts, vel, half, matrix, mass, shape, far, low, high, shape_tolerance, rate):
     """:meth:`labkit.vision.GridTracker._fast_update`'s frame in one call: every
     spot measured in its window of half-size ``half`` around ``pts + vel`` (rounded),
     with the tracker's moment ``matrix``, and the frame accepted when every window lies
-    inside the image, every centroid within ``far`` px of its window's centre and every
-    mass within ``(low, high)`` times the running mean ``mass``.
+    inside the image, every centroid within ``far`` px of its window's centre, every
+    mass within ``(low, high)`` times the running mean ``mass`` and every spot's spread
+    over the grid's median spread within ``shape_tolerance`` of the running mean
+    ``shape``.
 
-    When accepted, ``vel``, ``pts`` and ``mass`` are updated in place (``mass`` by the
-    running-mean ``rate``) and the centroids returned; otherwise nothing changes and
-    the answer is empty.
+    When accepted, ``vel``, ``pts``, ``mass`` and ``shape`` are updated in place (the
+    running means by ``rate``) and the centroids returned; otherwise nothing changes
+    and the answer is empty.
     """
     n = pts.shape[0]
     height, width = image.shape
@@ -725,19 +734,28 @@ def track(image, pts, vel, half, matrix, mass, far, low, high, rate):
     S = np.dot(gather(image, ic, half, np.float32), matrix)
     cen = np.empty((n, 2))
     m = np.empty(n)
+    spread = np.empty(n)
     for i in range(n):
         # centroids_from_sums, in float64.
+        s0 = np.float64(S[i, 0])
         a = np.float64(S[i, 6])
         gb, gc = S[i, 7] / a, S[i, 8] / a
-        m0 = S[i, 0] - gb * S[i, 1] - gc * S[i, 2]
+        m0 = s0 - gb * S[i, 1] - gc * S[i, 2]
         cen[i, 0] = (S[i, 1] - gb * S[i, 3] - gc * S[i, 5]) / m0 + ic[i, 0]
         cen[i, 1] = (S[i, 2] - gb * S[i, 5] - gc * S[i, 4]) / m0 + ic[i, 1]
-        m[i] = S[i, 0]
+        m[i] = s0
+        mu, mv = S[i, 1] / s0, S[i, 2] / s0
+        spread[i] = (S[i, 3] + S[i, 4]) / s0 - mu * mu - mv * mv
         ratio = m[i] / mass[i]
         if not (abs(cen[i, 0] - ic[i, 0]) <= far and abs(cen[i, 1] - ic[i, 1]) <= far and low < ratio < high):
+            return none
+    q = spread / np.median(spread)
+    for i in range(n):
+        if not abs(q[i] / shape[i] - 1.0) <= shape_tolerance:
             return none
     for i in range(n):
         vel[i, 0], vel[i, 1] = cen[i, 0] - pts[i, 0], cen[i, 1] - pts[i, 1]
         pts[i, 0], pts[i, 1] = cen[i, 0], cen[i, 1]
         mass[i] += rate * (m[i] - mass[i])
+        shape[i] += rate * (q[i] - shape[i])
     return cen

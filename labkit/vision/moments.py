@@ -32,8 +32,8 @@ from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["WindowMoments", "window_moments", "ellipse_moments", "moment_matrix", "nested_moment_matrix",
-           "moments_from_sums", "centroids_from_sums", "clip_to_plateau", "PLATEAU", "gather", "half_size", "RING"]
+__all__ = ["WindowMoments", "window_moments", "ellipse_moments", "moment_matrix", "moments_from_sums",
+           "centroids_from_sums", "plateau_level", "clip_to_plateau", "PLATEAU", "gather", "half_size", "RING"]
 
 #: Width of the background annulus, px: two pixels keep the plane fit's noise well below
 #: the disc's (its lever arm is the whole circumference).
@@ -87,31 +87,6 @@ def moment_matrix(radius: int, dark: bool = True, step: int = 1) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([M, G], axis=1).astype(np.float32))
 
 
-@lru_cache(maxsize=256)
-def nested_moment_matrix(outer: int, radii: tuple, dark: bool = True) -> tuple:
-    """``moment_matrix`` for each of ``radii`` (each <= ``outer``), laid out on the pixels
-    of a window of radius ``outer``.
-
-    The pixels of one outer window then serve every smaller disc, so the disc can be
-    chosen after a first look at the spot without reading the image again. Returns one
-    (P_outer, 9) matrix per radius.
-    """
-    ho = half_size(outer)
-    so = 2 * ho + 1
-    blocks = []
-    for r in radii:
-        if r > outer:
-            raise ValueError(f"radius {r} exceeds the outer radius {outer}")
-        h = half_size(int(r))
-        inner = moment_matrix(int(r), dark).reshape(2 * h + 1, 2 * h + 1, 9)
-        block = np.zeros((so, so, 9), dtype=np.float32)
-        block[ho - h:ho + h + 1, ho - h:ho + h + 1] = inner
-        block = block.reshape(so * so, 9)
-        block.flags.writeable = False
-        blocks.append(block)
-    return tuple(blocks)
-
-
 def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
     """:class:`WindowMoments` from the sums of :func:`moment_matrix` (shape (n, 9)) about
     integer window centres (shape (n, 2)).
@@ -141,14 +116,18 @@ def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
 
 
 def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
-    """Only the centroids (shape (n, 2), px) and masses (shape (n,)) of
-    :func:`moments_from_sums`, for the tracker's hot path."""
+    """Only the centroids (shape (n, 2), px), masses and spreads (shape (n,)) of
+    :func:`moments_from_sums`, for the tracker's hot path; the spread is the trace of
+    the second-moment matrix, px² (``uu + vv``)."""
+    S = np.asarray(S, dtype=np.float64)
     a = S[:, 6]
     gb, gc = S[:, 7] / a, S[:, 8] / a
     m0 = S[:, 0] - gb * S[:, 1] - gc * S[:, 2]
     mx = S[:, 1] - gb * S[:, 3] - gc * S[:, 5]
     my = S[:, 2] - gb * S[:, 5] - gc * S[:, 4]
-    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0].astype(np.float64)
+    mean = S[:, 1:3] / S[:, :1]
+    spread = (S[:, 3] + S[:, 4]) / S[:, 0] - (mean**2).sum(axis=1)
+    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0], spread
 
 
 #: Level, as a fraction of the spot's contrast below the background, at which darker
@@ -158,18 +137,24 @@ def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
 PLATEAU = 0.95
 
 
-def clip_to_plateau(windows: np.ndarray, background, contrast, dark: bool = True) -> np.ndarray:
-    """Windows (shape (n, P), uint8) with pixels beyond the spot's plateau clipped to it.
+def plateau_level(background, contrast, dark: bool = True) -> np.ndarray:
+    """The grey level (shape (n,), uint8) beyond which a spot's pixels are clipped.
 
     ``background`` and ``contrast`` (shape (n,), grey levels) come from a first
-    measurement; the plateau is at ``background ∓ PLATEAU · contrast``.
+    measurement; the plateau is at ``background ∓ PLATEAU · contrast``, in whole grey
+    levels (the plateau's own noise is larger than the rounding). No usable contrast
+    (NaN, from an empty window) clips nothing.
     """
     b, c = np.asarray(background, dtype=np.float64), np.asarray(contrast, dtype=np.float64)
     level = b - PLATEAU * c if dark else b + PLATEAU * c
-    # No usable contrast (NaN, from an empty window) clips nothing.
     level = np.where(np.isfinite(level), level, 0.0 if dark else 255.0).clip(0.0, 255.0)
-    # Whole grey levels: the plateau's own noise is larger than the rounding.
-    level = np.rint(level).astype(windows.dtype)[:, None]
+    return np.rint(level).astype(np.uint8)
+
+
+def clip_to_plateau(windows: np.ndarray, level, dark: bool = True) -> np.ndarray:
+    """Windows (shape (n, P), uint8) with pixels beyond their spot's plateau
+    (:func:`plateau_level`, shape (n,)) clipped to it."""
+    level = np.asarray(level, dtype=windows.dtype)[:, None]
     return np.maximum(windows, level) if dark else np.minimum(windows, level)
 
 

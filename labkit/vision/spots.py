@@ -4,12 +4,13 @@ Two scales. Blobs are *found* on a copy of the image shrunk by block averaging
 (:func:`shrink`: it averages the noise away), thresholded half-way between its
 darkest and brightest levels and labelled with ``cv2.connectedComponentsWithStats``.
 They are *measured* at full resolution: each blob's intensity-weighted centroid, from
-the background-corrected moments of :mod:`labkit.vision.moments`. All blobs share one
-read of the image: a window wide enough for the coarse extent gives a first look (the
-spot's offset, size and depth), and from the same pixels the moments over the smallest
-disc that holds the spot and its blur, which keeps the noise down. Spots whose
-neighbours (a steep tilt) or the image border leave no room for a round disc are
-measured over ellipses fitted to their own shape, one by one.
+the background-corrected moments of :mod:`labkit.vision.moments`, in two looks. A
+window wide enough for the coarse extent (and the coarse centre's error) gives a first
+look at every second pixel: the spot's offset, size and depth. The moments are then
+taken over the smallest disc that holds the spot and its blur, centred on the first
+look's centroid (:func:`recentred`), which keeps the noise down. Spots whose
+neighbours (a steep tilt) or the image border leave no room for that disc are measured
+over ellipses fitted to their own shape, one by one.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from labkit.vision.moments import (
     clip_to_plateau,
     moment_matrix,
     moments_from_sums,
-    nested_moment_matrix,
+    plateau_level,
 )
 
 __all__ = ["Spots", "detect_spots", "MIN_CONTRAST"]
@@ -360,9 +361,9 @@ def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
 
 
 def _measure(image, centre, extent, room, f, margin, dark):
-    """Measure every blob: one window per blob, wide enough for its coarse extent (and
-    the coarse centre's error), then the moments over the smallest disc that holds the
-    spot as that first measurement found it, from the same pixels."""
+    """Measure every blob: a first look in one window per blob, wide enough for its
+    coarse extent (and the coarse centre's error), then the moments over the smallest
+    disc that holds the spot around where that first look found it."""
     height, width = image.shape
     n = len(centre)
     ic = np.rint(centre).astype(np.intp)
@@ -372,14 +373,13 @@ def _measure(image, centre, extent, room, f, margin, dark):
     outer = np.minimum(int(np.ceil(extent.max() + f + margin)), np.minimum(room, border) - RING).astype(int)
     ok = outer >= 2
     S = np.zeros((n, 9))
+    centres = ic.copy()
     semi = extent.copy()
     crowded = np.zeros(n, dtype=bool)
     groups = [(int(outer[0]), np.arange(n))] if (outer == outer[0]).all() and ok.all() else \
         [(int(R), np.flatnonzero(ok & (outer == R))) for R in np.unique(outer[ok])]
     for R, sel in groups:
         radii = tuple(range(max(2, R - _INNER_SPAN), R + 1))
-        blocks = nested_moment_matrix(R, radii, dark)
-        W = gather(image, ic[sel], R)
         # First look, over the whole window: the spot's offset, size and depth, from
         # every FIRST_LOOK_STEP-th pixel of its rows and columns.
         S1 = (gather(image, ic[sel], R, FIRST_LOOK_STEP) @ moment_matrix(R, dark, FIRST_LOOK_STEP)).astype(np.float64)
@@ -389,21 +389,48 @@ def _measure(image, centre, extent, room, f, margin, dark):
         half = np.sqrt(((uu - vv) / 2) ** 2 + uv**2)
         a = 2 * np.sqrt(np.maximum((uu + vv) / 2 + half, 0.0))
         contrast = m0 / (4 * np.pi * np.sqrt(np.maximum(uu * vv - uv**2, 0.0)))
-        need = np.ceil(a + margin + np.abs(d).max(axis=1))
-        # (NaN, from an empty window, compares false and takes the largest disc.)
-        pick = np.where(need < R, need - radii[0], len(radii) - 1).clip(0, len(radii) - 1).astype(int)
-        W = clip_to_plateau(W, S1[:, 6], contrast, dark)
-        if (pick == pick[0]).all():
-            S[sel] = W @ blocks[pick[0]]
-        else:
-            for p in np.unique(pick):
-                rows = pick == p
-                S[sel[rows]] = W[rows] @ blocks[p]
+        shift, r, short = recentred(d, a, margin, radii[0], R)
+        centres[sel] = ic[sel] + shift
+        level = plateau_level(S1[:, 6], contrast, dark)
+        for radius in np.unique(r):
+            these = r == radius
+            W = clip_to_plateau(gather(image, centres[sel[these]], radius), level[these], dark)
+            S[sel[these]] = W @ moment_matrix(int(radius), dark)
         semi[sel] = a
-        # The disc could not grow as far as the spot needs: neighbours, the image
-        # border (or a coarse extent that fell short) limited the window.
-        crowded[sel] = need > R
-    return moments_from_sums(S, ic), semi, crowded & ok, ok
+        crowded[sel] = short
+    return moments_from_sums(S, centres), semi, crowded & ok, ok
+
+
+def recentred(offset, semi, margin, smallest, outer):
+    """Where and how large each spot's measuring disc is, from the first look at it.
+
+    The disc is centred on the first look's centroid, rounded to a pixel (``shift``
+    from the first window's centre), and is the smallest that holds the spot and its
+    blur margin there: ``ceil(semi + margin + rounding offset)``, at least
+    ``smallest``. It must fit inside the first window, whose room the neighbours and the
+    image border set: when it does not (``short``) the spot is *crowded* and keeps the
+    first window's centre and its largest disc, ``outer``. A window with no usable
+    first look (NaN: an empty window) also keeps both, not crowded.
+
+    Returns
+    -------
+    shift : (n, 2) intp
+    radius : (n,) int
+    short : (n,) bool
+    """
+    n = len(semi)
+    shift = np.zeros((n, 2), np.intp)
+    radius = np.full(n, int(outer))
+    short = np.zeros(n, bool)
+    usable = np.isfinite(offset).all(axis=1) & np.isfinite(semi)
+    s = np.rint(offset[usable])
+    r = np.maximum(np.ceil(semi[usable] + margin + np.abs(offset[usable] - s).max(axis=1)), smallest)
+    fits = r + np.abs(s).max(axis=1) <= outer
+    idx = np.flatnonzero(usable)
+    shift[idx[fits]] = s[fits].astype(np.intp)
+    radius[idx[fits]] = r[fits].astype(int)
+    short[idx[~fits]] = True
+    return shift, radius, short
 
 
 def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds: int = 3):

@@ -28,7 +28,8 @@ from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_spots, lattice, ma
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
 from labkit.vision.spots import DEFAULT_MARGIN
 
-__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "TRACK_MARGIN", "IDENTITY_TOLERANCE"]
+__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "SHAPE_TOLERANCE", "TRACK_MARGIN",
+           "IDENTITY_TOLERANCE"]
 
 #: Range, as a fraction of the spot's running mean, of the weight sum (contrast × area)
 #: a window may hold and still count as the spot: outside, it is partly hidden or
@@ -37,6 +38,14 @@ __all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "TRACK_MARG
 #: slack for lighting and scale changes faster than the running mean; a window holding
 #: 0.80 of its spot (a fifth hidden, centroid 2 px off) is outside it.
 MASS_RANGE = (0.85, 1.15)
+#: Largest relative change, against its running mean, of a spot's spread (the trace of
+#: its second moments) divided by the grid's median spread: the same for every spot of
+#: a grid whatever its scale, so a spot whose shape changed has something in its window.
+#: Clean sequences (noise 2, blur 0.8, 19 px spots; approaching 0.4 % a frame, tilting
+#: 0.6° or rolling 2.3° a frame) vary it by 0.6 to 0.9 % rms, 3 % at most; a blob of
+#: 2 px radius touching a spot (centroid 0.65 px off) adds 11 to 12 %, one of 3 px
+#: (1.3 px off) 20 %.
+SHAPE_TOLERANCE = 0.08
 # Running-mean rate of the reference mass: follows lighting and scale changes over a
 # few tens of frames without absorbing a sudden occlusion.
 _MASS_RATE = 0.1  # per frame
@@ -164,6 +173,7 @@ class GridTracker:
         self._vel = np.zeros((n, 2))
         self._tracked = np.zeros(n, dtype=bool)
         self._mass = np.zeros(n)
+        self._shape = np.ones(n)
         self._semi = np.zeros(n)
         self._radius = np.zeros(n, dtype=int)
         self._crowded = np.zeros(n, dtype=bool)
@@ -218,8 +228,9 @@ class GridTracker:
         self._far = float(np.min(self._radius - self._semi) - DEFAULT_MARGIN)
         # The reference mass in the tracker's own windows (the detector's differs by a
         # few per cent: other windows, plateau clipping).
-        ok, _, mass = self._measure(image, pts)
+        ok, _, mass, spread = self._measure(image, pts)
         self._mass = np.where(ok & (mass > 0), mass, (spots.contrast * spots.areas)[perm])
+        self._shape = self._shapes(spread, ok & (mass > 0))
         if self._acquired and not uncertain:
             back = ~was & (old_mass > 0)
             ratio = self._mass[back] / old_mass[back]
@@ -283,28 +294,34 @@ class GridTracker:
         lost_before = ~self._tracked
         if lost_before.any() and self._tracked.sum() >= 4:
             pred[lost_before] = self._from_homography(lost_before)
-        ok, cen, mass = self._measure(image, pred)
+        ok, cen, mass, spread = self._measure(image, pred)
         # A centroid far from its window's centre may have been cut by the disc's edge:
         # measure those again around where they are.
         with np.errstate(invalid="ignore"):
             far = ok & (np.abs(cen - np.rint(pred)).max(axis=1) > self._radius - self._semi - DEFAULT_MARGIN)
         if far.any():
-            ok2, cen2, mass2 = self._measure(image, cen, far)
-            cen[far], mass[far], ok[far] = cen2[far], mass2[far], ok2[far]
-        good = ok & (mass > MASS_RANGE[0] * self._mass) & (mass < MASS_RANGE[1] * self._mass)
+            ok2, cen2, mass2, spread2 = self._measure(image, cen, far)
+            cen[far], mass[far], spread[far], ok[far] = cen2[far], mass2[far], spread2[far], ok2[far]
+        with np.errstate(invalid="ignore"):
+            good = ok & (mass > MASS_RANGE[0] * self._mass) & (mass < MASS_RANGE[1] * self._mass)
+            shape = self._shapes(spread, good)
+            change = shape / self._shape - 1
+            good &= np.abs(change) <= SHAPE_TOLERANCE
         if not (good.all() and self._tracked.all()):
             for i in np.flatnonzero(self._tracked & ~good):
-                events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass)))
+                events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass, change)))
             for i in np.flatnonzero(lost_before & good):
                 events.append(TrackEvent("recovered", int(i), self._frame))
             self._vel[good & lost_before] = 0.0
             self._vel[good & ~lost_before] = cen[good & ~lost_before] - self._pts[good & ~lost_before]
             self._pts[good] = cen[good]
             self._mass[good] += _MASS_RATE * (mass[good] - self._mass[good])
+            self._shape[good] += _MASS_RATE * (shape[good] - self._shape[good])
         else:
             self._vel = cen - self._pts
             self._pts = cen
             self._mass += _MASS_RATE * (mass - self._mass)
+            self._shape += _MASS_RATE * (shape - self._shape)
         self._tracked = good
         self._fast = self._one_radius and not self._crowded.any() and bool(good.all())
         detected = False
@@ -323,8 +340,8 @@ class GridTracker:
         the general path."""
         if not self.predict:
             self._vel[:] = 0.0
-        cen = _fast.track(image, self._pts, self._vel, self._h, self._matrix, self._mass, self._far,
-                          MASS_RANGE[0], MASS_RANGE[1], _MASS_RATE)
+        cen = _fast.track(image, self._pts, self._vel, self._h, self._matrix, self._mass, self._shape, self._far,
+                          MASS_RANGE[0], MASS_RANGE[1], SHAPE_TOLERANCE, _MASS_RATE)
         if not len(cen):
             return None
         return TrackUpdate(self._frame, cen, self._all, (), False)
@@ -340,13 +357,15 @@ class GridTracker:
         round_ok = ok & ~self._crowded
         if round_ok.all() and self._one_radius:
             # The usual case: every window the same size, one product.
-            cen, mass = centroids_from_sums(gather(image, ic, self._r0) @ moment_matrix(self._r0, self._dark), ic)
-            return ok, cen, mass
+            cen, mass, spread = centroids_from_sums(gather(image, ic, self._r0) @ moment_matrix(self._r0, self._dark),
+                                                    ic)
+            return ok, cen, mass, spread
         cen = np.full((n, 2), np.nan)
         mass = np.zeros(n)
+        spread = np.full(n, np.nan)
         for r in np.unique(self._radius[round_ok]):
             sel = round_ok & (self._radius == r)
-            cen[sel], mass[sel] = centroids_from_sums(
+            cen[sel], mass[sel], spread[sel] = centroids_from_sums(
                 gather(image, ic[sel], int(r)) @ moment_matrix(int(r), self._dark), ic[sel])
         for i in np.flatnonzero(ok & self._crowded):
             # Crowded spots (a steep tilt) are measured over their own ellipse, as the
@@ -356,10 +375,18 @@ class GridTracker:
             if w is None:
                 ok[i] = False
             else:
-                cen[i], mass[i] = w.centroids[0], w.mass[0]
-        return ok, cen, mass
+                cen[i], mass[i], spread[i] = w.centroids[0], w.mass[0], w.cov[0, 0] + w.cov[0, 1]
+        return ok, cen, mass, spread
 
-    def _why(self, i, ok, mass) -> str:
+    @staticmethod
+    def _shapes(spread, usable) -> np.ndarray:
+        """Each spot's spread over the median spread of the ``usable`` ones (1 where
+        none is usable)."""
+        if not usable.any():
+            return np.ones(len(spread))
+        return spread / np.median(spread[usable])
+
+    def _why(self, i, ok, mass, change) -> str:
         if not ok[i]:
             return "its window left the image"
         ratio = mass[i] / self._mass[i] if self._mass[i] > 0 else np.nan
@@ -367,7 +394,10 @@ class GridTracker:
             return "no spot in its window (hidden, or moved out of the window)"
         if ratio <= MASS_RANGE[0]:
             return f"the window holds {ratio:.0%} of the spot (hidden or out of the window)"
-        return f"the window holds {ratio:.0%} of the spot (another blob or shadow in it)"
+        if ratio >= MASS_RANGE[1]:
+            return f"the window holds {ratio:.0%} of the spot (another blob or shadow in it)"
+        return (f"its shape changed: spread {change[i]:+.0%} against the other spots' (tolerance "
+                f"{SHAPE_TOLERANCE:.0%}): another blob touching it, or partly hidden")
 
     def _from_homography(self, lost) -> np.ndarray:
         nodes = lattice(*self.shape)
