@@ -14,6 +14,7 @@ from labkit.vision import (
     detect_grid,
     grid_rotations,
     order_grid,
+    crop_to_target,
     random_target_pose,
     render,
     target_pose,
@@ -317,8 +318,33 @@ def test_a_partly_hidden_or_touched_spot_is_refused_not_returned_biased():
     touched = frame.image.copy()
     cv2.circle(touched, (int(c[0] + 12), int(c[1])), 3, 30, -1, cv2.LINE_AA)
     for img in (hidden, touched):
-        with pytest.raises(GridNotFound, match="unlike the others"):
+        with pytest.raises(GridNotFound, match="(unlike the others|lopsided)") as err:
             detect_grid(img)
+        assert np.abs(_named_spot(err.value) - c).max() <= 3
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_small_blob_pulling_a_spot_half_a_pixel_is_refused_as_lopsided(seed):
+    # A 2 px blob at the edge of a spot of a tilted grid: area and roundness stay
+    # within their tolerances, the centroid moves 0.5 px or more, the shape gives it away.
+    rng = np.random.default_rng(seed)
+    frame = render(CAM, GRID, target_pose(0.5, 0.6, 0.3 + seed, 0.2), rng=rng, noise=2, blur=0.8)
+    points = _match(detect_grid(frame.image), frame.centres, (5, 5))
+    c = frame.centres[12]
+    touched = frame.image.copy()
+    cv2.circle(touched, (int(c[0] + 11), int(c[1])), 2, 30, -1, cv2.LINE_AA)
+    assert points is not None
+    with pytest.raises(GridNotFound, match="is lopsided for the view") as err:
+        detect_grid(touched)
+    assert np.abs(_named_spot(err.value) - c).max() <= 2
+
+
+def _named_spot(error):
+    """The spot position a GridNotFound names, px."""
+    import re
+
+    u, v = re.search(r"the spot at \((\d+), (\d+)\)", str(error)).groups()
+    return np.array([float(u), float(v)])
 
 
 def test_not_finite_points_are_refused_by_name():
@@ -336,3 +362,14 @@ def test_noise_only_says_too_few_spots_without_warnings():
         warnings.simplefilter("error")
         with pytest.raises(GridNotFound, match="too few spots"):
             detect_grid(img)
+
+
+def test_noisy_clean_grids_are_not_refused_as_lopsided():
+    # At noise 8 every spot's shape is noisier, alike: the test is relative to the grid's
+    # median, so clean grids still pass.
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        pose = random_target_pose(rng, rng.uniform(0.4, 0.7), np.radians(50), 0.03)
+        crop = crop_to_target(CAM, GRID, pose)
+        frame = render(crop, GRID, pose, rng=rng, noise=8.0, blur=0.8)
+        assert _match(detect_grid(frame.image), frame.centres, (5, 5)) is not None

@@ -604,7 +604,7 @@ def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, mar
 
 
 @njit(cache=True, error_model="numpy")
-def grid_measures(P, areas, roundness, rows, cols, area_tolerance, roundness_tolerance):
+def grid_measures(P, areas, roundness, semi, angle, rows, cols, area_tolerance, roundness_tolerance):
     """The cheap tests of an ordered grid (:func:`labkit.vision.grid._spot_shape_outlier`),
     in one compiled call (a dozen small numpy steps would cost more than the whole
     ordering).
@@ -615,10 +615,17 @@ def grid_measures(P, areas, roundness, rows, cols, area_tolerance, roundness_tol
     * ``dev``: the largest distance, in cells, of a spot from its node's image, each
       distance divided by the local cell side ``sqrt(det G / w³)``;
     * for each spot, the relative difference of ``area · w³ / det G`` (area over the
-      local cell area) and of its roundness from the grid's means.
+      local cell area) and of its roundness from the grid's means;
+    * for each spot, how lopsided it is for the view: its second-moment matrix ``C``
+      (from ``semi``, ``roundness``, ``angle``) against ``s J Jᵀ`` plus an isotropic
+      blur, with ``J`` the Jacobian of ``G`` at its node (a round spot of the plane
+      seen through the local affine view) and ``s`` fitted by least squares over all
+      spots: the size of the anisotropic part of the difference,
+      ``sqrt(((d_uu - d_vv)/2)² + d_uv²)``, over ``trace C``.
 
-    Returns ``(dev, worst, area_dev, round_dev)`` with ``worst`` the spot whose larger
-    difference, relative to its tolerance, is largest.
+    Returns ``(dev, worst, area_dev, round_dev, lopsided, skew, typical)`` with
+    ``worst`` the spot whose larger difference, relative to its tolerance, is largest,
+    ``lopsided`` the spot with the largest ``skew`` and ``typical`` the median skew.
     """
     n = rows * cols
     ck = (0, cols - 1, n - 1, n - cols)
@@ -653,13 +660,44 @@ def grid_measures(P, areas, roundness, rows, cols, area_tolerance, roundness_tol
         s = max(da / area_tolerance, dr / roundness_tolerance)
         if s > score:
             worst, score, a_w, r_w = k, s, da, dr
-    return dev, worst, a_w, r_w
+    # Each spot's C and J Jᵀ; the anisotropic parts ((uu - vv)/2, uv) of both, which
+    # an isotropic blur leaves alone; s by least squares over the spots (none to fit
+    # in a frontal view, where every J Jᵀ is isotropic: every spot must be round).
+    aC = np.empty((n, 2))
+    aM = np.empty((n, 2))
+    trace = np.empty(n)
+    for k in range(n):
+        X, Y = float(k % cols), float(k // cols)
+        w = h[6] * X + h[7] * Y + 1.0
+        u = (h[0] * X + h[1] * Y + h[2]) / w
+        v = (h[3] * X + h[4] * Y + h[5]) / w
+        j00, j01 = (h[0] - u * h[6]) / w, (h[1] - u * h[7]) / w
+        j10, j11 = (h[3] - v * h[6]) / w, (h[4] - v * h[7]) / w
+        muu, mvv, muv = j00 * j00 + j01 * j01, j10 * j10 + j11 * j11, j00 * j10 + j01 * j11
+        l0 = semi[k] * semi[k] / 4
+        l1 = l0 * roundness[k] * roundness[k]
+        cs, sn = np.cos(angle[k]), np.sin(angle[k])
+        cuu, cvv, cuv = l0 * cs * cs + l1 * sn * sn, l0 * sn * sn + l1 * cs * cs, (l0 - l1) * cs * sn
+        aC[k, 0], aC[k, 1] = (cuu - cvv) / 2, cuv
+        aM[k, 0], aM[k, 1] = (muu - mvv) / 2, muv
+        trace[k] = cuu + cvv
+    mm = (aM * aM).sum()
+    scale = (aC * aM).sum() / mm if mm > 0 else 0.0
+    e = np.empty(n)
+    lopsided, skew = 0, -1.0
+    for k in range(n):
+        e[k] = np.sqrt((aC[k, 0] - scale * aM[k, 0]) ** 2 + (aC[k, 1] - scale * aM[k, 1]) ** 2) / trace[k]
+        if not np.isfinite(e[k]):
+            e[k] = np.inf  # (counts as lopsided)
+        if e[k] > skew:
+            lopsided, skew = k, e[k]
+    return dev, worst, a_w, r_w, lopsided, skew, np.median(e)
 
 
 @njit(cache=True, error_model="numpy")
 def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, first, step,
                 r_blocks, inner_span, plateau, min_roundness, rows, cols, tolerance, rotations, gate,
-                area_tolerance, roundness_tolerance):
+                area_tolerance, roundness_tolerance, shape_floor, shape_factor):
     """:func:`detect` then, for exactly ``rows * cols`` good spots, :func:`order_grid`
     and :func:`grid_measures`: :func:`labkit.vision.grid.detect_grid` for the usual
     frame, in one call.
@@ -694,15 +732,20 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
     ordered = np.empty((need, 2))
     areas = np.empty(need)
     roundness = np.empty(need)
+    semi = np.empty(need)
+    angle = np.empty(need)
     for k in range(need):
         i = good[order[k]]
         ordered[k] = cen[i]
         areas[k] = props[1, i]
         roundness[k] = props[2, i]
-    dev, _, a_dev, r_dev = grid_measures(ordered, areas, roundness, rows, cols, area_tolerance,
-                                         roundness_tolerance)
+        semi[k] = props[0, i]
+        angle[k] = props[4, i]
+    dev, _, a_dev, r_dev, _, skew, typical = grid_measures(ordered, areas, roundness, semi, angle, rows, cols,
+                                                           area_tolerance, roundness_tolerance)
     # (Each test as grid_spots makes it: passed when not above its bound.)
-    if not (dev <= gate and a_dev <= area_tolerance and r_dev <= roundness_tolerance):
+    lopsided = skew > max(shape_floor, shape_factor * typical)
+    if not (dev <= gate and a_dev <= area_tolerance and r_dev <= roundness_tolerance) or lopsided:
         return 5, lo, hi, at_border, R, none
     return 6, lo, hi, at_border, R, ordered
 

@@ -26,7 +26,8 @@ template's:
 * *Spot shape* (:func:`grid_spots`, which has the areas): a spot partly hidden, or with
   a blob touching it, has a biased centroid; its area, scaled by the local cell area,
   or its roundness then differs from the others' (``AREA_TOLERANCE``,
-  ``ROUNDNESS_TOLERANCE``) and the grid is refused.
+  ``ROUNDNESS_TOLERANCE``), or it is lopsided for the view (``SHAPE_FACTOR``), and
+  the grid is refused.
 
 When the fit fails and there are surplus spots, it is retried with each hull vertex
 left out (a blob on the outline spoils the corners); the error then names the blob most
@@ -55,7 +56,7 @@ from labkit.vision.spots import MIN_CONTRAST, Spots, _settings, compiled, detect
 
 __all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "match_rotation",
            "homography_residual", "lattice", "LATTICE_TOLERANCE", "RESIDUAL_TOLERANCE", "RESIDUAL_GATE",
-           "AREA_TOLERANCE", "ROUNDNESS_TOLERANCE", "TIE_BAND"]
+           "AREA_TOLERANCE", "ROUNDNESS_TOLERANCE", "SHAPE_FACTOR", "SHAPE_FLOOR", "TIE_BAND"]
 
 #: The template's shape, (rows, cols): 5×5 spots (§2.2).
 PAPER_GRID = (int(params.GRID_ROWS), int(params.GRID_COLS))
@@ -88,6 +89,20 @@ AREA_TOLERANCE = 0.15
 #: synthetic, 0.19 on the ViSP photographs (their lens and lighting); a fifth hidden
 #: or a blob touching: 0.2 to 0.4.
 ROUNDNESS_TOLERANCE = 0.25
+#: How lopsided a spot may be for the view (:func:`_spot_shape_outlier`), as a multiple
+#: of the grid's median: the anisotropic part of a spot's second moments against a
+#: round spot of the plane seen through the homography's local affine map at its node
+#: (an isotropic blur does not enter), relative to the spot's size. Clean grids are
+#: lopsided only by their noise, alike for all spots: the worst spot measures at most
+#: 5.3 times the median over 300 synthetic poses up to 50° of tilt at noise 2, 4 and
+#: 8 grey levels, 2.4 times on the ViSP photographs; a blob of 2 to 5 px radius near a
+#: spot that pulls its centroid 0.2 px or more measures 12.8 times and above (200
+#: random trials), 14.5 for 0.5 px or more.
+SHAPE_FACTOR = 8.0
+#: ... and at least this (a noise-free image's spots are all nearly perfect: ratios of
+#: tiny numbers say nothing). Clean noise-free views measure at most 0.005; a blob
+#: that pulls a centroid 0.5 px, 0.048 or more.
+SHAPE_FLOOR = 0.01
 #: Width, in px of ``u + v``, of the band in which two corners count as tied for
 #: "nearest the top-left" in the documented order: outside it the choice is stable
 #: against centroid noise (a few hundredths of a px); inside it (a square grid turned
@@ -466,23 +481,32 @@ def _nearest(c):
 
 
 def _spot_shape_outlier(spots: Spots, shape):
-    """Index of the spot (in grid order) whose area or roundness is least like the
-    others', and its relative differences, or None when every spot is alike; and the
-    corner fit's largest distance of a spot from its node, in cells.
+    """Why the spot (in grid order) least like the others is refused, or None when
+    every spot is alike; and the corner fit's largest distance of a spot from its node,
+    in cells.
 
-    The area is compared after dividing by the local cell area, ``det G / w³`` for the
-    lattice-to-image homography ``G`` through the four corners (``w`` its third row at
-    the node): a spot and the cell around it are images of the same small patch of the
-    plane, so their ratio does not change with perspective.
+    Two tests (:func:`labkit.vision._fast.grid_measures`). The area is compared after
+    dividing by the local cell area, ``det G / w³`` for the lattice-to-image homography
+    ``G`` through the four corners (``w`` its third row at the node): a spot and the
+    cell around it are images of the same small patch of the plane, so their ratio
+    does not change with perspective; likewise the roundness. And each spot's shape is
+    compared with a round spot seen through ``G``'s local affine map at its node: a
+    blob touching it makes it lopsided (``SHAPE_FACTOR``, ``SHAPE_FLOOR``).
     """
     rows, cols = shape
-    dev, i, a_dev, r_dev = _fast.grid_measures(np.ascontiguousarray(spots.centroids, dtype=np.float64),
-                                               np.ascontiguousarray(spots.areas, dtype=np.float64),
-                                               np.ascontiguousarray(spots.roundness, dtype=np.float64), rows, cols,
-                                               AREA_TOLERANCE, ROUNDNESS_TOLERANCE)
+    f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    dev, i, a_dev, r_dev, k, skew, typical = _fast.grid_measures(
+        f64(spots.centroids), f64(spots.areas), f64(spots.roundness), f64(spots.semi_axis), f64(spots.angle),
+        rows, cols, AREA_TOLERANCE, ROUNDNESS_TOLERANCE)
+    if skew > max(SHAPE_FLOOR, SHAPE_FACTOR * typical):
+        return (f"the spot at {_fmt(spots.centroids[k])} is lopsided for the view ({skew:.3f}, "
+                f"{skew / typical:.0f} times the grid's median {typical:.4f}; tolerance {SHAPE_FACTOR:g} times, "
+                f"at least {SHAPE_FLOOR}): another blob touches it, or it is partly hidden"), dev
     if a_dev <= AREA_TOLERANCE and r_dev <= ROUNDNESS_TOLERANCE:
         return None, dev
-    return (int(i), a_dev, r_dev), dev
+    return (f"the spot at {_fmt(spots.centroids[i])} is unlike the others (area {a_dev:.0%} and "
+            f"roundness {r_dev:.0%} off the grid's mean, tolerances {AREA_TOLERANCE:.0%} and "
+            f"{ROUNDNESS_TOLERANCE:.0%}): partly hidden, or another blob touches it"), dev
 
 
 def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_options) -> Spots:
@@ -555,12 +579,7 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
         except GridNotFound as exc:
             raise GridNotFound(exc.reason, len(spots), need, spots.at_border) from None
     if bad is not None:
-        i, a_dev, r_dev = bad
-        raise GridNotFound(
-            f"the spot at {_fmt(ordered.centroids[i])} is unlike the others (area {a_dev:.0%} and "
-            f"roundness {r_dev:.0%} off the grid's mean, tolerances {AREA_TOLERANCE:.0%} and "
-            f"{ROUNDNESS_TOLERANCE:.0%}): partly hidden, or another blob touches it", len(spots), need,
-            spots.at_border)
+        raise GridNotFound(bad, len(spots), need, spots.at_border)
     return ordered
 
 
@@ -600,7 +619,7 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
         rows, cols = check_shape(shape)
         found = compiled(_fast.detect_grid, _settings(image, polarity, **spot_options), rows, cols,
                          LATTICE_TOLERANCE, _rotation_table(rows, cols), RESIDUAL_GATE, AREA_TOLERANCE,
-                         ROUNDNESS_TOLERANCE)
+                         ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)
         if found is not None and found[0] == 6:
             return found[5]
         # Anything else, or a failure, goes the whole way: it says why.
