@@ -373,3 +373,33 @@ def test_noisy_clean_grids_are_not_refused_as_lopsided():
         crop = crop_to_target(CAM, GRID, pose)
         frame = render(crop, GRID, pose, rng=rng, noise=8.0, blur=0.8)
         assert _match(detect_grid(frame.image), frame.centres, (5, 5)) is not None
+
+
+def test_a_blob_near_a_node_never_leaves_a_spot_half_a_pixel_off():
+    # 120 random views, a blob of 2 to 5 px radius within a quarter cell of a random
+    # node: the grid is either refused or every point is within 0.5 px of its spot's
+    # ideal centroid (before the lopsidedness test, 34 of these 120 were returned with a
+    # point 0.5 to 1.3 px off).
+    from labkit.vision import projected_spot_centroids
+
+    rng = np.random.default_rng(1)
+    refused = returned = 0
+    for _ in range(120):
+        pose = random_target_pose(rng, 0.5, np.radians(40), 0.03)
+        frame = render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8)
+        img = frame.image.copy()
+        c = frame.centres[rng.integers(25)]
+        spacing = np.sort(np.linalg.norm(frame.centres - c, axis=1))[1]
+        p = c + rng.uniform(-0.25, 0.25, 2) * spacing
+        radius = int(rng.integers(2, 6))
+        cv2.circle(img, tuple(int(round(x * 16)) for x in p), radius * 16, 30, -1, cv2.LINE_AA, shift=4)
+        try:
+            points = detect_grid(img)
+        except GridNotFound:
+            refused += 1
+            continue
+        returned += 1
+        ideal = projected_spot_centroids(CAM, GRID, pose)
+        error = min(np.linalg.norm(points - ideal[r], axis=1).max() for r in grid_rotations((5, 5)))
+        assert error <= 0.5
+    assert refused > 0 and returned > 0
