@@ -250,3 +250,16 @@ def test_tracks_bright_spots_too():
         update = tracker.update(frame.image)
         assert update.complete and _rotation(update.points, frame.centres) is not None
     assert not update.detected
+
+
+@pytest.mark.parametrize("speed", [0.012, 0.02])
+def test_an_approaching_grid_is_followed_without_losses(speed):
+    # The grid comes nearer by `speed` of its distance a frame (0.012: 0.36 m/s at 0.6 m
+    # and T2 = 28 ms): every spot's mass grows faster than its running mean follows, by
+    # the same ratio for all, which is not a loss.
+    rng = np.random.default_rng(3)
+    tracker = GridTracker((5, 5))
+    for k in range(25):
+        pose = target_pose(0.6 * (1 - speed) ** k, 0.35, 0.4, 0.2, (-0.02, -0.01))
+        update = tracker.update(render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8).image)
+        assert update.complete and [e.kind for e in update.events] == (["acquired"] if k == 0 else [])

@@ -751,17 +751,20 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
 
 
 @njit(cache=True, error_model="numpy")
-def track(image, pts, vel, half, matrix, mass, shape, far, low, high, shape_tolerance, rate):
+def track(image, pts, vel, half, matrix, mass, shape, far, low, high, jump_low, jump_high, shape_tolerance, rate,
+          shape_rate):
     """:meth:`labkit.vision.GridTracker._fast_update`'s frame in one call: every
     spot measured in its window of half-size ``half`` around ``pts + vel`` (rounded),
     with the tracker's moment ``matrix``, and the frame accepted when every window lies
-    inside the image, every centroid within ``far`` px of its window's centre, every
-    mass within ``(low, high)`` times the running mean ``mass`` and every spot's spread
+    inside the image, every centroid within ``far`` px of its window's centre, the
+    ratio to their running means ``mass`` that the spots share (their median) within
+    ``(jump_low, jump_high)``, every spot's ratio within ``(low, high)`` times that
+    shared one, and every spot's spread
     over the grid's median spread within ``shape_tolerance`` of the running mean
     ``shape``.
 
     When accepted, ``vel``, ``pts``, ``mass`` and ``shape`` are updated in place (the
-    running means by ``rate``) and the centroids returned; otherwise nothing changes
+    running means by ``rate`` and ``shape_rate``) and the centroids returned; otherwise nothing changes
     and the answer is empty.
     """
     n = pts.shape[0]
@@ -789,16 +792,19 @@ def track(image, pts, vel, half, matrix, mass, shape, far, low, high, shape_tole
         m[i] = s0
         mu, mv = S[i, 1] / s0, S[i, 2] / s0
         spread[i] = (S[i, 3] + S[i, 4]) / s0 - mu * mu - mv * mv
-        ratio = m[i] / mass[i]
-        if not (abs(cen[i, 0] - ic[i, 0]) <= far and abs(cen[i, 1] - ic[i, 1]) <= far and low < ratio < high):
+        if not (abs(cen[i, 0] - ic[i, 0]) <= far and abs(cen[i, 1] - ic[i, 1]) <= far):
             return none
+    ratio = m / mass
+    common = np.median(ratio)
+    if not jump_low < common < jump_high:
+        return none
     q = spread / np.median(spread)
     for i in range(n):
-        if not abs(q[i] / shape[i] - 1.0) <= shape_tolerance:
+        if not (low < ratio[i] / common < high and abs(q[i] / shape[i] - 1.0) <= shape_tolerance):
             return none
     for i in range(n):
         vel[i, 0], vel[i, 1] = cen[i, 0] - pts[i, 0], cen[i, 1] - pts[i, 1]
         pts[i, 0], pts[i, 1] = cen[i, 0], cen[i, 1]
         mass[i] += rate * (m[i] - mass[i])
-        shape[i] += rate * (q[i] - shape[i])
+        shape[i] += shape_rate * (q[i] - shape[i])
     return cen

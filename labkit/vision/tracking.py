@@ -28,7 +28,7 @@ from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_spots, lattice, ma
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
 from labkit.vision.spots import DEFAULT_MARGIN
 
-__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "SHAPE_TOLERANCE", "TRACK_MARGIN",
+__all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "MASS_JUMP", "SHAPE_TOLERANCE", "TRACK_MARGIN",
            "IDENTITY_TOLERANCE"]
 
 #: Range, as a fraction of the spot's running mean, of the weight sum (contrast × area)
@@ -38,6 +38,13 @@ __all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "SHAPE_TOLE
 #: slack for lighting and scale changes faster than the running mean; a window holding
 #: 0.80 of its spot (a fifth hidden, centroid 2 px off) is outside it.
 MASS_RANGE = (0.85, 1.15)
+#: Each spot's mass is compared with its running mean relative to the ratio the grid's
+#: spots share (their median: an approach, a lighting change), so that a fast approach
+#: is not a loss (the running mean lags: at 0.4 % of the distance a frame every spot
+#: reads 17 % above it). Only a shared ratio in this range counts; beyond it (most
+#: windows empty after a jump, a blank frame) each spot is judged on its own ratio.
+#: An approach at 1 m/s at 0.5 m, 11 % of mass a frame at 28 ms, reads 1.9.
+MASS_JUMP = (0.5, 2.0)
 #: Largest relative change, against its running mean, of a spot's spread (the trace of
 #: its second moments) divided by the grid's median spread: the same for every spot of
 #: a grid whatever its scale, so a spot whose shape changed has something in its window.
@@ -46,6 +53,10 @@ MASS_RANGE = (0.85, 1.15)
 #: 2 px radius touching a spot (centroid 0.65 px off) adds 11 to 12 %, one of 3 px
 #: (1.3 px off) 20 %.
 SHAPE_TOLERANCE = 0.08
+# Running-mean rate of the reference spread ratio: faster than the mass's, because the
+# ratio moves with perspective (about 1 % a frame for a spot of a grid tilting by 1°
+# a frame at 45°), while a blob arriving in a frame still shows in full.
+_SHAPE_RATE = 0.3  # per frame
 # Running-mean rate of the reference mass: follows lighting and scale changes over a
 # few tens of frames without absorbing a sudden occlusion.
 _MASS_RATE = 0.1  # per frame
@@ -233,11 +244,16 @@ class GridTracker:
         self._shape = self._shapes(spread, ok & (mass > 0))
         if self._acquired and not uncertain:
             back = ~was & (old_mass > 0)
-            ratio = self._mass[back] / old_mass[back]
+            # Relative to the ratio the spots tracked until now share (the grid came
+            # nearer, turned or was lit differently meanwhile).
+            kept = was & (old_mass > 0)
+            shared = float(np.median(self._mass[kept] / old_mass[kept])) if kept.sum() >= 3 else 1.0
+            ratio = self._mass[back] / old_mass[back] / shared
             off = (ratio <= MASS_RANGE[0]) | (ratio >= MASS_RANGE[1])
             if off.any():
                 k = int(np.flatnonzero(back)[np.argmax(np.abs(np.log(ratio)))])
-                uncertain = (f"spot {k} came back with {self._mass[k] / old_mass[k]:.0%} of its mass")
+                uncertain = (f"spot {k} came back with {self._mass[k] / old_mass[k] / shared:.0%} of its mass "
+                             "(against the others')")
         if not self._acquired:
             events.append(TrackEvent("acquired", -1, self._frame))
         elif uncertain:
@@ -302,26 +318,27 @@ class GridTracker:
         if far.any():
             ok2, cen2, mass2, spread2 = self._measure(image, cen, far)
             cen[far], mass[far], spread[far], ok[far] = cen2[far], mass2[far], spread2[far], ok2[far]
-        with np.errstate(invalid="ignore"):
-            good = ok & (mass > MASS_RANGE[0] * self._mass) & (mass < MASS_RANGE[1] * self._mass)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            common = self._common(mass, ok)
+            good = ok & (mass > MASS_RANGE[0] * common * self._mass) & (mass < MASS_RANGE[1] * common * self._mass)
             shape = self._shapes(spread, good)
             change = shape / self._shape - 1
             good &= np.abs(change) <= SHAPE_TOLERANCE
         if not (good.all() and self._tracked.all()):
             for i in np.flatnonzero(self._tracked & ~good):
-                events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass, change)))
+                events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass, common, change)))
             for i in np.flatnonzero(lost_before & good):
                 events.append(TrackEvent("recovered", int(i), self._frame))
             self._vel[good & lost_before] = 0.0
             self._vel[good & ~lost_before] = cen[good & ~lost_before] - self._pts[good & ~lost_before]
             self._pts[good] = cen[good]
             self._mass[good] += _MASS_RATE * (mass[good] - self._mass[good])
-            self._shape[good] += _MASS_RATE * (shape[good] - self._shape[good])
+            self._shape[good] += _SHAPE_RATE * (shape[good] - self._shape[good])
         else:
             self._vel = cen - self._pts
             self._pts = cen
             self._mass += _MASS_RATE * (mass - self._mass)
-            self._shape += _MASS_RATE * (shape - self._shape)
+            self._shape += _SHAPE_RATE * (shape - self._shape)
         self._tracked = good
         self._fast = self._one_radius and not self._crowded.any() and bool(good.all())
         detected = False
@@ -341,7 +358,8 @@ class GridTracker:
         if not self.predict:
             self._vel[:] = 0.0
         cen = _fast.track(image, self._pts, self._vel, self._h, self._matrix, self._mass, self._shape, self._far,
-                          MASS_RANGE[0], MASS_RANGE[1], SHAPE_TOLERANCE, _MASS_RATE)
+                          MASS_RANGE[0], MASS_RANGE[1], MASS_JUMP[0], MASS_JUMP[1], SHAPE_TOLERANCE, _MASS_RATE,
+                          _SHAPE_RATE)
         if not len(cen):
             return None
         return TrackUpdate(self._frame, cen, self._all, (), False)
@@ -378,6 +396,14 @@ class GridTracker:
                 cen[i], mass[i], spread[i] = w.centroids[0], w.mass[0], w.cov[0, 0] + w.cov[0, 1]
         return ok, cen, mass, spread
 
+    def _common(self, mass, usable) -> float:
+        """The ratio to their running means that the grid's spots share (their median),
+        when it is in ``MASS_JUMP``; otherwise, or with fewer than three spots to tell, 1."""
+        if usable.sum() < 3:
+            return 1.0
+        common = float(np.median(mass[usable] / self._mass[usable]))
+        return common if MASS_JUMP[0] < common < MASS_JUMP[1] else 1.0
+
     @staticmethod
     def _shapes(spread, usable) -> np.ndarray:
         """Each spot's spread over the median spread of the ``usable`` ones (1 where
@@ -386,12 +412,13 @@ class GridTracker:
             return np.ones(len(spread))
         return spread / np.median(spread[usable])
 
-    def _why(self, i, ok, mass, change) -> str:
+    def _why(self, i, ok, mass, common, change) -> str:
         if not ok[i]:
             return "its window left the image"
         ratio = mass[i] / self._mass[i] if self._mass[i] > 0 else np.nan
         if not ratio > _EMPTY_WINDOW:
             return "no spot in its window (hidden, or moved out of the window)"
+        ratio /= common
         if ratio <= MASS_RANGE[0]:
             return f"the window holds {ratio:.0%} of the spot (hidden or out of the window)"
         if ratio >= MASS_RANGE[1]:
