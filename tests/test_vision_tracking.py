@@ -190,10 +190,12 @@ def test_a_partly_hidden_or_touched_spot_is_lost_not_tracked_biased():
         assert not update.tracked[k]
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_a_small_blob_touching_a_spot_changes_its_shape_and_it_is_lost(seed):
+@pytest.mark.parametrize("seed, radius, distance", [(s, 2, 13) for s in range(4)] + [(s, 5, 15) for s in range(4)])
+def test_a_small_blob_touching_a_spot_changes_its_shape_and_it_is_lost(seed, radius, distance):
     # A 2 px blob at the spot's edge adds about 5 % to its mass (inside MASS_RANGE) but
-    # pulls its centroid 0.65 px: the spread test catches it.
+    # pulls its centroid 0.65 px: its spread changes. A 5 px blob half inside the
+    # window's edge changes mass and spread little but pulls the centroid 0.85 px: its
+    # anisotropy changes.
     rng = np.random.default_rng(seed)
     pose = target_pose(0.5, 0.3, 0.2, 0.1)
     tracker = GridTracker((5, 5))
@@ -204,7 +206,7 @@ def test_a_small_blob_touching_a_spot_changes_its_shape_and_it_is_lost(seed):
     img = frame.image.copy()
     c = frame.centres[12]
     k = int(np.argmin(np.linalg.norm(tracker.points - c, axis=1)))
-    cv2.circle(img, (int(c[0] + 13), int(c[1])), 2, 30, -1, cv2.LINE_AA)
+    cv2.circle(img, (int(c[0] + distance), int(c[1])), radius, 30, -1, cv2.LINE_AA)
     update = tracker.update(img)
     lost = [e for e in update.events if e.kind == "lost"]
     assert [e.spot for e in lost] == [k]

@@ -759,9 +759,9 @@ def track(image, pts, vel, half, matrix, mass, shape, far, low, high, jump_low, 
     inside the image, every centroid within ``far`` px of its window's centre, the
     ratio to their running means ``mass`` that the spots share (their median) within
     ``(jump_low, jump_high)``, every spot's ratio within ``(low, high)`` times that
-    shared one, and every spot's spread
-    over the grid's median spread within ``shape_tolerance`` of the running mean
-    ``shape``.
+    shared one, and every spot's shape relative to the grid's (spread over the median
+    spread, anisotropy less the median one: :data:`labkit.vision.tracking.SHAPE_TOLERANCE`)
+    within ``shape_tolerance`` of the running mean ``shape`` (n, 3).
 
     When accepted, ``vel``, ``pts``, ``mass`` and ``shape`` are updated in place (the
     running means by ``rate`` and ``shape_rate``) and the centroids returned; otherwise nothing changes
@@ -780,7 +780,7 @@ def track(image, pts, vel, half, matrix, mass, shape, far, low, high, jump_low, 
     S = np.dot(gather(image, ic, half, np.float32), matrix)
     cen = np.empty((n, 2))
     m = np.empty(n)
-    spread = np.empty(n)
+    sh = np.empty((n, 3))
     for i in range(n):
         # centroids_from_sums, in float64.
         s0 = np.float64(S[i, 0])
@@ -791,20 +791,28 @@ def track(image, pts, vel, half, matrix, mass, shape, far, low, high, jump_low, 
         cen[i, 1] = (S[i, 2] - gb * S[i, 5] - gc * S[i, 4]) / m0 + ic[i, 1]
         m[i] = s0
         mu, mv = S[i, 1] / s0, S[i, 2] / s0
-        spread[i] = (S[i, 3] + S[i, 4]) / s0 - mu * mu - mv * mv
+        uu = S[i, 3] / s0 - mu * mu
+        vv = S[i, 4] / s0 - mv * mv
+        uv = S[i, 5] / s0 - mu * mv
+        sh[i, 0], sh[i, 1], sh[i, 2] = uu + vv, (uu - vv) / 2 / (uu + vv), uv / (uu + vv)
         if not (abs(cen[i, 0] - ic[i, 0]) <= far and abs(cen[i, 1] - ic[i, 1]) <= far):
             return none
     ratio = m / mass
     common = np.median(ratio)
     if not jump_low < common < jump_high:
         return none
-    q = spread / np.median(spread)
+    q = sh[:, 0] / np.median(sh[:, 0])
+    e1 = sh[:, 1] - np.median(sh[:, 1])
+    e2 = sh[:, 2] - np.median(sh[:, 2])
     for i in range(n):
-        if not (low < ratio[i] / common < high and abs(q[i] / shape[i] - 1.0) <= shape_tolerance):
+        change = max(abs(q[i] / shape[i, 0] - 1.0), np.sqrt((e1[i] - shape[i, 1]) ** 2 + (e2[i] - shape[i, 2]) ** 2))
+        if not (low < ratio[i] / common < high and change <= shape_tolerance):
             return none
     for i in range(n):
         vel[i, 0], vel[i, 1] = cen[i, 0] - pts[i, 0], cen[i, 1] - pts[i, 1]
         pts[i, 0], pts[i, 1] = cen[i, 0], cen[i, 1]
         mass[i] += rate * (m[i] - mass[i])
-        shape[i] += shape_rate * (q[i] - shape[i])
+        shape[i, 0] += shape_rate * (q[i] - shape[i, 0])
+        shape[i, 1] += shape_rate * (e1[i] - shape[i, 1])
+        shape[i, 2] += shape_rate * (e2[i] - shape[i, 2])
     return cen

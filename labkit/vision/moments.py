@@ -116,9 +116,10 @@ def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
 
 
 def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
-    """Only the centroids (shape (n, 2), px), masses and spreads (shape (n,)) of
-    :func:`moments_from_sums`, for the tracker's hot path; the spread is the trace of
-    the second-moment matrix, px² (``uu + vv``)."""
+    """Only the centroids (shape (n, 2), px), masses (shape (n,)) and shapes (shape
+    (n, 3)) of :func:`moments_from_sums`, for the tracker's hot path. A shape is the
+    spread, the trace of the second-moment matrix (``uu + vv``, px²), and the
+    anisotropy ``((uu - vv) / 2, uv)`` over it."""
     S = np.asarray(S, dtype=np.float64)
     a = S[:, 6]
     gb, gc = S[:, 7] / a, S[:, 8] / a
@@ -126,8 +127,11 @@ def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
     mx = S[:, 1] - gb * S[:, 3] - gc * S[:, 5]
     my = S[:, 2] - gb * S[:, 5] - gc * S[:, 4]
     mean = S[:, 1:3] / S[:, :1]
-    spread = (S[:, 3] + S[:, 4]) / S[:, 0] - (mean**2).sum(axis=1)
-    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0], spread
+    uu = S[:, 3] / S[:, 0] - mean[:, 0] ** 2
+    vv = S[:, 4] / S[:, 0] - mean[:, 1] ** 2
+    uv = S[:, 5] / S[:, 0] - mean[:, 0] * mean[:, 1]
+    shape = np.stack([uu + vv, (uu - vv) / 2 / (uu + vv), uv / (uu + vv)], axis=1)
+    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0], shape
 
 
 #: Level, as a fraction of the spot's contrast below the background, at which darker

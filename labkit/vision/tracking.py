@@ -45,13 +45,17 @@ MASS_RANGE = (0.85, 1.15)
 #: windows empty after a jump, a blank frame) each spot is judged on its own ratio.
 #: An approach at 1 m/s at 0.5 m, 11 % of mass a frame at 28 ms, reads 1.9.
 MASS_JUMP = (0.5, 2.0)
-#: Largest relative change, against its running mean, of a spot's spread (the trace of
-#: its second moments) divided by the grid's median spread: the same for every spot of
-#: a grid whatever its scale, so a spot whose shape changed has something in its window.
+#: Largest change, against its running mean, of a spot's shape relative to the grid's:
+#: its spread (the trace of its second moments) over the grid's median spread, as a
+#: relative change, and its anisotropy (``((uu - vv)/2, uv)`` over the trace) less the
+#: grid's median one. Both are the same for every spot of a grid whatever its scale and
+#: nearly whatever its tilt, so a spot whose shape changed has something in its window.
 #: Clean sequences (noise 2, blur 0.8, 19 px spots; approaching 0.4 % a frame, tilting
-#: 0.6° or rolling 2.3° a frame) vary it by 0.6 to 0.9 % rms, 3 % at most; a blob of
-#: 2 px radius touching a spot (centroid 0.65 px off) adds 11 to 12 %, one of 3 px
-#: (1.3 px off) 20 %.
+#: 0.6° or rolling 2.3° a frame): the spread varies by 0.6 to 0.9 % rms, 3 % at most,
+#: the anisotropy by 0.012 to 0.038 at most. A blob of 2 px radius touching a spot
+#: (centroid 0.65 px off) adds 11 to 12 % to the spread and 0.075 to the anisotropy;
+#: one of 5 px half inside the window's edge, which the spread misses, 0.34 to the
+#: anisotropy.
 SHAPE_TOLERANCE = 0.08
 # Running-mean rate of the reference spread ratio: faster than the mass's, because the
 # ratio moves with perspective (about 1 % a frame for a spot of a grid tilting by 1°
@@ -184,7 +188,8 @@ class GridTracker:
         self._vel = np.zeros((n, 2))
         self._tracked = np.zeros(n, dtype=bool)
         self._mass = np.zeros(n)
-        self._shape = np.ones(n)
+        self._shape = np.zeros((n, 3))
+        self._shape[:, 0] = 1.0
         self._semi = np.zeros(n)
         self._radius = np.zeros(n, dtype=int)
         self._crowded = np.zeros(n, dtype=bool)
@@ -239,9 +244,9 @@ class GridTracker:
         self._far = float(np.min(self._radius - self._semi) - DEFAULT_MARGIN)
         # The reference mass in the tracker's own windows (the detector's differs by a
         # few per cent: other windows, plateau clipping).
-        ok, _, mass, spread = self._measure(image, pts)
+        ok, _, mass, shape = self._measure(image, pts)
         self._mass = np.where(ok & (mass > 0), mass, (spots.contrast * spots.areas)[perm])
-        self._shape = self._shapes(spread, ok & (mass > 0))
+        self._shape = self._shapes(shape, ok & (mass > 0))
         if self._acquired and not uncertain:
             back = ~was & (old_mass > 0)
             # Relative to the ratio the spots tracked until now share (the grid came
@@ -310,20 +315,21 @@ class GridTracker:
         lost_before = ~self._tracked
         if lost_before.any() and self._tracked.sum() >= 4:
             pred[lost_before] = self._from_homography(lost_before)
-        ok, cen, mass, spread = self._measure(image, pred)
+        ok, cen, mass, shape = self._measure(image, pred)
         # A centroid far from its window's centre may have been cut by the disc's edge:
         # measure those again around where they are.
         with np.errstate(invalid="ignore"):
             far = ok & (np.abs(cen - np.rint(pred)).max(axis=1) > self._radius - self._semi - DEFAULT_MARGIN)
         if far.any():
-            ok2, cen2, mass2, spread2 = self._measure(image, cen, far)
-            cen[far], mass[far], spread[far], ok[far] = cen2[far], mass2[far], spread2[far], ok2[far]
+            ok2, cen2, mass2, shape2 = self._measure(image, cen, far)
+            cen[far], mass[far], shape[far], ok[far] = cen2[far], mass2[far], shape2[far], ok2[far]
         with np.errstate(invalid="ignore", divide="ignore"):
             common = self._common(mass, ok)
             good = ok & (mass > MASS_RANGE[0] * common * self._mass) & (mass < MASS_RANGE[1] * common * self._mass)
-            shape = self._shapes(spread, good)
-            change = shape / self._shape - 1
-            good &= np.abs(change) <= SHAPE_TOLERANCE
+            shape = self._shapes(shape, good)
+            change = np.maximum(np.abs(shape[:, 0] / self._shape[:, 0] - 1),
+                                np.hypot(*(shape[:, 1:] - self._shape[:, 1:]).T))
+            good &= change <= SHAPE_TOLERANCE
         if not (good.all() and self._tracked.all()):
             for i in np.flatnonzero(self._tracked & ~good):
                 events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass, common, change)))
@@ -375,15 +381,15 @@ class GridTracker:
         round_ok = ok & ~self._crowded
         if round_ok.all() and self._one_radius:
             # The usual case: every window the same size, one product.
-            cen, mass, spread = centroids_from_sums(gather(image, ic, self._r0) @ moment_matrix(self._r0, self._dark),
-                                                    ic)
-            return ok, cen, mass, spread
+            cen, mass, shape = centroids_from_sums(gather(image, ic, self._r0) @ moment_matrix(self._r0, self._dark),
+                                                   ic)
+            return ok, cen, mass, shape
         cen = np.full((n, 2), np.nan)
         mass = np.zeros(n)
-        spread = np.full(n, np.nan)
+        shape = np.full((n, 3), np.nan)
         for r in np.unique(self._radius[round_ok]):
             sel = round_ok & (self._radius == r)
-            cen[sel], mass[sel], spread[sel] = centroids_from_sums(
+            cen[sel], mass[sel], shape[sel] = centroids_from_sums(
                 gather(image, ic[sel], int(r)) @ moment_matrix(int(r), self._dark), ic[sel])
         for i in np.flatnonzero(ok & self._crowded):
             # Crowded spots (a steep tilt) are measured over their own ellipse, as the
@@ -393,8 +399,10 @@ class GridTracker:
             if w is None:
                 ok[i] = False
             else:
-                cen[i], mass[i], spread[i] = w.centroids[0], w.mass[0], w.cov[0, 0] + w.cov[0, 1]
-        return ok, cen, mass, spread
+                uu, vv, uv = w.cov[0]
+                cen[i], mass[i], shape[i] = w.centroids[0], w.mass[0], (uu + vv, (uu - vv) / 2 / (uu + vv),
+                                                                        uv / (uu + vv))
+        return ok, cen, mass, shape
 
     def _common(self, mass, usable) -> float:
         """The ratio to their running means that the grid's spots share (their median),
@@ -405,12 +413,17 @@ class GridTracker:
         return common if MASS_JUMP[0] < common < MASS_JUMP[1] else 1.0
 
     @staticmethod
-    def _shapes(spread, usable) -> np.ndarray:
-        """Each spot's spread over the median spread of the ``usable`` ones (1 where
-        none is usable)."""
-        if not usable.any():
-            return np.ones(len(spread))
-        return spread / np.median(spread[usable])
+    def _shapes(shape, usable) -> np.ndarray:
+        """Each spot's shape relative to the grid's: its spread over the median spread
+        of the ``usable`` ones, its anisotropy less theirs (``(1, 0, 0)`` where none is
+        usable)."""
+        out = np.zeros_like(shape)
+        out[:, 0] = 1.0
+        if usable.any():
+            median = np.median(shape[usable], axis=0)
+            out[:, 0] = shape[:, 0] / median[0]
+            out[:, 1:] = shape[:, 1:] - median[1:]
+        return out
 
     def _why(self, i, ok, mass, common, change) -> str:
         if not ok[i]:
@@ -423,8 +436,8 @@ class GridTracker:
             return f"the window holds {ratio:.0%} of the spot (hidden or out of the window)"
         if ratio >= MASS_RANGE[1]:
             return f"the window holds {ratio:.0%} of the spot (another blob or shadow in it)"
-        return (f"its shape changed: spread {change[i]:+.0%} against the other spots' (tolerance "
-                f"{SHAPE_TOLERANCE:.0%}): another blob touching it, or partly hidden")
+        return (f"its shape changed by {change[i]:.2f} against the other spots' (tolerance "
+                f"{SHAPE_TOLERANCE}): another blob touching it, or partly hidden")
 
     def _from_homography(self, lost) -> np.ndarray:
         nodes = lattice(*self.shape)
