@@ -10,10 +10,9 @@ detection must fit in a fraction of a millisecond to stay far below the vision p
 which the numpy chain cannot.
 
 The heavy arithmetic (two products of the windows' pixels with the moment matrices)
-stays with BLAS, called from the kernel as numpy's ``@`` calls it. The second product
-runs over only the square of the disc each spot was given, not the outer window with
-zero weights around it; the float32 sums then add their terms in another order, and
-the numbers match the reference's to about 1e-6 px, not to the last bit.
+stays with BLAS, called from the kernel as numpy's ``@`` calls it: the same float32
+products as the reference's, through another BLAS build (scipy's, not numpy's), so the
+numbers match to about 1e-6 px, not to the last bit.
 
 The kernels are compiled on first use and cached on disk (``cache=True``, next to this
 file), so the compile cost (about 20 s for all of them) is paid once per installation,
