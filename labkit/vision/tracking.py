@@ -329,7 +329,12 @@ class GridTracker:
             shape = self._shapes(shape, good)
             change = np.maximum(np.abs(shape[:, 0] / self._shape[:, 0] - 1),
                                 np.hypot(*(shape[:, 1:] - self._shape[:, 1:]).T))
+            # A spot with no reference shape yet (its window was outside the image when
+            # the grid was found) takes this frame's.
+            unknown = ~np.isfinite(self._shape).all(axis=1)
+            change[unknown] = 0.0
             good &= change <= SHAPE_TOLERANCE
+            self._shape[unknown & good] = shape[unknown & good]
         if not (good.all() and self._tracked.all()):
             for i in np.flatnonzero(self._tracked & ~good):
                 events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass, common, change)))
