@@ -486,6 +486,22 @@ def _hull(pts):
 
 
 @njit(cache=True, error_model="numpy")
+def four_point_homography(src, dst):
+    """The homography taking the four points ``src`` (4, 2) to ``dst``, by
+    ``cv2.getPerspectiveTransform``'s 8×8 system: its first eight entries, row by row
+    (the ninth is 1)."""
+    A = np.zeros((8, 8))
+    b = np.zeros(8)
+    for c in range(4):
+        x, y = src[c, 0], src[c, 1]
+        X, Y = dst[c, 0], dst[c, 1]
+        A[c, 0], A[c, 1], A[c, 2], A[c, 6], A[c, 7] = x, y, 1.0, -x * X, -y * X
+        A[c + 4, 3], A[c + 4, 4], A[c + 4, 5], A[c + 4, 6], A[c + 4, 7] = x, y, 1.0, -x * Y, -y * Y
+        b[c], b[c + 4] = X, Y
+    return np.linalg.solve(A, b)
+
+
+@njit(cache=True, error_model="numpy")
 def order_grid(pts, rows, cols, tolerance, rotations):
     """:func:`labkit.vision.grid.order_grid` for exactly ``rows * cols`` points, the
     same method and order; an empty array when any test fails (the reference then
@@ -512,17 +528,12 @@ def order_grid(pts, rows, cols, tolerance, rotations):
     target = np.array([[0.0, 0.0], [cols - 1.0, 0.0], [cols - 1.0, rows - 1.0], [0.0, rows - 1.0]])
     order = np.empty(need, np.intp)
     for start in range(2):
-        # cv2.getPerspectiveTransform's 8×8 system, from float32 corners as it reads them.
-        A = np.zeros((8, 8))
-        b = np.zeros(8)
+        # From float32 corners, as cv2.getPerspectiveTransform reads them.
+        src = np.empty((4, 2))
         for c in range(4):
-            src = corners[(c + start) % 4]
-            x, y = np.float64(np.float32(pts[src, 0])), np.float64(np.float32(pts[src, 1]))
-            X, Y = target[c, 0], target[c, 1]
-            A[c, 0], A[c, 1], A[c, 2], A[c, 6], A[c, 7] = x, y, 1.0, -x * X, -y * X
-            A[c + 4, 3], A[c + 4, 4], A[c + 4, 5], A[c + 4, 6], A[c + 4, 7] = x, y, 1.0, -x * Y, -y * Y
-            b[c], b[c + 4] = X, Y
-        h = np.linalg.solve(A, b)
+            k = corners[(c + start) % 4]
+            src[c, 0], src[c, 1] = np.float32(pts[k, 0]), np.float32(pts[k, 1])
+        h = four_point_homography(src, target)
         counts = np.zeros(need, np.intp)
         bad = False
         for i in range(pts.shape[0]):
@@ -628,17 +639,11 @@ def grid_measures(P, areas, roundness, semi, angle, rows, cols, area_tolerance, 
     """
     n = rows * cols
     ck = (0, cols - 1, n - 1, n - cols)
-    tx = (0.0, cols - 1.0, cols - 1.0, 0.0)
-    ty = (0.0, 0.0, rows - 1.0, rows - 1.0)
-    A = np.zeros((8, 8))
-    b = np.zeros(8)
+    corners = np.array([[0.0, 0.0], [cols - 1.0, 0.0], [cols - 1.0, rows - 1.0], [0.0, rows - 1.0]])
+    nodes = np.empty((4, 2))
     for c in range(4):
-        X, Y = tx[c], ty[c]
-        x, y = P[ck[c], 0], P[ck[c], 1]
-        A[c, 0], A[c, 1], A[c, 2], A[c, 6], A[c, 7] = X, Y, 1.0, -X * x, -Y * x
-        A[c + 4, 3], A[c + 4, 4], A[c + 4, 5], A[c + 4, 6], A[c + 4, 7] = X, Y, 1.0, -X * y, -Y * y
-        b[c], b[c + 4] = x, y
-    h = np.linalg.solve(A, b)
+        nodes[c] = P[ck[c]]
+    h = four_point_homography(corners, nodes)
     det = (h[0] * (h[4] - h[5] * h[7]) - h[1] * (h[3] - h[5] * h[6]) + h[2] * (h[3] * h[7] - h[4] * h[6]))
     cell = np.empty(n)
     dev = 0.0
