@@ -33,7 +33,8 @@ from functools import lru_cache
 import numpy as np
 
 __all__ = ["WindowMoments", "window_moments", "ellipse_moments", "moment_matrix", "moments_from_sums",
-           "centroids_from_sums", "plateau_level", "clip_to_plateau", "PLATEAU", "gather", "half_size", "RING"]
+           "centroids_from_sums", "spot_shape", "plateau_level", "clip_to_plateau", "PLATEAU", "gather", "half_size",
+           "RING"]
 
 #: Width of the background annulus, px: two pixels keep the plane fit's noise well below
 #: the disc's (its lever arm is the whole circumference).
@@ -127,11 +128,16 @@ def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
     mx = S[:, 1] - gb * S[:, 3] - gc * S[:, 5]
     my = S[:, 2] - gb * S[:, 5] - gc * S[:, 4]
     mean = S[:, 1:3] / S[:, :1]
-    uu = S[:, 3] / S[:, 0] - mean[:, 0] ** 2
-    vv = S[:, 4] / S[:, 0] - mean[:, 1] ** 2
-    uv = S[:, 5] / S[:, 0] - mean[:, 0] * mean[:, 1]
-    shape = np.stack([uu + vv, (uu - vv) / 2 / (uu + vv), uv / (uu + vv)], axis=1)
-    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0], shape
+    cov = S[:, 3:6] / S[:, :1] - mean[:, [0, 1, 0]] * mean[:, [0, 1, 1]]
+    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0], spot_shape(cov)
+
+
+def spot_shape(cov: np.ndarray) -> np.ndarray:
+    """Spread and anisotropy (shape (n, 3)) of second moments ``(uu, vv, uv)`` (shape
+    (n, 3)): ``uu + vv`` (px²), then ``((uu - vv) / 2, uv)`` over it."""
+    cov = np.asarray(cov, dtype=np.float64)
+    trace = cov[:, 0] + cov[:, 1]
+    return np.stack([trace, (cov[:, 0] - cov[:, 1]) / 2 / trace, cov[:, 2] / trace], axis=1)
 
 
 #: Level, as a fraction of the spot's contrast below the background, at which darker

@@ -25,7 +25,7 @@ from labkit._checks import number
 from labkit.vision import _fast
 from labkit.vision._checks import check_image, check_polarity, check_shape
 from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_spots, lattice, match_rotation
-from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix
+from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix, spot_shape
 from labkit.vision.spots import DEFAULT_MARGIN
 
 __all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "MASS_JUMP", "SHAPE_TOLERANCE", "TRACK_MARGIN",
@@ -188,8 +188,8 @@ class GridTracker:
         self._vel = np.zeros((n, 2))
         self._tracked = np.zeros(n, dtype=bool)
         self._mass = np.zeros(n)
-        self._shape = np.zeros((n, 3))
-        self._shape[:, 0] = 1.0
+        self._spot_shape = np.zeros((n, 3))
+        self._spot_shape[:, 0] = 1.0
         self._semi = np.zeros(n)
         self._radius = np.zeros(n, dtype=int)
         self._crowded = np.zeros(n, dtype=bool)
@@ -246,7 +246,7 @@ class GridTracker:
         # few per cent: other windows, plateau clipping).
         ok, _, mass, shape = self._measure(image, pts)
         self._mass = np.where(ok & (mass > 0), mass, (spots.contrast * spots.areas)[perm])
-        self._shape = self._shapes(shape, ok & (mass > 0))
+        self._spot_shape = self._spot_shapes(shape, ok & (mass > 0))
         if self._acquired and not uncertain:
             back = ~was & (old_mass > 0)
             # Relative to the ratio the spots tracked until now share (the grid came
@@ -326,15 +326,15 @@ class GridTracker:
         with np.errstate(invalid="ignore", divide="ignore"):
             common = self._common(mass, ok)
             good = ok & (mass > MASS_RANGE[0] * common * self._mass) & (mass < MASS_RANGE[1] * common * self._mass)
-            shape = self._shapes(shape, good)
-            change = np.maximum(np.abs(shape[:, 0] / self._shape[:, 0] - 1),
-                                np.hypot(*(shape[:, 1:] - self._shape[:, 1:]).T))
+            shape = self._spot_shapes(shape, good)
+            change = np.maximum(np.abs(shape[:, 0] / self._spot_shape[:, 0] - 1),
+                                np.hypot(*(shape[:, 1:] - self._spot_shape[:, 1:]).T))
             # A spot with no reference shape yet (its window was outside the image when
             # the grid was found) takes this frame's.
-            unknown = ~np.isfinite(self._shape).all(axis=1)
+            unknown = ~np.isfinite(self._spot_shape).all(axis=1)
             change[unknown] = 0.0
             good &= change <= SHAPE_TOLERANCE
-            self._shape[unknown & good] = shape[unknown & good]
+            self._spot_shape[unknown & good] = shape[unknown & good]
         if not (good.all() and self._tracked.all()):
             for i in np.flatnonzero(self._tracked & ~good):
                 events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass, common, change)))
@@ -344,12 +344,12 @@ class GridTracker:
             self._vel[good & ~lost_before] = cen[good & ~lost_before] - self._pts[good & ~lost_before]
             self._pts[good] = cen[good]
             self._mass[good] += _MASS_RATE * (mass[good] - self._mass[good])
-            self._shape[good] += _SHAPE_RATE * (shape[good] - self._shape[good])
+            self._spot_shape[good] += _SHAPE_RATE * (shape[good] - self._spot_shape[good])
         else:
             self._vel = cen - self._pts
             self._pts = cen
             self._mass += _MASS_RATE * (mass - self._mass)
-            self._shape += _SHAPE_RATE * (shape - self._shape)
+            self._spot_shape += _SHAPE_RATE * (shape - self._spot_shape)
         self._tracked = good
         self._fast = self._one_radius and not self._crowded.any() and bool(good.all())
         detected = False
@@ -368,9 +368,9 @@ class GridTracker:
         the general path."""
         if not self.predict:
             self._vel[:] = 0.0
-        cen = _fast.track(image, self._pts, self._vel, self._h, self._matrix, self._mass, self._shape, self._far,
-                          MASS_RANGE[0], MASS_RANGE[1], MASS_JUMP[0], MASS_JUMP[1], SHAPE_TOLERANCE, _MASS_RATE,
-                          _SHAPE_RATE)
+        cen = _fast.track(image, self._pts, self._vel, self._h, self._matrix, self._mass, self._spot_shape,
+                          self._far, MASS_RANGE[0], MASS_RANGE[1], MASS_JUMP[0], MASS_JUMP[1], SHAPE_TOLERANCE,
+                          _MASS_RATE, _SHAPE_RATE)
         if not len(cen):
             return None
         return TrackUpdate(self._frame, cen, self._all, (), False)
@@ -404,9 +404,7 @@ class GridTracker:
             if w is None:
                 ok[i] = False
             else:
-                uu, vv, uv = w.cov[0]
-                cen[i], mass[i], shape[i] = w.centroids[0], w.mass[0], (uu + vv, (uu - vv) / 2 / (uu + vv),
-                                                                        uv / (uu + vv))
+                cen[i], mass[i], shape[i] = w.centroids[0], w.mass[0], spot_shape(w.cov)[0]
         return ok, cen, mass, shape
 
     def _common(self, mass, usable) -> float:
@@ -418,7 +416,7 @@ class GridTracker:
         return common if MASS_JUMP[0] < common < MASS_JUMP[1] else 1.0
 
     @staticmethod
-    def _shapes(shape, usable) -> np.ndarray:
+    def _spot_shapes(shape, usable) -> np.ndarray:
         """Each spot's shape relative to the grid's: its spread over the median spread
         of the ``usable`` ones, its anisotropy less theirs (``(1, 0, 0)`` where none is
         usable)."""
