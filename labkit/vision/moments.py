@@ -298,19 +298,20 @@ def ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: fl
     coef, *_ = np.linalg.lstsq(A, win[ring], rcond=None)
     plane = coef[0] + coef[1] * x[disc] + coef[2] * y[disc]
     xd, yd = x[disc], y[disc]
-    pix = win[disc]
-    for clip in (False, True):
-        if clip:
-            # As clip_to_plateau, with this spot's own contrast.
-            m0 = w.sum()
-            mu = np.cov(np.stack([xd, yd]), aweights=np.maximum(w, 1e-9)) if m0 > 0 else np.eye(2)
-            area = 4 * np.pi * np.sqrt(max(np.linalg.det(mu), 0.0))
-            level = coef[0] - PLATEAU * m0 / area if dark else coef[0] + PLATEAU * m0 / area
-            pix = np.maximum(pix, level) if dark else np.minimum(pix, level)
+    sign = 1.0 if dark else -1.0
+
+    def weights(pix):
         # Relative deficit, scaled back to grey levels (see moments_from_sums).
-        w = (plane - pix) * (coef[0] / plane)
-        if not dark:
-            w = -w
+        return sign * (plane - pix) * (coef[0] / plane)
+
+    pix = win[disc]
+    w = weights(pix)
+    # As clip_to_plateau, with this spot's own contrast from a first, unclipped look.
+    m0 = w.sum()
+    mu = np.cov(np.stack([xd, yd]), aweights=np.maximum(w, 1e-9)) if m0 > 0 else np.eye(2)
+    area = 4 * np.pi * np.sqrt(max(np.linalg.det(mu), 0.0))
+    level = coef[0] - sign * PLATEAU * m0 / area
+    w = weights(np.maximum(pix, level) if dark else np.minimum(pix, level))
     m0 = w.sum()
     if m0 <= 0:
         return None

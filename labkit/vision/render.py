@@ -143,7 +143,7 @@ def spot_coverage(camera: Camera, target: DotGrid, pose, supersample: int = 4) -
     spots = np.flatnonzero((boxes[:, 2] > boxes[:, 0]))
     if spots.size == 0:
         return np.zeros((camera.height, camera.width), dtype=np.float32)
-    flat, owner, us, vs, step = [], [], [], [], []
+    flat, owner, us, vs = [], [], [], []
     for i in spots:
         x0, y0, x1, y1 = boxes[i]
         yy, xx = np.mgrid[y0:y1, x0:x1]
