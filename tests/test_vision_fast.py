@@ -100,3 +100,16 @@ def test_the_shrink_averages_the_middle_rows_of_each_block_rounding_half_up():
     image[[0, 3], :] = 255  # the rows outside the middle half of a block of 4
     image[4:] = 7
     np.testing.assert_array_equal(spots_module.shrink(image, 4), [[10, 11], [7, 7]])
+
+
+def test_a_frame_that_is_not_the_usual_grid_is_not_detected_twice(monkeypatch):
+    from labkit.bench.vision import frames
+    from labkit.vision import grid as grid_module
+
+    image = frames(1)[0].copy()
+    image[:, 380:] = 200  # half the grid gone: the compiled ordering fails
+    calls = []
+    monkeypatch.setattr(grid_module, "detect_spots", lambda *a, **k: calls.append(1))
+    with pytest.raises(GridNotFound, match="spots"):
+        detect_grid(image)
+    assert not calls

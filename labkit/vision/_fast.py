@@ -712,8 +712,8 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
         As :func:`detect` (3: measure again with the matrices of radius ``R``), or 5:
         not the usual grid (another count of spots, an ordering or a test that failed),
         take the reference; 6: found.
-    lo, hi, at_border, R
-        As :func:`detect`.
+    lo, hi, at_border, R, ic, centroids, props
+        As :func:`detect` (so that the reference carries on from these spots).
     points : (rows*cols, 2) float64
         The grid's centroids in grid order (status 6; empty otherwise).
     """
@@ -722,17 +722,17 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
         r_blocks, inner_span, plateau, min_roundness)
     none = np.empty((0, 2))
     if status != 4:
-        return status, lo, hi, at_border, R, none
+        return status, lo, hi, at_border, R, ic, cen, props, none
     good = np.flatnonzero(props[6])
     need = rows * cols
     if good.size != need:
-        return 5, lo, hi, at_border, R, none
+        return 5, lo, hi, at_border, R, ic, cen, props, none
     pts = np.empty((need, 2))
     for k in range(need):
         pts[k] = cen[good[k]]
     order = order_grid(pts, rows, cols, tolerance, rotations)
     if order.size == 0:
-        return 5, lo, hi, at_border, R, none
+        return 5, lo, hi, at_border, R, ic, cen, props, none
     ordered = np.empty((need, 2))
     areas = np.empty(need)
     roundness = np.empty(need)
@@ -750,8 +750,8 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
     # (Each test as grid_spots makes it: passed when not above its bound.)
     lopsided = skew > max(shape_floor, shape_factor * typical)
     if not (dev <= gate and a_dev <= area_tolerance and r_dev <= roundness_tolerance) or lopsided:
-        return 5, lo, hi, at_border, R, none
-    return 6, lo, hi, at_border, R, ordered
+        return 5, lo, hi, at_border, R, ic, cen, props, none
+    return 6, lo, hi, at_border, R, ic, cen, props, ordered
 
 
 @njit(cache=True, error_model="numpy")

@@ -52,7 +52,7 @@ import numpy as np
 from labkit import params
 from labkit.vision import _fast
 from labkit.vision._checks import check_image, check_polarity, check_shape
-from labkit.vision.spots import MIN_CONTRAST, Spots, _settings, compiled, detect_spots
+from labkit.vision.spots import MIN_CONTRAST, Spots, _settings, _spots_from_kernel, compiled, detect_spots
 
 __all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "match_rotation",
            "homography_residual", "lattice", "LATTICE_TOLERANCE", "RESIDUAL_TOLERANCE", "RESIDUAL_GATE",
@@ -532,9 +532,14 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
     """
     image = check_image(image)
     check_polarity(polarity)
-    rows, cols = check_shape(shape)
+    shape = check_shape(shape)
+    return _ordered(detect_spots(image, polarity, **spot_options), shape, reference)
+
+
+def _ordered(spots: Spots, shape, reference) -> Spots:
+    """:func:`grid_spots` from the image's spots on."""
+    rows, cols = shape
     need = rows * cols
-    spots = detect_spots(image, polarity, **spot_options)
     if len(spots) == 0 and spots.image_contrast < MIN_CONTRAST:
         raise GridNotFound(
             f"the image has no contrast ({spots.image_contrast:.0f} grey levels between its darkest "
@@ -620,7 +625,12 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
         found = compiled(_fast.detect_grid, _settings(image, polarity, **spot_options), rows, cols,
                          LATTICE_TOLERANCE, _rotation_table(rows, cols), RESIDUAL_GATE, AREA_TOLERANCE,
                          ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)
-        if found is not None and found[0] == 6:
-            return found[5]
-        # Anything else, or a failure, goes the whole way: it says why.
+        if found is not None:
+            if found[0] == 6:
+                return found[8]
+            # Not the usual grid: the reference carries on from the spots found (5: all
+            # measured; 0, 1: none) and says why; 2 leaves the spots to the reference too.
+            spots = _spots_from_kernel(4 if found[0] == 5 else found[0], *found[1:8])
+            if spots is not None:
+                return _ordered(spots, (rows, cols), None).centroids
     return grid_spots(image, shape, polarity, reference, **spot_options).centroids
