@@ -201,9 +201,9 @@ def test_bad_shapes_and_images():
     img = np.full((100, 100), 200, np.uint8)
     with pytest.raises(ValueError, match="at least 2"):
         detect_grid(img, (1, 5))
-    with pytest.raises(TypeError, match="integers"):
+    with pytest.raises(TypeError, match="shape rows must be an integer"):
         detect_grid(img, (2.5, 5))
-    with pytest.raises(ValueError, match="rows, cols"):
+    with pytest.raises(TypeError, match="rows, cols"):
         detect_grid(img, 5)
     with pytest.raises(TypeError, match="uint8"):
         detect_grid(img.astype(np.int32))

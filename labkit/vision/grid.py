@@ -51,7 +51,7 @@ import numpy as np
 
 from labkit import params
 from labkit.vision import _fast
-from labkit.vision._checks import check_image, check_polarity, check_shape
+from labkit import _checks
 from labkit.vision.spots import MIN_CONTRAST, Spots, _settings, _spots_from_kernel, compiled, detect_spots
 
 __all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "match_rotation",
@@ -157,7 +157,7 @@ def grid_rotations(shape) -> list[np.ndarray]:
         Index arrays ``p`` such that ``points[p]`` is the same grid, turned; the first
         is the identity. Four for a square grid, two otherwise.
     """
-    return list(_rotations(*check_shape(shape)))
+    return list(_rotations(*_checks.grid_shape(shape)))
 
 
 @lru_cache(maxsize=64)
@@ -193,7 +193,7 @@ def match_rotation(points, reference, shape) -> tuple[np.ndarray, float, float]:
         The same for the next best rotation: a runner-up close to ``cost`` means the
         choice is a guess.
     """
-    rots = _rotations(*check_shape(shape))
+    rots = _rotations(*_checks.grid_shape(shape))
     ref = np.asarray(reference, dtype=float)
     known = np.isfinite(ref).all(axis=1)
     if not known.any():
@@ -395,7 +395,7 @@ def order_grid(points, shape, reference=None) -> np.ndarray:
     ValueError
         For points of the wrong shape or not finite.
     """
-    rows, cols = check_shape(shape)
+    rows, cols = _checks.grid_shape(shape)
     pts = _check_points(points)
     need = rows * cols
     if len(pts) < need:
@@ -530,9 +530,9 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
         a spot partly hidden or touched by another blob, whose centroid is off by a
         pixel or more, is refused rather than returned.
     """
-    image = check_image(image)
-    check_polarity(polarity)
-    shape = check_shape(shape)
+    image = _checks.image(image)
+    _checks.polarity(polarity)
+    shape = _checks.grid_shape(shape)
     return _ordered(detect_spots(image, polarity, **spot_options), shape, reference)
 
 
@@ -621,7 +621,7 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
         For an image that is not 2-D uint8, an empty image, or a bad shape.
     """
     if _fast.ENABLED and reference is None:
-        rows, cols = check_shape(shape)
+        rows, cols = _checks.grid_shape(shape)
         found = compiled(_fast.detect_grid, _settings(image, polarity, **spot_options), rows, cols,
                          LATTICE_TOLERANCE, _rotation_table(rows, cols), RESIDUAL_GATE, AREA_TOLERANCE,
                          ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from labkit._checks import is_number, number
-from labkit.vision._checks import check_polarity
+from labkit import _checks
 from labkit.vision.camera import Camera, _as_pose
 from labkit.vision.poses import twist_motion
 from labkit.vision.target import DotGrid
@@ -244,7 +244,7 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
         a generator.
     """
     H = _as_pose(pose)
-    check_polarity(polarity)
+    _checks.polarity(polarity)
     noise = number("noise", noise, minimum=0.0, unit="grey levels")
     blur = number("blur", blur, minimum=0.0, unit="px")
     exposure = number("exposure", exposure, minimum=0.0, unit="s")

@@ -25,7 +25,7 @@ from scipy.spatial.distance import cdist
 
 from labkit._checks import number
 from labkit.vision import _fast
-from labkit.vision._checks import check_image, check_polarity
+from labkit import _checks
 from labkit.vision.moments import (
     PLATEAU,
     RING,
@@ -214,8 +214,8 @@ class _Settings(NamedTuple):
 
 def _settings(image, polarity="dark", downsample=4, min_area=12.0, max_area=None, min_roundness=0.2,
               margin=DEFAULT_MARGIN) -> _Settings:
-    image = check_image(image)
-    dark = check_polarity(polarity)
+    image = _checks.image(image)
+    dark = _checks.polarity(polarity)
     options = (downsample, min_area, max_area, min_roundness, margin)
     try:
         f, min_area, max_area, min_roundness, margin = _options(*options)

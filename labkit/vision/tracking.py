@@ -23,7 +23,7 @@ import numpy as np
 
 from labkit._checks import number
 from labkit.vision import _fast
-from labkit.vision._checks import check_image, check_polarity, check_shape
+from labkit import _checks
 from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_spots, lattice, match_rotation
 from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix, spot_shape
 from labkit.vision.spots import DEFAULT_MARGIN
@@ -171,8 +171,8 @@ class GridTracker:
 
     def __init__(self, shape=PAPER_GRID, polarity: str = "dark", *, margin: float = TRACK_MARGIN,
                  predict: bool = True, **spot_options):
-        self.shape = check_shape(shape)
-        self._dark = check_polarity(polarity)
+        self.shape = _checks.grid_shape(shape)
+        self._dark = _checks.polarity(polarity)
         self.polarity = polarity
         self.margin = number("margin", margin, minimum=0.0, strict=True, unit="px")
         self.predict = bool(predict)
@@ -298,7 +298,7 @@ class GridTracker:
         -------
         TrackUpdate
         """
-        image = check_image(image)
+        image = _checks.image(image)
         self._frame += 1
         if self._fast:
             update = self._fast_update(image)
