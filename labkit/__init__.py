@@ -8,18 +8,42 @@ Every notebook starts with one call::
 
     import labkit
     rng = labkit.notebook_setup()
+
+Importing the package loads nothing beyond the standard library: the names below are
+resolved on first use. That keeps ``python3 -m labkit.start`` (:mod:`labkit.start`)
+working with a bare Python, before numpy or anything else is installed.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+# Public names and where each lives, as "module:attribute"; resolved on first access.
+_LAZY = {
+    "data_path": "labkit._setup:data_path",
+    "notebook_setup": "labkit._setup:notebook_setup",
+}
 
-from labkit._setup import data_path, notebook_setup
+__all__ = ["__version__", *_LAZY]
 
-try:
-    __version__ = _version("labkit")
-except PackageNotFoundError as exc:  # pragma: no cover - only without an install
-    raise ImportError(
-        "labkit is imported without being installed; run `pip install -r environment.txt` "
-        "from the project folder"
-    ) from exc
 
-__all__ = ["__version__", "data_path", "notebook_setup"]
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        module, _, attribute = _LAZY[name].partition(":")
+        value = getattr(importlib.import_module(module), attribute)
+    elif name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("labkit")
+        except PackageNotFoundError:
+            raise AttributeError(
+                "labkit has no __version__: it is imported without being installed; run "
+                "`python3 -m labkit.start lab` from the project folder"
+            ) from None
+    else:
+        raise AttributeError(f"module 'labkit' has no attribute {name!r}")
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
