@@ -2,7 +2,11 @@
 
 The notebooks are found beside the installed (editable) package, so the command works
 from any folder. Without a robot configured everything in them runs on labkit's
-simulator; nothing needs to be set.
+simulator; nothing needs to be set. ``python3 -m labkit.start lab`` (:mod:`labkit.start`)
+sets up ``.venv`` when needed and then runs this.
+
+JupyterLab listens on localhost only, its default; an ``--ip`` option passed on changes
+that.
 """
 
 from __future__ import annotations
@@ -23,8 +27,8 @@ def notebooks_dir() -> Path:
     path = Path(__file__).resolve().parent.parent / "notebooks"
     if not path.is_dir():
         raise FileNotFoundError(
-            f"no notebooks folder at {path}: install labkit editable from the project "
-            "folder (pip install -r environment.txt)"
+            f"no notebooks folder at {path}: run labkit from its project folder "
+            "(python3 -m labkit.start lab), which installs it editable"
         )
     return path
 
@@ -34,16 +38,39 @@ def command(extra: list[str] | None = None) -> list[str]:
 
     Jupyter refuses to start as root unless told to; a fresh lab machine or container
     often runs as root, so the flag is added exactly then.
+
+    Parameters
+    ----------
+    extra : list of str, optional
+        Further JupyterLab options, appended as given (e.g. ``["--port", "8890"]``).
+
+    Returns
+    -------
+    list of str
+        The interpreter, ``-m jupyterlab`` and the options.
+
+    Raises
+    ------
+    TypeError
+        If ``extra`` is not a list or tuple of strings (a lone string would be split
+        into characters).
     """
+    if extra is None:
+        extra = []
+    if not isinstance(extra, (list, tuple)) or not all(isinstance(a, str) for a in extra):
+        raise TypeError(f"extra must be a list of str, got {extra!r}")
     argv = [sys.executable, "-m", "jupyterlab", f"--ServerApp.root_dir={notebooks_dir()}"]
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         argv.append("--ServerApp.allow_root=True")
-    return argv + list(extra or [])
+    return argv + list(extra)
 
 
 def main(extra: list[str] | None = None) -> int:
     """Replace this process with JupyterLab on the notebooks (options in ``extra`` pass on)."""
     argv = command(extra)
-    print(f"labkit: JupyterLab on {notebooks_dir()} (no robot configured: simulator only)", flush=True)
+    print(f"labkit: JupyterLab on {notebooks_dir()} (no robot configured: simulator only)")
+    # What a newcomer needs while JupyterLab's log fills the terminal.
+    print("labkit: open the http://...?token=... URL printed below if no browser opens; "
+          "Ctrl-C twice stops the lab", flush=True)
     os.execv(argv[0], argv)
     return 0  # pragma: no cover - execv does not return
