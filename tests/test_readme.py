@@ -11,17 +11,19 @@ def commands():
     return re.findall(r"```sh\n(.+?)\n```", text)
 
 
+LAB = "python3 -m labkit.start lab"
+TEST = "python3 -m labkit.start test"
+
+
 def test_readme_gives_the_lab_and_the_test_command():
+    # Each is a plain command for a bare Python 3.11: the starter it names sets up .venv.
     cmds = commands()
-    lab = [c for c in cmds if c.endswith("python -m labkit lab")]
-    test = [c for c in cmds if c.endswith("python -m pytest")]
-    assert len(lab) == 1 and len(test) == 1
-    for c in lab + test:
-        assert "pip install -q -r environment.txt" in c and c.startswith("python3 -m venv .venv")
+    assert cmds.count(LAB) == 1 and cmds.count(TEST) == 1
+    assert (ROOT / "labkit" / "start.py").is_file()
 
 
 def test_ci_runs_the_readme_test_command_verbatim():
-    test = next(c for c in commands() if c.endswith("python -m pytest"))
+    test = next(c for c in commands() if c == TEST)
     lines = [l for l in (ROOT / ".ci" / "run").read_text().splitlines() if l and not l.startswith("#")]
     assert lines[-1] == test
     assert "set -euo pipefail" in lines
