@@ -16,11 +16,19 @@ from typing import NamedTuple
 
 import numpy as np
 
-from labkit import params
+from labkit import _checks, params
 from labkit._checks import is_number, number
-from labkit.controllers import DifferenceEquation
+from labkit.controllers import DifferenceEquation, as_controller
 from labkit.models import AlterLowLevel, check_n
 from labkit.motion import as_motion
+from labkit.sim import DEFAULT_LENS_GAIN, MAX_TICKS
+
+#: Most parameter sets in one batch.
+MAX_SETS = 10**6
+
+#: Most samples one batch computes (sets × T2 instants): two float arrays of this size
+#: are kept, about 320 MB.
+MAX_SAMPLES = 2 * 10**7
 
 __all__ = ["BatchGroup", "BatchResult", "CameraTrace", "Coefficients", "controller_coefficients", "simulate_batch"]
 
@@ -31,8 +39,10 @@ def controller_coefficients(controllers, size: int | None = None) -> Coefficient
     Parameters
     ----------
     controllers : array_like of float, or sequence of controllers
-        Proportional gains, shape (B,); or objects with ``to_tf()`` (any linear
-        controller of :mod:`labkit.controllers`) or with ``b`` and ``a`` attributes.
+        Proportional gains, shape (B,); or linear controllers (anything
+        :func:`labkit.controllers.as_controller` takes whose ``linear`` is true: a
+        :class:`~labkit.controllers.PID` with command limits is not, and is refused
+        rather than run without them).
     size : int, optional
         Batch size to broadcast a single gain or controller to.
 
@@ -40,36 +50,42 @@ def controller_coefficients(controllers, size: int | None = None) -> Coefficient
     -------
     Coefficients
         ``(b, a)``, one row per set.
+
+    Raises
+    ------
+    TypeError
+        If an entry is neither a real number nor a controller.
+    ValueError
+        If a gain is not finite, a controller is not linear, or there are more than
+        :data:`MAX_SETS` of them.
     """
+    if size is not None:
+        size = _checks.integer("size", size, minimum=1, maximum=MAX_SETS)
     if is_number(controllers) or isinstance(controllers, np.ndarray) or (
         isinstance(controllers, (list, tuple)) and all(is_number(c) for c in controllers)
     ):
-        raw = np.atleast_1d(np.asarray(controllers))
-        if raw.size and (raw.dtype == bool or not np.issubdtype(raw.dtype, np.number)):
-            raise TypeError(f"gains must be numbers, got {raw.dtype} values")
-        gains = raw.astype(float)
-        if gains.ndim != 1:
-            raise ValueError(f"gains must be 1-D, got shape {gains.shape}")
+        gains = _checks.real_array("gains", controllers, unit="(m/tick)/m", nonempty=False, max_size=MAX_SETS)
         if size is not None and gains.size == 1:
             gains = np.full(size, gains[0])
-        if not np.all(np.isfinite(gains)):
-            raise ValueError("gains must be finite")
         return Coefficients(gains[:, None], np.zeros((gains.size, 0)))
     if not isinstance(controllers, (list, tuple)):
         controllers = [controllers]
+    _checks.work("controllers", len(controllers), MAX_SETS, "parameter sets")
     rows_b, rows_a = [], []
     for c in controllers:
-        if hasattr(c, "to_tf"):
-            # the paper's form of any linear controller, by the one conversion there is
-            c = DifferenceEquation.from_tf(c.to_tf())
-        if hasattr(c, "b") and hasattr(c, "a"):
-            rows_b.append(np.asarray(c.b, float))
-            rows_a.append(np.asarray(c.a, float))
-        else:
-            raise TypeError(
-                "batch controllers must be gains or linear controllers with to_tf() "
-                f"(labkit.controllers); got {type(c).__name__}"
+        c = as_controller(c)
+        if not getattr(c, "linear", False):
+            raise ValueError(
+                f"the batch simulator runs linear controllers only, and {c!r} is not (a PID "
+                "with command limits, or a controller that does not state linear = True); "
+                "simulate it with labkit.sim.simulate, or use the batch's speed_limit"
             )
+        # the paper's form of any linear controller, by the one conversion there is
+        de = c if isinstance(c, DifferenceEquation) else DifferenceEquation.from_tf(c.to_tf())
+        rows_b.append(de.b)
+        rows_a.append(de.a)
+    if not rows_b:
+        return Coefficients(np.zeros((0, 1)), np.zeros((0, 0)))
     nb = max(len(r) for r in rows_b)
     na = max(len(r) for r in rows_a)
     b = np.zeros((len(rows_b), nb))
@@ -79,9 +95,18 @@ def controller_coefficients(controllers, size: int | None = None) -> Coefficient
         a[i, : len(ra)] = ra
     if size is not None and b.shape[0] == 1:
         b, a = np.repeat(b, size, 0), np.repeat(a, size, 0)
-    if not (np.all(np.isfinite(b)) and np.all(np.isfinite(a))):
-        raise ValueError("controller coefficients must be finite")
     return Coefficients(b, a)
+
+
+def _periods(controllers) -> np.ndarray | None:
+    """The ``dt`` each controller was designed for, s (``None`` for plain gains)."""
+    if is_number(controllers) or isinstance(controllers, np.ndarray) or (
+        isinstance(controllers, (list, tuple)) and all(is_number(c) for c in controllers)
+    ):
+        return None
+    if not isinstance(controllers, (list, tuple)):
+        controllers = [controllers]
+    return np.array([float(as_controller(c).dt) for c in controllers])
 
 
 class Coefficients(NamedTuple):
@@ -152,8 +177,8 @@ class BatchResult:
         Number of parameter sets ``B``.
     ticks : int
         Simulated T1 ticks per set.
-    n, delay, lens_gain_ratio : ndarray, shape (B,)
-        The parameters of each set.
+    n, delay, lens_gain, lens_gain_estimate : ndarray, shape (B,)
+        The parameters of each set (``T2/T1``, s, px/m, px/m).
     groups : list of BatchGroup
         The signals, by group.
     b, a : ndarray, shape (B, nb) and (B, na)
@@ -171,13 +196,19 @@ class BatchResult:
     ticks: int
     n: np.ndarray
     delay: np.ndarray
-    lens_gain_ratio: np.ndarray
+    lens_gain: np.ndarray
+    lens_gain_estimate: np.ndarray
     groups: list
     b: np.ndarray
     a: np.ndarray
     diverged: np.ndarray
     low_level: AlterLowLevel = AlterLowLevel()
     source: str = "simulation"
+
+    @property
+    def lens_gain_ratio(self) -> np.ndarray:
+        """``K_l/K̂_l`` of each set, shape (B,): what the loop's dynamics depend on."""
+        return self.lens_gain / self.lens_gain_estimate
 
     def spectral_radius(self) -> np.ndarray:
         """Largest closed-loop pole magnitude of each set's linear loop, shape (B,).
@@ -217,23 +248,54 @@ class BatchResult:
     def stable(self) -> np.ndarray:
         """Whether each set's linear closed loop is stable, shape (B,).
 
-        :func:`labkit.metrics.radius_is_stable` of :meth:`spectral_radius`: the same
+        :func:`labkit.analysis.radius_is_stable` of :meth:`spectral_radius`: the same
         threshold (``1 - 1e-9``) as every other stability test in labkit.
         """
-        from labkit.metrics import radius_is_stable
+        from labkit.analysis import radius_is_stable
 
         return np.asarray(radius_is_stable(self.spectral_radius()), dtype=bool).reshape(self.size)
 
     def camera(self, i: int) -> "CameraTrace":
-        """The T2 samples of parameter set ``i``: a :class:`CameraTrace` ``(t2, x_c2)``."""
+        """The T2 samples of one parameter set.
+
+        Parameters
+        ----------
+        i : int
+            The set's position in the batch, ``0 … size - 1``.
+
+        Returns
+        -------
+        CameraTrace
+            ``(t2, x_c2)``.
+
+        Raises
+        ------
+        TypeError
+            If ``i`` is not an integer.
+        ValueError
+            If it is not a position in the batch.
+        """
+        i = _checks.integer("i", i, minimum=0, maximum=self.size - 1)
         for g in self.groups:
             hit = np.nonzero(g.index == i)[0]
             if hit.size:
                 return CameraTrace(g.t2, g.x_c2[hit[0]])
-        raise IndexError(f"parameter set {i} is not in this batch of {self.size}")
+        raise AssertionError(f"parameter set {i} is in no group")  # every set is in one
 
     def final_error(self, reference: float) -> np.ndarray:
-        """``reference - x_c`` at the last T2 instant of each set, shape (B,)."""
+        """``reference - x_c`` at the last T2 instant of each set, shape (B,).
+
+        Parameters
+        ----------
+        reference : float
+            The reference the camera should reach, m.
+
+        Returns
+        -------
+        ndarray, shape (B,)
+            The final errors, m.
+        """
+        reference = number("reference", reference, unit="m")
         out = np.empty(self.size)
         for g in self.groups:
             out[g.index] = reference - g.x_c2[:, -1]
@@ -250,34 +312,14 @@ def _max_root_modulus(polys: np.ndarray) -> np.ndarray:
     return np.max(np.abs(np.linalg.eigvals(C)), axis=1)
 
 
-def _integers(name, value) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value))
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"{name} must be a scalar or a 1-D array, got shape {arr.shape}")
-    if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
-        raise TypeError(f"{name} must hold integers, got {arr.dtype} values such as {arr.flat[0]!r}")
-    return arr
-
-
-def _reals(name, value, positive: bool) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value))
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"{name} must be a scalar or a 1-D array, got shape {arr.shape}")
-    if arr.dtype == bool or not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
-        raise TypeError(f"{name} must hold numbers, got {arr.dtype} values such as {arr.flat[0]!r}")
-    arr = arr.astype(float)
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0 if positive else arr < 0):
-        raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'} for every set")
-    return arr
-
-
 def simulate_batch(
     x_o,
     controllers,
     n=params.N_EXPERIMENT,
-    ticks: int = 1000,
+    duration: float = 28.0,
     *,
-    lens_gain_ratio=1.0,
+    lens_gain=DEFAULT_LENS_GAIN,
+    lens_gain_estimate=None,
     delay=None,
     desired: float = 0.0,
     speed_limit: float | None = None,
@@ -286,19 +328,26 @@ def simulate_batch(
 ) -> BatchResult:
     """Simulate many parameter sets of the multirate loop at once.
 
+    The arguments are those of :func:`labkit.sim.simulate`, each parameter either
+    shared or given per set.
+
     Parameters
     ----------
     x_o : ObjectMotion, float or (t, x)
         Object motion, shared by all sets (see :func:`labkit.sim.simulate`).
     controllers : array_like or sequence
         Proportional gains, shape (B,), or linear controllers (see
-        :func:`controller_coefficients`).
+        :func:`controller_coefficients`), each designed for its set's ``T2 = n·T1``.
     n : int or array_like of int, shape (B,)
         ``T2/T1`` of each set, 3…9.
-    ticks : int
-        T1 ticks to simulate (each set covers at least this many, in whole T2 periods).
-    lens_gain_ratio : float or array_like, shape (B,)
-        ``K_l/K̂_l`` of each set, > 0.
+    duration : float
+        Simulated time in s, shared (whole T2 periods covering at least this many
+        T1 ticks; default 28 s = 1,000 ticks).
+    lens_gain : float or array_like, shape (B,)
+        Real lens gain ``K_l`` of each set, px/m, > 0.
+    lens_gain_estimate : float or array_like, shape (B,), optional
+        The estimate ``K̂_l`` of each set, px/m (default: ``lens_gain``). Only the
+        ratio ``K_l/K̂_l`` changes the loop.
     delay : float or array_like, shape (B,), optional
         Transport delay of each set in s (default: that of ``low_level``, 37.5 ms,
         §3.1).
@@ -314,40 +363,52 @@ def simulate_batch(
     Returns
     -------
     BatchResult
+
+    Raises
+    ------
+    TypeError
+        For an argument of the wrong type.
+    ValueError
+        For a value out of range, arrays of different lengths, a controller designed
+        for another period than its set's T2, a nonlinear controller, or a batch
+        larger than :data:`MAX_SETS` sets or :data:`MAX_SAMPLES` samples.
     """
-    if low_level is None:
-        base = AlterLowLevel()
-    elif isinstance(low_level, AlterLowLevel):
-        base = low_level
-    else:
-        raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
+    base = _low_level(low_level)
     b, a = controller_coefficients(controllers)
     if b.shape[0] == 0:
         raise ValueError("the batch is empty: give at least one gain or controller")
-    n_arr = _integers("n", n)
-    r_arr = _reals("lens_gain_ratio K_l/K̂_l", lens_gain_ratio, positive=True)
-    d_arr = _reals("delay", base.delay if delay is None else delay, positive=False)
-    sizes = {x.size for x in (b[:, 0], n_arr, r_arr, d_arr)} - {1}
+    periods = _periods(controllers)
+    n_arr = _checks.integer_array("n", n, minimum=params.N_MIN, maximum=params.N_MAX)
+    K_l = _checks.real_array("lens_gain", lens_gain, unit="px/m", minimum=0.0, strict=True, max_size=MAX_SETS)
+    K_hat = K_l if lens_gain_estimate is None else _checks.real_array(
+        "lens_gain_estimate", lens_gain_estimate, unit="px/m", minimum=0.0, strict=True, max_size=MAX_SETS)
+    d_arr = _checks.real_array("delay", base.delay if delay is None else delay, unit="s", minimum=0.0,
+                               max_size=MAX_SETS)
+    sizes = {x.size for x in (b[:, 0], n_arr, K_l, K_hat, d_arr)} - {1}
     if len(sizes) > 1:
         raise ValueError(f"parameter arrays have inconsistent lengths {sorted(sizes)}")
     B = sizes.pop() if sizes else 1
     if b.shape[0] == 1 and B > 1:
         b, a = np.repeat(b, B, 0), np.repeat(a, B, 0)
-    for v in np.unique(n_arr):
-        check_n(int(v))
     n_arr = np.broadcast_to(n_arr, (B,)).astype(int)
-    r_arr = np.broadcast_to(r_arr, (B,)).copy()
+    K_l, K_hat = np.broadcast_to(K_l, (B,)).copy(), np.broadcast_to(K_hat, (B,)).copy()
     d_arr = np.broadcast_to(d_arr, (B,)).copy()
-    if isinstance(ticks, bool) or not isinstance(ticks, (int, np.integer)) or ticks < 1:
-        raise ValueError(f"ticks must be a positive integer, got {ticks!r}")
+    if periods is not None:
+        _check_periods(np.broadcast_to(periods, (B,)), n_arr * base.T1)
+    duration = number("duration", duration, minimum=0.0, strict=True, unit="s")
+    _checks.work("duration", duration / base.T1, MAX_TICKS, f"ticks of T1 = {base.T1:g} s")
+    ticks = max(int(round(duration / base.T1)), 1)
+    _checks.work("the batch", B * (-(-ticks // int(n_arr.min()))), MAX_SAMPLES,
+                 "samples (sets × T2 instants)", "split it, or shorten the duration")
     v_max = number("speed_limit", speed_limit, minimum=0.0, strict=True, unit="m/s", allow_none=True)
     u_max = None if v_max is None else v_max * base.T1
-    desired = number("desired relative position", desired, unit="m")
+    desired = number("desired", desired, unit="m")
     bound = number("divergence_bound", divergence_bound, minimum=0.0, strict=True, unit="m")
     motion = as_motion(x_o)
 
     groups = []
     diverged = np.zeros(B, dtype=bool)
+    ratio = K_l / K_hat
     if np.all(n_arr == n_arr[0]) and np.all(d_arr == d_arr[0]):
         keys = [(int(n_arr[0]), float(d_arr[0]))]  # one group: skip the costly unique
     else:
@@ -355,20 +416,37 @@ def simulate_batch(
     for n_g, d_g in keys:
         idx = np.nonzero((n_arr == n_g) & (d_arr == d_g))[0]
         ll = AlterLowLevel(T1=base.T1, delay=d_g, tau1=base.tau1, tau2=base.tau2)
-        lift = ll.lifted(n_g)
         J = -(-ticks // n_g)
         t2 = np.arange(J) * n_g * base.T1
         xo = motion(t2)
         if not np.all(np.isfinite(xo)):
             raise ValueError("object motion is not finite at some T2 instant")
-        g_b, g_a, ratio = b[idx], a[idx], r_arr[idx]
-        x_c2, cmd2, div = _run_group(lift, g_b, g_a, ratio, xo, desired, u_max, bound)
+        x_c2, cmd2, div = _run_group(ll.lifted(n_g), b[idx], a[idx], ratio[idx], xo, desired, u_max, bound)
         diverged[idx] = div
         groups.append(BatchGroup(index=idx, n=n_g, delay=float(d_g), t2=t2, x_c2=x_c2, command2=cmd2))
     return BatchResult(
-        size=B, ticks=int(ticks), n=n_arr, delay=d_arr, lens_gain_ratio=r_arr,
+        size=B, ticks=int(ticks), n=n_arr, delay=d_arr, lens_gain=K_l, lens_gain_estimate=K_hat,
         groups=groups, b=b, a=a, diverged=diverged, low_level=base,
     )
+
+
+def _low_level(low_level) -> AlterLowLevel:
+    if low_level is None:
+        return AlterLowLevel()
+    if not isinstance(low_level, AlterLowLevel):
+        raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
+    return low_level
+
+
+def _check_periods(periods: np.ndarray, T2: np.ndarray) -> None:
+    """Refuse a controller designed for another period than its set's T2."""
+    bad = ~np.isclose(periods, T2, rtol=1e-9, atol=0.0)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"set {k}: the controller was designed for dt = {periods[k]:g} s but the set runs at "
+            f"T2 = {T2[k]:g} s; design it for that n (or give that set the n it was designed for)"
+        )
 
 
 def _run_group(lift, b, a, ratio, xo, desired, u_max, bound):

@@ -45,7 +45,9 @@ import control
 import numpy as np
 from scipy.signal import lfilter
 
-from labkit._checks import is_number, number
+from labkit import _checks
+from labkit._checks import number
+from labkit.analysis import _check_loop, is_stable
 
 __all__ = [
     "SETTLING_BAND",
@@ -55,18 +57,13 @@ __all__ = [
     "ramp_metrics",
     "loop_step_metrics",
     "loop_ramp_metrics",
-    "is_stable",
-    "radius_is_stable",
-    "check_discrete_siso",
 ]
 
-#: Settling band, as a fraction of the step (the issue's "2 % settling time").
+#: Settling band, as a fraction of the step: the "2 % settling time".
 SETTLING_BAND = 0.02
 
-#: Tolerance on the pole radius for asymptotic stability of a discrete loop: poles
-#: with ``|p| >= 1 - STABILITY_MARGIN`` count as not stable (a pole on the unit circle
-#: never settles).
-STABILITY_MARGIN = 1e-9
+#: Longest response a ``duration`` may ask for, in samples (at T2 = 0.14 s, 39 hours).
+MAX_RECORD = 10**6
 
 #: Longest response :func:`loop_step_metrics` simulates, in samples, when the poles
 #: are so slow that settling would take longer; the metrics then say ``settled=False``.
@@ -158,20 +155,24 @@ class RampMetrics:
 
 
 def _record(t, y, name="y"):
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-    for arr, nm in ((t, "t"), (y, name)):
-        if arr.ndim != 1:
-            raise ValueError(
-                f"{nm} must be a 1-D array (one signal), got shape {arr.shape}; "
-                "compute the metrics of each signal separately"
-            )
+    t = _checks.real_array("t", t, unit="s")
+    if isinstance(y, (str, bytes)):
+        raise TypeError(f"{name} must be an array of numbers, got {y!r}")
+    y = np.asarray(y)
+    if y.size and (y.dtype == bool or not (np.issubdtype(y.dtype, np.integer) or np.issubdtype(y.dtype, np.floating))):
+        raise TypeError(f"{name} must hold real numbers, got {y.dtype} values")
+    y = y.astype(float)
+    if y.ndim != 1:
+        raise ValueError(
+            f"{name} must be a 1-D array (one signal), got shape {y.shape}; "
+            "compute the metrics of each signal separately"
+        )
     if t.shape != y.shape:
         raise ValueError(f"t and {name} must have the same length, got {t.size} and {y.size}")
     if t.size < 2:
         raise ValueError("a response needs at least two samples")
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValueError("t must be finite and strictly increasing (seconds)")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("t must be strictly increasing (seconds)")
     return t, y
 
 
@@ -295,93 +296,11 @@ def ramp_metrics(t, y, slope: float, tail: float = 0.1) -> RampMetrics:
     return RampMetrics(None, settled, ss, emax, _iae(t, e))
 
 
-def check_discrete_siso(sys, name: str = "system") -> control.TransferFunction:
-    """Return ``sys`` as a discrete SISO ``TransferFunction`` with a numeric ``dt``, or raise.
-
-    The one input check of labkit's loop code (:mod:`labkit.controllers` uses it for
-    plants and controllers, this module for closed loops).
-
-    Parameters
-    ----------
-    sys : control.TransferFunction or control.StateSpace
-    name : str
-        What it is, for the messages (``"plant"``, ``"the closed loop"``…).
-
-    Returns
-    -------
-    control.TransferFunction
-
-    Raises
-    ------
-    TypeError
-        If ``sys`` is not a python-control system.
-    ValueError
-        If it is not SISO, or not discrete with a numeric sampling period (``dt=True``,
-        "discrete, period unspecified", is refused: every time in labkit is in s).
-    """
-    if isinstance(sys, control.StateSpace):
-        sys = control.tf(sys)
-    if not isinstance(sys, control.TransferFunction):
-        raise TypeError(f"{name} must be a python-control TransferFunction, got {type(sys).__name__}")
-    if sys.ninputs != 1 or sys.noutputs != 1:
-        raise ValueError(f"{name} must be SISO, got {sys.ninputs} inputs and {sys.noutputs} outputs")
-    if not control.isdtime(sys, strict=True) or sys.dt is True or not is_number(sys.dt):
-        raise ValueError(
-            f"{name} must be a discrete-time system with a numeric dt in s; got dt = {sys.dt!r} "
-            "(discretise it first, e.g. control.sample_system(G, Ts), or give the period)"
-        )
-    return sys
-
-
-def _check_loop(T) -> control.TransferFunction:
-    T = check_discrete_siso(T, "the closed loop")
-    num = np.trim_zeros(np.asarray(T.num[0][0], float), "f")
-    if len(num) > len(np.asarray(T.den[0][0])):
-        raise ValueError("the closed loop is improper (deg num > deg den): it cannot be simulated causally")
-    return T
-
-
-def radius_is_stable(rho):
-    """Whether a spectral radius (largest pole modulus) means an asymptotically stable loop.
-
-    ``rho < 1 - STABILITY_MARGIN``: a pole on the unit circle never settles. The one
-    stability threshold of labkit (:func:`is_stable`, :func:`labkit.controllers.ultimate_gain`,
-    :attr:`labkit.batch.BatchResult.stable`).
-
-    Parameters
-    ----------
-    rho : float or ndarray
-
-    Returns
-    -------
-    bool or ndarray of bool
-    """
-    out = np.asarray(rho) < 1 - STABILITY_MARGIN
-    return bool(out) if out.ndim == 0 else out
-
-
-def is_stable(T) -> bool:
-    """Whether a discrete SISO system is asymptotically stable (all poles inside the unit circle).
-
-    Parameters
-    ----------
-    T : control.TransferFunction
-        Discrete SISO system.
-
-    Returns
-    -------
-    bool
-        :func:`radius_is_stable` of its largest pole modulus.
-    """
-    T = _check_loop(T)
-    p = control.poles(T)
-    return radius_is_stable(float(np.max(np.abs(p))) if p.size else 0.0)
-
-
 def _n_samples(T, duration) -> int:
     if duration is not None:
         duration = number("duration", duration, minimum=0.0, strict=True, unit="s")
         n = int(round(duration / T.dt)) + 1
+        _checks.work("duration", n, MAX_RECORD, f"samples of dt = {T.dt:g} s")
         if n < 2:
             raise ValueError(f"duration must cover at least two samples of dt = {T.dt} s")
         return n

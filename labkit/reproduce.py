@@ -1,56 +1,51 @@
-"""``python -m labkit reproduce``: the paper's controller results (§4) as this code reproduces them.
+"""The paper's controller results (§4) as this code reproduces them: the computation.
 
 :func:`reproduce` computes, for ``T2 = 5·T1``:
 
 1. the reduced model: the paper's ``(4z+1)/(z(z-1))`` beside the exact resampling;
-2. the best proportional gain by :func:`labkit.controllers.best_proportional_gain`
+2. the best proportional gain by :func:`labkit.design.best_proportional_gain`
    (and what the other criteria give);
 3. the pole-placement controller of eq. (2) for ``(z - 0.1)^5``: ``q0, q1, q2, p1, p2``,
    the closed loop's characteristic polynomial and poles;
 4. the step metrics of P, pole placement, P + Smith and PID + Smith, on the reduced
    model (T2 samples) and on the multirate simulator, both at its T2 samples (the same
    quadrature as the reduced model's, so those two columns compare models) and from
-   the continuous camera position (which also shows what happens between samples).
+   the continuous camera position (which also shows what happens between samples);
+5. the runs behind the figures: P control at K = 0.04 and 0.08 (Fig. 4) and the chain's
+   response to a held increment (Fig. 7).
+
+Every design is simulated once; :mod:`labkit.report` turns the result into text, JSON
+and figures without simulating again.
 
 The paper gives numbers only for K, the poles and the structure of eq. (2); for the
-responses it gives statements (§4.2), printed beside our numbers.
+responses it gives statements (§4.2), checked here against our numbers.
 
 Design choices that are ours, not the paper's (the paper does not say how it tuned
 them): the Smith predictor's primary gain and the PID are tuned on the delay-free
 model by the same criterion as the P gain (smallest IAE with at most 1 % overshoot).
-On :data:`PID_GRID` the best PID has ``Ki = 0``: the "PID + Smith" is in effect a
-PD + Smith, and the report says so.
+On :data:`labkit.design.PID_GRID` the best PID has ``Ki = 0``: the "PID + Smith" is in
+effect a PD + Smith, and the report says so.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import control
 import numpy as np
 
-from labkit import controllers as C
-from labkit import metrics, models, motion, params, sim
+from labkit import analysis, design, metrics, models, motion, params, sim
+from labkit.controllers import SmithPredictor, proportional
+from labkit.design import DURATION, PID_GRID, STEP_AMPLITUDE
 
 __all__ = [
     "Check",
     "ControllerResult",
+    "ValidationRun",
     "Reproduction",
     "reproduce",
-    "format_text",
-    "as_json",
-    "check_figures_directory",
-    "write_figures",
 ]
-
-#: Step of the object position used for the responses, m. The paper does not give
-#: its amplitude; without the speed limit the loop is linear, so it only scales.
-STEP_AMPLITUDE = 0.05
-
-#: Length of the simulated responses, s (every design settles within 2 s).
-DURATION = 4.2
 
 #: What counts as a significant improvement of PID + Smith over P + Smith (§4.2's
 #: "no significant improvement"): settling sooner by more than one T2, an overshoot
@@ -59,8 +54,8 @@ DURATION = 4.2
 SIGNIFICANT_OVERSHOOT = 1.0
 SIGNIFICANT_IAE = 0.10
 
-#: PID grid for the PID + Smith design: Kp in (m/tick)/m, Ki in 1/s, Kd in s.
-PID_GRID = dict(Kp=np.round(np.arange(0.05, 0.301, 0.01), 3), Ki=(0.0, 0.01, 0.02, 0.05), Kd=(0.0, 0.005, 0.01, 0.02))
+#: Increment held in the open-loop run of Fig. 7, m/tick.
+OPEN_LOOP_INCREMENT = 0.001
 
 
 @dataclass(frozen=True)
@@ -82,8 +77,12 @@ class ControllerResult:
         is the difference between the models.
     paper : str
         What §4.2 says about it.
-    controller : object
+    controller : Controller
         The controller itself.
+    run : labkit.sim.SimResult
+        Its multirate run (the step of :data:`~labkit.design.STEP_AMPLITUDE`).
+    reduced_x_c2 : ndarray
+        The reduced model's camera position at ``run.t2``, m.
     """
 
     name: str
@@ -93,10 +92,34 @@ class ControllerResult:
     multirate_t2: metrics.StepMetrics
     paper: str
     controller: object = field(repr=False, compare=False, default=None)
+    run: sim.SimResult | None = field(repr=False, compare=False, default=None)
+    reduced_x_c2: np.ndarray | None = field(repr=False, compare=False, default=None)
 
 
 #: The three measurements each controller is checked on, as (label, ControllerResult field).
 MEASUREMENTS = (("reduced", "reduced"), ("multirate, T2", "multirate_t2"), ("multirate, continuous", "multirate"))
+
+
+@dataclass(frozen=True)
+class ValidationRun:
+    """P control at one of Fig. 4's gains: the multirate run and the reduced model.
+
+    Attributes
+    ----------
+    K : float
+        The gain, (m/tick)/m.
+    source : str
+        Where the gain comes from in the paper.
+    run : labkit.sim.SimResult
+        The multirate run (step of :data:`~labkit.design.STEP_AMPLITUDE`).
+    reduced_x_c2 : ndarray
+        The reduced model's camera position at ``run.t2``, m.
+    """
+
+    K: float
+    source: str
+    run: sim.SimResult = field(repr=False)
+    reduced_x_c2: np.ndarray = field(repr=False)
 
 
 @dataclass(frozen=True)
@@ -239,6 +262,13 @@ class Reproduction:
     controllers : list of ControllerResult
     checks : list of Check
         The §4.2 statements, each tested against our numbers.
+    validation : list of ValidationRun
+        P control at Fig. 4's gains.
+    open_loop : labkit.sim.SimResult
+        The chain's response to :data:`OPEN_LOOP_INCREMENT` held from t = 0 (Fig. 7).
+    open_loop_reduced : dict
+        ``label -> camera position at open_loop.t2`` for the paper's and the exact
+        reduced model, m.
     """
 
     n: int
@@ -258,338 +288,116 @@ class Reproduction:
     pid: dict
     controllers: list
     checks: list
-
-
-def _coeffs(tf):
-    return (np.asarray(tf.num[0][0], float).tolist(), np.asarray(tf.den[0][0], float).tolist())
-
-
-def _exact_reduced(n):
-    # the exact model without the arm's near-cancelling residual pole/zero pair
-    return models.reduced_plant(n, exact=True, minimal=True)
+    validation: list = field(repr=False, default_factory=list)
+    open_loop: sim.SimResult | None = field(repr=False, default=None)
+    open_loop_reduced: dict = field(repr=False, default_factory=dict)
 
 
 def _pp_dict(pp) -> dict:
     return dict(q0=float(pp.q[0]), q1=float(pp.q[1]), q2=float(pp.q[2]), p1=pp.p1, p2=pp.p2)
 
 
+def _designs(P, G, K: float, T2: float) -> list:
+    """The controllers of §4.2 as ``(name, design, controller, paper)``, and the tunings."""
+    poles = [params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY
+    pp = design.pole_placement(P, poles)
+    K_s = design.best_proportional_gain(G)
+    pid_primary = design.tune_pid(G, **PID_GRID)
+    pd_note = f" (Ki = 0 won over Ki in {list(PID_GRID['Ki'])}: in effect PD + Smith)" if pid_primary.Ki == 0 else ""
+    return [
+        ("P (paper K)", f"K = {params.K_BEST:g} (§4.2)", proportional(params.K_BEST, T2),
+         f"K = {params.K_BEST:g} gives the best P response"),
+        ("P (our K)", f"K = {K:g}, best by {'fastest_without_overshoot'!r}", proportional(K, T2),
+         f"K = {params.K_BEST:g} gives the best P response"),
+        ("pole placement", "eq. (2), closed loop (z - 0.1)^5", pp,
+         "designed for (z - 0.1)^5; compared with P in Fig. 8"),
+        ("P + Smith", f"K = {K_s:g} tuned on the delay-free model, model G', delay 1 T2",
+         SmithPredictor(proportional(K_s, T2), G, 1),
+         "reaches the reference in about the same time as pole placement; slight overshoot"),
+        ("PID + Smith",
+         f"Kp = {pid_primary.Kp:g}, Ki = {pid_primary.Ki:g} 1/s, Kd = {pid_primary.Kd:g} s, "
+         "the grid's best on the delay-free model" + pd_note,
+         SmithPredictor(pid_primary, G, 1),
+         "no significant improvement"),
+    ]
+
+
+def _step_run(controller, P, n: int):
+    """The multirate run of a step and the reduced model's response at its T2 instants."""
+    r = sim.simulate(motion.step(STEP_AMPLITUDE), controller, n=n, duration=DURATION)
+    y = STEP_AMPLITUDE * control.step_response(analysis.closed_loop(controller, P), timepts=r.t2).outputs
+    return r, np.asarray(y, float)
+
+
+def _measure(name, design_text, controller, paper, P, n) -> ControllerResult:
+    red = metrics.loop_step_metrics(analysis.closed_loop(controller, P), amplitude=STEP_AMPLITUDE)
+    r, y = _step_run(controller, P, n)
+    mr = metrics.step_metrics(r.t, r.x_c, amplitude=STEP_AMPLITUDE)
+    m2 = metrics.step_metrics(r.t2, r.x_c2, amplitude=STEP_AMPLITUDE)
+    return ControllerResult(name, design_text, red, mr, m2, paper, controller, r, y)
+
+
+def _open_loop(n: int):
+    """The chain's response to a held increment, and the two reduced models' (Fig. 7)."""
+    r = sim.open_loop(OPEN_LOOP_INCREMENT, n=n, duration=1.4)
+    reduced = {}
+    for label, tf in (("paper (4z+1)/(z(z-1))", models.reduced_plant(n)),
+                      ("exact resampling", models.reduced_plant(n, exact=True, minimal=True))):
+        reduced[label] = OPEN_LOOP_INCREMENT * np.asarray(control.step_response(tf, timepts=r.t2).outputs, float)
+    return r, reduced
+
+
 def reproduce(n: int = params.N_EXPERIMENT) -> Reproduction:
     """Compute the §4 results for ``T2 = n·T1`` (the paper: ``n = 5``).
+
+    Parameters
+    ----------
+    n : int
+        ``T2/T1``, 3…9.
 
     Returns
     -------
     Reproduction
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``n`` is not an integer in 3…9.
     """
     n = models.check_n(n)
     P = models.design_plant(n)
     G = models.reduced_plant(n)
     T2 = float(P.dt)
 
-    sweep = C.sweep_proportional(P)
-    by_crit = {c: sweep.best(c) for c in C.CRITERIA}
+    sweep = design.sweep_proportional(P)
+    by_crit = {c: sweep.best(c) for c in design.CRITERIA}
     K = by_crit["fastest_without_overshoot"]
 
-    pp = C.pole_placement(P, [params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
-    chi = C.characteristic_polynomial(pp, P)
-    want = np.poly([params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
+    poles = [params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY
+    designs = _designs(P, G, K, T2)
+    pp = designs[2][2]
+    chi = analysis.characteristic_polynomial(pp, P)
+    want = np.poly(poles)
     chi_err = float(np.max(np.abs(chi - want))) if chi.shape == want.shape else math.inf
-
     P_exact = models.design_plant(n, exact=True, minimal=True)
-    pp_exact = C.pole_placement(P_exact, [params.POLE_PLACEMENT_POLE] * params.POLE_PLACEMENT_MULTIPLICITY)
-    on_exact = np.roots(C.characteristic_polynomial(pp, P_exact))
+    pp_exact = design.pole_placement(P_exact, poles)
+    on_exact = np.roots(analysis.characteristic_polynomial(pp, P_exact))
 
-    K_s = C.best_proportional_gain(G)
-    pid_primary = C.tune_pid(G, **PID_GRID)
-
-    designs = [
-        ("P (paper K)", f"K = {params.K_BEST:g} (§4.2)", C.proportional(params.K_BEST, T2),
-         f"K = {params.K_BEST:g} gives the best P response"),
-        ("P (our K)", f"K = {K:g}, best by {'fastest_without_overshoot'!r}", C.proportional(K, T2),
-         f"K = {params.K_BEST:g} gives the best P response"),
-        ("pole placement", "eq. (2), closed loop (z - 0.1)^5", pp,
-         "designed for (z - 0.1)^5; compared with P in Fig. 8"),
-        ("P + Smith", f"K = {K_s:g} tuned on the delay-free model, model G', delay 1 T2",
-         C.smith_predictor(C.proportional(K_s, T2), G, 1),
-         "reaches the reference in about the same time as pole placement; slight overshoot"),
-        ("PID + Smith",
-         f"Kp = {pid_primary.Kp:g}, Ki = {pid_primary.Ki:g} 1/s, Kd = {pid_primary.Kd:g} s, "
-         "the grid's best on the delay-free model"
-         + (f" (Ki = 0 won over Ki in {list(PID_GRID['Ki'])}: in effect PD + Smith)" if pid_primary.Ki == 0 else ""),
-         C.smith_predictor(pid_primary, G, 1),
-         "no significant improvement"),
-    ]
-    results = []
-    for name, design, ctl, paper in designs:
-        red = metrics.loop_step_metrics(C.closed_loop(ctl, P), amplitude=STEP_AMPLITUDE)
-        r = sim.simulate(motion.step(STEP_AMPLITUDE), ctl, n=n, duration=DURATION)
-        mr = metrics.step_metrics(r.t, r.x_c, amplitude=STEP_AMPLITUDE)
-        m2 = metrics.step_metrics(r.t2, r.x_c2, amplitude=STEP_AMPLITUDE)
-        results.append(ControllerResult(name, design, red, mr, m2, paper, ctl))
-
+    results = [_measure(*d, P, n) for d in designs]
+    validation = [ValidationRun(float(k), k.source, *_step_run(proportional(float(k), T2), P, n))
+                  for k in params.K_VALIDATION]
+    open_run, open_reduced = _open_loop(n)
+    pid_primary = designs[4][2].primary
     return Reproduction(
-        n=n,
-        T2=T2,
-        paper_plant=G,
-        exact_plant=_exact_reduced(n),
-        best_gain=K,
-        gain_resolution=float(sweep.resolution),
-        gains_by_criterion=by_crit,
-        pole_placement=_pp_dict(pp),
-        characteristic_polynomial=chi.tolist(),
-        characteristic_error=chi_err,
+        n=n, T2=T2, paper_plant=G, exact_plant=models.reduced_plant(n, exact=True, minimal=True),
+        best_gain=K, gain_resolution=float(sweep.resolution), gains_by_criterion=by_crit,
+        pole_placement=_pp_dict(pp), characteristic_polynomial=chi.tolist(), characteristic_error=chi_err,
         closed_loop_poles=[complex(p) for p in np.roots(chi)],
         exact_pole_placement=_pp_dict(pp_exact),
         rounded_design_on_exact_poles=[complex(p) for p in on_exact],
-        smith_gain=K_s,
+        smith_gain=float(designs[3][2].primary.b[0]),
         pid=dict(Kp=pid_primary.Kp, Ki=pid_primary.Ki, Kd=pid_primary.Kd),
         controllers=results,
         checks=_checks({c.name: c for c in results}, T2),
+        validation=validation, open_loop=open_run, open_loop_reduced=open_reduced,
     )
-
-
-def _poly_str(c, var="z"):
-    deg = len(c) - 1
-    terms = []
-    for i, v in enumerate(c):
-        p = deg - i
-        if abs(v) < 1e-12:
-            continue
-        mon = "" if p == 0 else (var if p == 1 else f"{var}^{p}")
-        if p > 0 and abs(abs(v) - 1) < 1e-12:
-            coef = "-" if v < 0 else ""
-        else:
-            coef = f"{v:.4g}"
-        terms.append(f"{coef}{mon}")
-    return " + ".join(terms).replace("+ -", "- ") or "0"
-
-
-def _fmt(v, unit="", digits=3):
-    if v is None:
-        return "—"
-    return f"{v:.{digits}f}{unit}"
-
-
-def format_text(rep: Reproduction) -> str:
-    """The reproduction as a plain-text report, paper values beside ours."""
-    L = []
-    L.append(f"Reproduction of §4 (T2 = {rep.n}·T1 = {rep.T2:g} s)")
-    L.append("")
-    L.append("Reduced model G'_robot(z) (§4.1)")
-    pn, pd = _coeffs(rep.paper_plant)
-    en, ed = _coeffs(rep.exact_plant)
-    L.append(f"  paper : ({_poly_str(pn)}) / ({_poly_str(pd)})")
-    L.append(f"  exact : ({_poly_str(en)}) / ({_poly_str(ed)})"
-             "   (resampled integrator + 37.5 ms delay + G_arm, its residual pole-zero pair cancelled)")
-    L.append("  design plant: vision delay z^-1 times the paper's model")
-    L.append("")
-    L.append("Best proportional gain (§4.2)")
-    L.append(f"  paper : K = {params.K_BEST:g}")
-    L.append(f"  ours  : K = {rep.best_gain:g}  (smallest IAE with <= 1 % overshoot, grid {rep.gain_resolution:g})")
-    others = ", ".join(f"{c} {k:g}" for c, k in rep.gains_by_criterion.items() if c != "fastest_without_overshoot")
-    L.append(f"  other criteria: {others}")
-    L.append("")
-    pp = rep.pole_placement
-    L.append("Pole placement, eq. (2): (q0 + q1 z^-1 + q2 z^-2)/(1 + p1 z^-1 + p2 z^-2)")
-    L.append("  paper : structure of eq. (2), closed-loop poles (z - 0.1)^5 (no coefficients given)")
-    L.append(f"  ours  : q0 = {pp['q0']:.6g}, q1 = {pp['q1']:.6g}, q2 = {pp['q2']:.6g}, "
-             f"p1 = {pp['p1']:.6g}, p2 = {pp['p2']:.6g}")
-    L.append(f"  closed loop A·P + B·Q = {_poly_str(rep.characteristic_polynomial)}")
-    L.append(f"  max |coefficient - (z - 0.1)^5| = {rep.characteristic_error:.2e}")
-    poles = ", ".join(f"{p.real:.4f}{p.imag:+.4f}j" for p in rep.closed_loop_poles)
-    L.append(f"  its roots (numerically, a 5-fold root scatters): {poles}")
-    ex = rep.exact_pole_placement
-    L.append(f"  same design on the exact model: q0 = {ex['q0']:.6g}, q1 = {ex['q1']:.6g}, "
-             f"q2 = {ex['q2']:.6g}, p1 = {ex['p1']:.6g}, p2 = {ex['p2']:.6g}")
-    r = max(abs(p) for p in rep.rounded_design_on_exact_poles)
-    L.append(f"  eq. (2) from the rounded model, run on the exact model: largest pole |p| = {r:.3f} (not 0.1)")
-    L.append("")
-    L.append(f"Step responses (x_o step of {STEP_AMPLITUDE:g} m), three measurements:")
-    L.append("  A reduced model, camera at the T2 samples")
-    L.append("  B multirate model, camera at the T2 samples (same sampling and IAE sum as A: A vs B compares the models)")
-    L.append("  C multirate model, continuous camera position (also sees between the samples; its IAE is the")
-    L.append("    integral of the continuous error, smaller than the T2 sum of A and B for the same motion)")
-    cols = f"{'rise s':>7s} {'settle s':>8s} {'OS %':>6s} {'IAE mm·s':>8s}"
-    L.append(f"  {'':<15s} {'A':^32s} | {'B':^32s} | {'C':^32s}")
-    L.append(f"  {'controller':<15s} {cols} | {cols} | {cols}")
-    for c in rep.controllers:
-        cells = []
-        for m in (c.reduced, c.multirate_t2, c.multirate):
-            iae = None if m.iae is None else 1000 * m.iae
-            cells.append(f"{_fmt(m.rise_time):>7s} {_fmt(m.settling_time, digits=2):>8s} "
-                         f"{_fmt(m.overshoot, digits=2):>6s} {_fmt(iae, digits=2):>8s}")
-        L.append(f"  {c.name:<15s} " + " | ".join(cells))
-    L.append("")
-    L.append("What the paper says, and the design used here")
-    for c in rep.controllers:
-        L.append(f"  {c.name:<15s} paper: {c.paper}")
-        L.append(f"  {'':<15s} ours : {c.design}")
-    L.append("")
-    L.append("The paper's statements, checked")
-    for c in rep.checks:
-        L.append(f"  [{c.verdict.upper() if c.verdict != 'agrees' else 'agrees'}] {c.statement}")
-        L.append(f"           test: {c.test}")
-        L.append(f"           ours: {c.evidence}")
-    return "\n".join(L)
-
-
-def _metrics_dict(m):
-    return {k: v for k, v in asdict(m).items()}
-
-
-def as_json(rep: Reproduction) -> dict:
-    """The reproduction as JSON-ready data (complex poles as ``[re, im]``)."""
-    return {
-        "n": rep.n,
-        "T2_s": rep.T2,
-        "reduced_model": {
-            "paper": dict(zip(("num", "den"), _coeffs(rep.paper_plant))),
-            "exact": dict(zip(("num", "den"), _coeffs(rep.exact_plant))),
-        },
-        "best_gain": {"paper": float(params.K_BEST), "ours": rep.best_gain,
-                      "criterion": "fastest_without_overshoot", "resolution": rep.gain_resolution,
-                      "by_criterion": rep.gains_by_criterion},
-        "pole_placement": {
-            "paper": {"poles": [float(params.POLE_PLACEMENT_POLE)] * int(params.POLE_PLACEMENT_MULTIPLICITY)},
-            "ours": rep.pole_placement,
-            "characteristic_polynomial": rep.characteristic_polynomial,
-            "characteristic_error": rep.characteristic_error,
-            "closed_loop_poles": [[p.real, p.imag] for p in rep.closed_loop_poles],
-            "exact_model_design": rep.exact_pole_placement,
-            "rounded_design_on_exact_model_poles": [[p.real, p.imag] for p in rep.rounded_design_on_exact_poles],
-        },
-        "smith_gain": rep.smith_gain,
-        "pid": rep.pid,
-        "step_amplitude_m": STEP_AMPLITUDE,
-        "controllers": [
-            {"name": c.name, "design": c.design, "paper": c.paper,
-             "reduced": _metrics_dict(c.reduced), "multirate_t2": _metrics_dict(c.multirate_t2),
-             "multirate": _metrics_dict(c.multirate)}
-            for c in rep.controllers
-        ],
-        "checks": [dict(asdict(c), agrees=c.agrees) for c in rep.checks],
-    }
-
-
-class _HeldCommand:
-    """An open-loop 'controller' that returns the same increment whatever the error."""
-
-    def __init__(self, u):
-        self.u = float(u)
-
-    def reset(self):
-        pass
-
-    def step(self, error):
-        return self.u
-
-
-def check_figures_directory(directory) -> Path:
-    """``directory`` as a :class:`~pathlib.Path`, or raise if it cannot hold the figures.
-
-    Raises
-    ------
-    NotADirectoryError
-        If the path exists and is not a directory (for example a file).
-    """
-    out = Path(directory)
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(
-            f"{str(out)!r} exists and is not a directory; give a directory for the figures "
-            "(it is created if missing)"
-        )
-    return out
-
-
-def write_figures(rep: Reproduction, directory) -> list[Path]:
-    """Write Fig. 4-, 7- and 8-style PNGs into ``directory`` (created if missing).
-
-    The figures are built as :class:`matplotlib.figure.Figure` objects and saved
-    without pyplot, so calling this from a notebook leaves its backend (inline plots)
-    alone.
-
-    fig4_validation.png
-        P control with K = 0.04 and 0.08 (Fig. 4): the multirate model's continuous
-        camera position and its T2 samples beside the reduced model's. The paper's robot
-        traces are not available, so this compares the two models, not model and robot.
-    fig7_reduced_model.png
-        The reduced model against the chain it approximates (Fig. 7): the response to a
-        held increment of 1 mm/tick, paper's ``(4z+1)/(z(z-1))``, the exact resampling
-        and the continuous multirate motion.
-    fig8_controllers.png
-        Closed-loop step responses of the four controllers (Fig. 8), multirate model
-        (lines) and reduced model (markers).
-
-    Returns
-    -------
-    list of pathlib.Path
-        The files written.
-
-    Raises
-    ------
-    NotADirectoryError
-        If ``directory`` exists and is not a directory.
-    """
-    from importlib import resources
-
-    import matplotlib.style
-    from matplotlib.figure import Figure
-
-    out = check_figures_directory(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    style = resources.files("labkit") / "styles" / "labkit.mplstyle"
-    n, T2 = rep.n, rep.T2
-    P = models.design_plant(n)
-    written = []
-    with resources.as_file(style) as sp, matplotlib.style.context(str(sp)):
-        # Fig. 4
-        fig = Figure(figsize=(10, 4))
-        axes = fig.subplots(1, 2, sharey=True)
-        for ax, K in zip(axes, params.K_VALIDATION):
-            r = sim.simulate(motion.step(STEP_AMPLITUDE), float(K), n=n, duration=DURATION)
-            T = control.feedback(float(K) * P, 1)
-            y = STEP_AMPLITUDE * control.step_response(T, timepts=r.t2).outputs
-            ax.plot(r.t, 1000 * r.x_c, label="multirate model $x_c(t)$")
-            ax.plot(r.t2, 1000 * r.x_c2, "o", mfc="none", label="multirate, T2 samples")
-            ax.plot(r.t2, 1000 * y, "x", label="reduced model (4z+1)/(z(z-1)), z$^{-1}$")
-            ax.set_title(f"P control, K = {float(K):g} ({K.source})")
-            ax.set_xlabel("time (s)")
-        axes[0].set_ylabel(f"camera position (mm), step of {1000 * STEP_AMPLITUDE:g} mm")
-        axes[0].legend(loc="lower right")
-        fig.suptitle("Fig. 4 style: model comparison under P control (robot traces not available)")
-        written.append(out / "fig4_validation.png")
-        fig.savefig(written[-1], dpi=100)
-
-        # Fig. 7
-        u = 0.001
-        r = sim.simulate(motion.step(0.0), _HeldCommand(u), n=n, duration=1.4)
-        fig = Figure(figsize=(8, 4.5))
-        ax = fig.subplots()
-        ax.plot(r.t, 1000 * r.x_c, label="multirate chain, continuous")
-        for tf, lab, mk in ((models.reduced_plant(n), "paper (4z+1)/(z(z-1))", "x"),
-                            (_exact_reduced(n), "exact resampling", "o")):
-            y = u * control.step_response(tf, timepts=r.t2).outputs
-            ax.plot(r.t2, 1000 * y, mk, mfc="none", label=lab)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("camera position (mm)")
-        ax.set_title(f"Fig. 7 style: reduced model at T2 = {T2:g} s, increment 1 mm/tick held from t = 0")
-        ax.legend()
-        written.append(out / "fig7_reduced_model.png")
-        fig.savefig(written[-1], dpi=100)
-
-        # Fig. 8
-        fig = Figure(figsize=(9, 5))
-        ax = fig.subplots()
-        for i, c in enumerate(rep.controllers):
-            r = sim.simulate(motion.step(STEP_AMPLITUDE), c.controller, n=n, duration=DURATION)
-            y = STEP_AMPLITUDE * control.step_response(C.closed_loop(c.controller, P), timepts=r.t2).outputs
-            ax.plot(r.t, 1000 * r.x_c, color=f"C{i}", label=f"{c.name} (multirate)")
-            ax.plot(r.t2, 1000 * y, "o", mfc="none", color=f"C{i}", ms=5)
-        ax.axhline(1000 * STEP_AMPLITUDE, color="0.5", lw=0.8, ls="--")
-        ax.set_xlim(0, 2.5)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("camera position (mm)")
-        ax.set_title("Fig. 8 style: closed-loop step responses (markers: reduced model at T2)")
-        ax.legend(loc="lower right")
-        written.append(out / "fig8_controllers.png")
-        fig.savefig(written[-1], dpi=100)
-    return written

@@ -29,16 +29,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
 from labkit import params
+from labkit import _checks
 from labkit._checks import is_number, number
-from labkit.controllers import proportional
+from labkit.controllers import as_controller
 from labkit.models import AlterLowLevel, check_n
 from labkit.motion import ObjectMotion, as_motion
 
-__all__ = ["DEFAULT_LENS_GAIN", "SimResult", "simulate", "check_controller"]
+__all__ = ["DEFAULT_LENS_GAIN", "MAX_TICKS", "SimResult", "simulate", "open_loop"]
 
 #: Default lens gain ``K_l`` in px/m. The paper gives none (§3.2 only says it converts
 #: metres to pixels). Derivation: labkit.vision's default camera, an 8 mm lens on a
@@ -48,48 +50,11 @@ __all__ = ["DEFAULT_LENS_GAIN", "SimResult", "simulate", "check_controller"]
 #: noise.
 DEFAULT_LENS_GAIN = 2000.0
 
+#: Longest run, in T1 ticks (7.8 hours at 28 ms): bounds the time and memory of a call.
+MAX_TICKS = 10**6
 
-def check_controller(controller, dt: float):
-    """Return a controller object for the visual level at period ``dt``, or raise.
-
-    Parameters
-    ----------
-    controller : float or object
-        A number is taken as a proportional gain; anything else needs callable
-        ``step(error) -> command`` and ``reset()`` methods. A controller that states its
-        period (a ``dt`` attribute) must have been designed for this one.
-    dt : float
-        The visual level's period ``T2`` in s.
-
-    Returns
-    -------
-    object
-        The controller (a :func:`labkit.controllers.proportional` for a number).
-
-    Raises
-    ------
-    TypeError
-        If it is neither a number nor an object with ``step`` and ``reset``.
-    ValueError
-        If its ``dt`` is not ``T2`` (a design for another ``n`` would run at the
-        wrong rate without a word).
-    """
-    if is_number(controller):
-        return proportional(float(controller), dt)
-    step = getattr(controller, "step", None)
-    reset = getattr(controller, "reset", None)
-    if not callable(step) or not callable(reset):
-        raise TypeError(
-            "controller must be a gain (a number) or an object with callable step(error) -> "
-            f"command and reset() methods; got {type(controller).__name__}"
-        )
-    own = getattr(controller, "dt", None)
-    if is_number(own) and not math.isclose(float(own), dt, rel_tol=1e-9):
-        raise ValueError(
-            f"the controller was designed for dt = {float(own):g} s but the visual level runs at "
-            f"T2 = {dt:g} s; design it for this n (or use the n it was designed for)"
-        )
-    return controller
+#: Most points of the continuous trace (``ticks × points_per_tick``), about 160 MB of floats.
+MAX_FINE_POINTS = 2 * 10**7
 
 
 @dataclass(frozen=True)
@@ -195,17 +160,19 @@ def simulate(
     x_o : ObjectMotion, float or (t, x)
         Object position ``x_o(t)`` in m: :func:`labkit.motion.step`, ``ramp``,
         ``sinusoid``, ``samples``; a number is a step of that size at t = 0.
-    controller : float or object
-        The visual-level controller at T2: a proportional gain, or any object with
-        ``step(error) -> command`` and ``reset()`` (it is reset first).
+    controller : Controller or float
+        The visual-level controller at T2, anything
+        :func:`labkit.controllers.as_controller` takes (a number is a proportional
+        gain); it is reset first, and must have been designed for ``T2 = n·T1``.
     n : int
         ``T2/T1``, 3…9 (§3.2).
     duration : float
-        Simulated time in s (rounded to whole T1 ticks; default 28 s = 1,000 ticks).
+        Simulated time in s (rounded to whole T1 ticks, at most :data:`MAX_TICKS`;
+        default 28 s = 1,000 ticks).
     lens_gain : float
         Real lens gain ``K_l`` in px/m (default :data:`DEFAULT_LENS_GAIN`).
     lens_gain_estimate : float, optional
-        The estimate ``K̂_l`` the vision level divides by (default: ``lens_gain``).
+        The estimate ``K̂_l`` the vision level divides by, px/m (default: ``lens_gain``).
     desired : float
         Desired relative position ``ĉx_o^d`` in m.
     speed_limit : float, optional
@@ -218,7 +185,7 @@ def simulate(
     rng : numpy.random.Generator, optional
         Source of the pixel noise.
     points_per_tick : int
-        Fine-grid points per T1 for the continuous trace (default 28: 1 ms).
+        Fine-grid points per T1 for the continuous trace (default 28: 1 ms), 1…1000.
     divergence_bound : float
         ``|x_c|`` in m past which the loop counts as diverged: the run stops at that
         T2 instant and the result says ``diverged=True`` (a safe stop, not an error, so
@@ -230,63 +197,165 @@ def simulate(
 
     Raises
     ------
-    TypeError, ValueError
-        For a bad ``n``, time, gain, controller or motion; ``ValueError`` also when the
-        controller returns a non-finite command or the motion gives NaN (the run stops
-        there rather than go on with a wrong number).
+    TypeError
+        For an argument of the wrong type (a controller lacking the contract, a
+        string for a number, a float ``n``), or a controller returning a non-number.
+    ValueError
+        For a value out of range, a run longer than the limits, a controller designed
+        for another period, a non-finite command or image feature, or a motion that
+        gives NaN (the run stops there rather than go on with a wrong number).
     """
     n = check_n(n)
-    if low_level is None:
-        low_level = AlterLowLevel()
-    elif not isinstance(low_level, AlterLowLevel):
-        raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
+    low_level = _low_level(low_level)
     T1 = low_level.T1
     T2 = n * T1
     motion: ObjectMotion = as_motion(x_o)
-    controller = check_controller(controller, T2)
-    duration = number("duration", duration, minimum=0.0, strict=True, unit="s")
+    controller = as_controller(controller, T2)
+    ticks = _ticks(duration, T1)
     K_l = number("lens_gain", lens_gain, minimum=0.0, strict=True, unit="px/m")
     K_hat = K_l if lens_gain_estimate is None else number(
         "lens_gain_estimate", lens_gain_estimate, minimum=0.0, strict=True, unit="px/m")
     v_max = number("speed_limit", speed_limit, minimum=0.0, strict=True, unit="m/s", allow_none=True)
-    desired = number("desired relative position", desired, unit="m")
-    if not (isinstance(points_per_tick, (int, np.integer)) and points_per_tick >= 1):
-        raise ValueError(f"points_per_tick must be a positive integer, got {points_per_tick!r}")
+    desired = number("desired", desired, unit="m")
+    points_per_tick = _checks.integer("points_per_tick", points_per_tick, minimum=1, maximum=1000)
+    _checks.work("duration × points_per_tick", ticks * points_per_tick, MAX_FINE_POINTS,
+                 "points of the continuous trace", "shorten the run or lower points_per_tick")
     noise_px = number("noise_px", noise_px, minimum=0.0, unit="px")
     bound = number("divergence_bound", divergence_bound, minimum=0.0, strict=True, unit="m")
     if noise_px > 0 and not isinstance(rng, np.random.Generator):
-        raise TypeError("pixel noise needs rng, a numpy.random.Generator")
+        raise TypeError(f"pixel noise needs rng, a numpy.random.Generator; got {type(rng).__name__}")
 
-    ticks = max(int(round(duration / T1)), 1)
     J = -(-ticks // n)  # T2 periods needed to cover the ticks
-    lift = low_level.lifted(n)
-    A2, B2 = lift.A2, lift.B2
-    u_max = None if v_max is None else v_max * T1
-
     t2 = np.arange(J) * T2
+    x_o2 = _motion_at(motion, t2)
+    noise = rng.normal(0.0, noise_px, J) if noise_px > 0 else np.zeros(J)
+    lift = low_level.lifted(n)
+    u_max = None if v_max is None else v_max * T1
+    loop = _closed_loop(lift, controller, t2, x_o2, noise, K_l, 1.0 / K_hat, desired, u_max, bound)
+    J = len(loop.x_c2)
+    ticks = min(ticks, J * n)
+    t1, X1, u1 = _tick_states(lift, low_level, loop.states, loop.applied2, ticks)
+    t, x_c = _continuous(low_level, X1, u1, points_per_tick)
+    return SimResult(
+        n=n, T1=T1, T2=T2,
+        t1=t1, x_c1=X1[:, 0].copy(), increment1=u1, destination1=X1[:, 2] + u1,
+        t2=t2[:J], x_o2=x_o2[:J], x_c2=np.array(loop.x_c2), pixels2=np.array(loop.pixels2),
+        error2=np.array(loop.error2), command2=np.array(loop.command2),
+        saturated2=loop.applied2 != np.array(loop.command2),
+        t=t, x_c=x_c, x_o=motion(t),
+        lens_gain=K_l, lens_gain_estimate=K_hat, speed_limit=v_max, low_level=low_level,
+        diverged=loop.diverged,
+    )
+
+
+def open_loop(increment: float, n: int = params.N_EXPERIMENT, duration: float = 1.4, *,
+              low_level: AlterLowLevel | None = None, points_per_tick: int = 28) -> SimResult:
+    """The chain's response to an increment held from t = 0, with no vision loop (Fig. 7).
+
+    What the reduced model ``G'_robot(z)`` approximates: the PC adds ``increment`` to
+    the destination every T1 tick, and the arm follows through the delay and ``G_arm``.
+
+    Parameters
+    ----------
+    increment : float
+        The increment added every tick, m/tick.
+    n : int
+        ``T2/T1``, 3…9: the instants ``t2`` of the result are its T2 instants.
+    duration : float
+        Simulated time, s.
+    low_level : AlterLowLevel, optional
+        The ALTER chain (default: the paper's).
+    points_per_tick : int
+        Fine-grid points per T1 for the continuous trace, 1…1000.
+
+    Returns
+    -------
+    SimResult
+        With the object at rest at 0 and no error or image signals (zeros).
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`simulate`.
+    """
+    n = check_n(n)
+    low_level = _low_level(low_level)
+    u = number("increment", increment, unit="m/tick")
+    ticks = _ticks(duration, low_level.T1)
+    points_per_tick = _checks.integer("points_per_tick", points_per_tick, minimum=1, maximum=1000)
+    _checks.work("duration × points_per_tick", ticks * points_per_tick, MAX_FINE_POINTS,
+                 "points of the continuous trace")
+    lift = low_level.lifted(n)
+    J = -(-ticks // n)
+    states, x = [], np.zeros(low_level.n_states)
+    for _ in range(J):
+        states.append(x)
+        x = lift.A2 @ x + lift.B2 * u
+    applied2 = np.full(J, u)
+    t1, X1, u1 = _tick_states(lift, low_level, states, applied2, ticks)
+    t, x_c = _continuous(low_level, X1, u1, points_per_tick)
+    zeros = np.zeros(J)
+    return SimResult(
+        n=n, T1=low_level.T1, T2=n * low_level.T1,
+        t1=t1, x_c1=X1[:, 0].copy(), increment1=u1, destination1=X1[:, 2] + u1,
+        t2=np.arange(J) * n * low_level.T1, x_o2=zeros, x_c2=np.array([s[0] for s in states]),
+        pixels2=zeros, error2=zeros, command2=applied2, saturated2=np.zeros(J, bool),
+        t=t, x_c=x_c, x_o=np.zeros_like(t),
+        lens_gain=DEFAULT_LENS_GAIN, lens_gain_estimate=DEFAULT_LENS_GAIN, speed_limit=None,
+        low_level=low_level,
+    )
+
+
+def _low_level(low_level) -> AlterLowLevel:
+    if low_level is None:
+        return AlterLowLevel()
+    if not isinstance(low_level, AlterLowLevel):
+        raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
+    return low_level
+
+
+def _ticks(duration, T1: float) -> int:
+    """Whole T1 ticks covering ``duration`` (at least one), within :data:`MAX_TICKS`."""
+    duration = number("duration", duration, minimum=0.0, strict=True, unit="s")
+    _checks.work("duration", duration / T1, MAX_TICKS, f"ticks of T1 = {T1:g} s",
+                 f"the longest run is {MAX_TICKS * T1:g} s")
+    return max(int(round(duration / T1)), 1)
+
+
+def _motion_at(motion: ObjectMotion, t2: np.ndarray) -> np.ndarray:
     x_o2 = motion(t2)
     if not np.all(np.isfinite(x_o2)):
         bad = t2[~np.isfinite(x_o2)][0]
         raise ValueError(f"object motion is not finite at t = {bad:.4g} s")
-    noise = rng.normal(0.0, noise_px, J) if noise_px > 0 else np.zeros(J)
+    return x_o2
 
-    N = low_level.n_states
-    # The loop runs once per T2 on plain floats: at N <= 5 states a hand-written
-    # product is several times faster than numpy's per-call overhead.
-    A2_rows = [tuple(map(float, row)) for row in A2]
-    B2_list = [float(b) for b in B2]
-    x_o_list = x_o2.tolist()
-    noise_list = noise.tolist()
+
+class _Loop(NamedTuple):
+    """The T2 signals of one closed-loop run (lists, one entry per instant reached)."""
+
+    states: list
+    x_c2: list
+    pixels2: list
+    error2: list
+    command2: list
+    applied2: np.ndarray
+    diverged: bool
+
+
+def _closed_loop(lift, controller, t2, x_o2, noise, K_l, scale, desired, u_max, bound) -> _Loop:
+    """Run the vision loop once per T2 (steps 1–4 of the module docstring)."""
+    # The loop runs on plain floats: at N <= 5 states a hand-written product is several
+    # times faster than numpy's per-call overhead.
+    A2_rows = [tuple(map(float, row)) for row in lift.A2]
+    B2_list = [float(b) for b in lift.B2]
+    x_o_list, noise_list = x_o2.tolist(), noise.tolist()
     states, x_c2, pixels2, error2, command2, applied2 = [], [], [], [], [], []
-
     controller.reset()
-    x = [0.0] * N
+    x = [0.0] * len(B2_list)
     pending = 0.0  # processed estimate waiting for the next instant: none before the first image
-    scale = 1.0 / K_hat
-    step = controller.step
-    isfinite = math.isfinite
+    step, isfinite = controller.step, math.isfinite
     diverged = False
-    for j in range(J):
+    for j in range(len(x_o_list)):
         xc = x[0]
         if not abs(xc) <= bound:  # also catches NaN
             diverged = True
@@ -296,6 +365,9 @@ def simulate(
         e = pending
         error2.append(e)
         px = K_l * (x_o_list[j] - xc) + noise_list[j]
+        if not isfinite(px):
+            raise ValueError(f"the image feature K_l·(x_o - x_c) = {px!r} px is not finite at "
+                             f"t = {t2[j]:.4g} s: the object position or the lens gain is too large")
         pixels2.append(px)
         pending = px * scale - desired
         u = step(e)
@@ -309,31 +381,17 @@ def simulate(
             u = min(max(u, -u_max), u_max)
         applied2.append(u)
         x = [sum(a * xi for a, xi in zip(row, x)) + b * u for row, b in zip(A2_rows, B2_list)]
-    if diverged:
-        J = len(states)
-        ticks = min(ticks, J * n)
-        t2, x_o2 = t2[:J], x_o2[:J]
-    X2 = np.array(states).reshape(J, N)
-    x_c2, pixels2, error2 = np.array(x_c2), np.array(pixels2), np.array(error2)
-    command2, applied2 = np.array(command2), np.array(applied2)
+    return _Loop(states, x_c2, pixels2, error2, command2, np.array(applied2), diverged)
 
-    # every tick from the T2 states: x_{nj+i} = A^i x_j + (A^{i-1}+…+I) B u_j
-    X1 = (np.einsum("inm,jm->jin", lift.L, X2) + applied2[:, None, None] * lift.M[None]).reshape(J * n, N)
-    u1 = np.repeat(applied2, n)
-    X1, u1 = X1[:ticks], u1[:ticks]
-    t1 = np.arange(ticks) * T1
-    destination1 = X1[:, 2] + u1
 
-    t, x_c = _continuous(low_level, X1, u1, points_per_tick)
-    return SimResult(
-        n=n, T1=T1, T2=T2,
-        t1=t1, x_c1=X1[:, 0].copy(), increment1=u1, destination1=destination1,
-        t2=t2, x_o2=x_o2, x_c2=x_c2, pixels2=pixels2, error2=error2, command2=command2,
-        saturated2=applied2 != command2,
-        t=t, x_c=x_c, x_o=motion(t),
-        lens_gain=K_l, lens_gain_estimate=K_hat, speed_limit=v_max, low_level=low_level,
-        diverged=diverged,
-    )
+def _tick_states(lift, low_level: AlterLowLevel, states, applied2: np.ndarray, ticks: int):
+    """Times, states and increments at every tick, from the states at the T2 instants."""
+    J, N = len(states), low_level.n_states
+    X2 = np.array(states, dtype=float).reshape(J, N)
+    # x_{nj+i} = A^i x_j + (A^{i-1}+…+I) B u_j
+    X1 = (np.einsum("inm,jm->jin", lift.L, X2) + applied2[:, None, None] * lift.M[None]).reshape(-1, N)
+    u1 = np.repeat(applied2, lift.L.shape[0])
+    return np.arange(ticks) * low_level.T1, X1[:ticks], u1[:ticks]
 
 
 @lru_cache(maxsize=64)

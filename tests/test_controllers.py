@@ -8,7 +8,9 @@ import pytest
 from scipy.optimize import brentq
 from scipy.signal import lfilter
 
+from labkit import analysis as A
 from labkit import controllers as C
+from labkit import design as D
 from labkit import metrics, models, params
 
 
@@ -70,8 +72,8 @@ def test_ultimate_gain_of_the_design_plant_matches_jury():
     # (ultimate_gain stops at spectral radius 1 - 1e-9, hence rel=1e-7)
     # z^3 - z^2 + 4K z + K: Jury's |a0^2 - 1| > |a0 a2 - a1| gives 1 - K^2 > 5K,
     # so K_u = (sqrt(29) - 5)/2; for the delay-free z^2 + (4K-1) z + K, chi(-1) = 2 - 3K.
-    assert C.ultimate_gain(models.design_plant(5)) == pytest.approx((math.sqrt(29) - 5) / 2, rel=1e-7)
-    assert C.ultimate_gain(models.reduced_plant(5)) == pytest.approx(2 / 3, rel=1e-7)
+    assert A.ultimate_gain(models.design_plant(5)) == pytest.approx((math.sqrt(29) - 5) / 2, rel=1e-7)
+    assert A.ultimate_gain(models.reduced_plant(5)) == pytest.approx(2 / 3, rel=1e-7)
 
 
 def _overshoot_pct(K):
@@ -81,12 +83,12 @@ def _overshoot_pct(K):
 
 
 def test_best_gain_is_the_papers_005_on_a_0005_grid():
-    K = C.best_proportional_gain(models.design_plant(5), resolution=0.005)
+    K = D.best_proportional_gain(models.design_plant(5), resolution=0.005)
     assert K == pytest.approx(params.K_BEST, abs=1e-12)
 
 
 def test_best_gain_on_the_default_grid_is_within_its_resolution_of_005():
-    sweep = C.sweep_proportional(models.design_plant(5))
+    sweep = D.sweep_proportional(models.design_plant(5))
     assert sweep.resolution == pytest.approx(0.001)
     assert abs(sweep.best() - params.K_BEST) <= sweep.resolution + 1e-12
 
@@ -96,7 +98,7 @@ def test_default_criterion_is_the_largest_grid_gain_with_at_most_1pct_overshoot(
     # overshoot cap is the last grid point below the K where overshoot reaches 1 %.
     K_cap = brentq(lambda K: _overshoot_pct(K) - 1.0, 0.045, 0.06)
     expected = math.floor(K_cap / 0.001) * 0.001
-    assert C.best_proportional_gain(models.design_plant(5)) == pytest.approx(expected, abs=1e-9)
+    assert D.best_proportional_gain(models.design_plant(5)) == pytest.approx(expected, abs=1e-9)
 
 
 def test_spectral_radius_criterion_finds_the_breakaway_gain():
@@ -107,13 +109,13 @@ def test_spectral_radius_criterion_finds_the_breakaway_gain():
         return 18 * a * b * c * d - 4 * b**3 * d + b**2 * c**2 - 4 * a * c**3 - 27 * a**2 * d**2
 
     K_break = brentq(disc, 0.03, 0.06)
-    K = C.best_proportional_gain(models.design_plant(5), "spectral_radius")
+    K = D.best_proportional_gain(models.design_plant(5), "spectral_radius")
     assert abs(K - K_break) <= 0.001
 
 
 def test_criteria_move_the_gain_the_documented_way():
-    sweep = C.sweep_proportional(models.design_plant(5))
-    k = {c: sweep.best(c) for c in C.CRITERIA}
+    sweep = D.sweep_proportional(models.design_plant(5))
+    k = {c: sweep.best(c) for c in D.CRITERIA}
     # overshoot-free and breakaway gains are the gentlest; error integrals accept overshoot
     assert k["spectral_radius"] < k["fastest_without_overshoot"] <= k["settling_time"]
     assert k["settling_time"] < k["itae"] < k["iae"] < k["ise"]
@@ -121,14 +123,14 @@ def test_criteria_move_the_gain_the_documented_way():
 
 
 def test_unknown_criterion_and_empty_feasible_set():
-    with pytest.raises(ValueError, match="unknown criterion"):
-        C.best_proportional_gain(models.design_plant(5), "fastest")
+    with pytest.raises(ValueError, match="criterion must be one of"):
+        D.best_proportional_gain(models.design_plant(5), "fastest")
     with pytest.raises(ValueError, match="no gain"):
-        C.best_proportional_gain(models.design_plant(5), gains=[0.1, 0.12])
+        D.best_proportional_gain(models.design_plant(5), gains=[0.1, 0.12])
 
 
 def test_sweep_reports_unstable_gains_as_unstable():
-    sweep = C.sweep_proportional(models.design_plant(5), gains=[0.05, 0.3])
+    sweep = D.sweep_proportional(models.design_plant(5), gains=[0.05, 0.3])
     assert sweep.metrics[0].stable and not sweep.metrics[1].stable
     assert sweep.metrics[1].settling_time is None
     assert sweep.spectral_radius[1] > 1
@@ -136,15 +138,15 @@ def test_sweep_reports_unstable_gains_as_unstable():
 
 def test_closed_loop_refuses_mismatched_dt():
     with pytest.raises(ValueError, match="dt"):
-        C.closed_loop(C.proportional(0.05, dt=0.1), models.design_plant(5))
+        A.closed_loop(C.proportional(0.05, dt=0.1), models.design_plant(5))
 
 
 def test_ultimate_gain_of_a_loop_gain_matches_the_frequency_domain_gain_margin():
     # C·P has the plant's integrator: marginal at K = 0, stable just above; the gain
     # margin python-control finds on the frequency response is the same number
     P = models.design_plant(5)
-    L = C.pole_placement(P, [0.1] * 5).to_tf() * P
-    assert C.ultimate_gain(L) == pytest.approx(control.stability_margins(L)[0], rel=1e-6)
+    L = D.pole_placement(P, [0.1] * 5).to_tf() * P
+    assert A.ultimate_gain(L) == pytest.approx(control.stability_margins(L)[0], rel=1e-6)
 
 
 def test_ultimate_gain_finds_a_narrow_stable_interval():
@@ -152,8 +154,8 @@ def test_ultimate_gain_finds_a_narrow_stable_interval():
     # a - 1 < K < a + 1, intervals a geometric scan with a ratio 1.2 steps over
     # (the former one returned 0.0 for all three)
     for a in (50.0, 300.0, 1000.0):
-        assert C.ultimate_gain(control.tf([1.0], [1.0, -a], 0.1)) == pytest.approx(a + 1, rel=1e-9)
-    sweep = C.sweep_proportional(control.tf([1.0], [1.0, -300.0], 0.1), resolution=0.5)
+        assert A.ultimate_gain(control.tf([1.0], [1.0, -a], 0.1)) == pytest.approx(a + 1, rel=1e-9)
+    sweep = D.sweep_proportional(control.tf([1.0], [1.0, -300.0], 0.1), resolution=0.5)
     stable = [K for K, m in zip(sweep.gains, sweep.metrics) if m.stable]
     assert stable == [299.5, 300.0, 300.5]
 
@@ -163,41 +165,41 @@ def test_ultimate_gain_of_a_second_order_plant_with_a_window_of_stability():
     # |1.32 - 0.5K| < 1 -> 0.64 < K < 4.64; chi(1) = 0.02 + 0.5 K > 0; chi(-1) = 4.62 - 1.5 K > 0
     # -> K < 3.08. Stable exactly for 0.64 < K < 3.08 (a complex pair enters at 0.64).
     P = control.tf([1.0, -0.5], np.poly([1.2, 1.1]), 0.1)
-    assert C.ultimate_gain(P) == pytest.approx(3.08, rel=1e-9)
-    sweep = C.sweep_proportional(P, resolution=0.1)
+    assert A.ultimate_gain(P) == pytest.approx(3.08, rel=1e-9)
+    sweep = D.sweep_proportional(P, resolution=0.1)
     stable = [round(K, 6) for K, m in zip(sweep.gains, sweep.metrics) if m.stable]
     assert stable[0] == 0.7 and stable[-1] == 3.0
 
 
 def test_no_positive_stabilising_gain_is_a_clear_error():
     with pytest.raises(ValueError, match="no positive gain"):
-        C.ultimate_gain(-models.design_plant(5))
+        A.ultimate_gain(-models.design_plant(5))
     with pytest.raises(ValueError, match="no positive gain"):
-        C.sweep_proportional(-models.design_plant(5))
+        D.sweep_proportional(-models.design_plant(5))
     with pytest.raises(ValueError, match="no positive gain"):
-        C.best_proportional_gain(control.tf([-1.0], [1.0, -3.0], 0.1))
+        D.best_proportional_gain(control.tf([-1.0], [1.0, -3.0], 0.1))
     # with explicit gains it is a sweep of unstable loops, not a crash
-    sweep = C.sweep_proportional(-models.design_plant(5), gains=[0.01, 0.02])
+    sweep = D.sweep_proportional(-models.design_plant(5), gains=[0.01, 0.02])
     assert math.isnan(sweep.ultimate_gain) and not any(m.stable for m in sweep.metrics)
 
 
 def test_resolution_is_checked():
     P = models.design_plant(5)
     with pytest.raises(ValueError, match="below the ultimate gain"):
-        C.sweep_proportional(P, resolution=0.2)
+        D.sweep_proportional(P, resolution=0.2)
     with pytest.raises(ValueError, match="either gains or resolution"):
-        C.sweep_proportional(P, gains=[0.05], resolution=0.001)
+        D.sweep_proportional(P, gains=[0.05], resolution=0.001)
     with pytest.raises(ValueError, match="resolution"):
-        C.sweep_proportional(P, resolution=-0.001)
+        D.sweep_proportional(P, resolution=-0.001)
 
 
 def test_closed_loop_takes_a_gain_like_the_simulator():
     P = models.design_plant(5)
-    T = C.closed_loop(0.05, P)
-    np.testing.assert_allclose(C.characteristic_polynomial(0.05, P), [1.0, -1.0, 0.2, 0.05], atol=1e-15)
-    assert control.poles(T) == pytest.approx(control.poles(C.closed_loop(C.proportional(0.05), P)))
+    T = A.closed_loop(0.05, P)
+    np.testing.assert_allclose(A.characteristic_polynomial(0.05, P), [1.0, -1.0, 0.2, 0.05], atol=1e-15)
+    assert control.poles(T) == pytest.approx(control.poles(A.closed_loop(C.proportional(0.05), P)))
     with pytest.raises(TypeError, match="to_tf"):
-        C.closed_loop("0.05", P)
+        A.closed_loop("0.05", P)
 
 
 def test_one_stability_threshold_everywhere():
@@ -206,9 +208,9 @@ def test_one_stability_threshold_everywhere():
     from labkit import batch, motion
 
     Pe = models.design_plant(5, exact=True)
-    K_u = C.ultimate_gain(Pe)
+    K_u = A.ultimate_gain(Pe)
     for K, expected in ((K_u, False), (K_u * (1 - 1e-6), True)):
-        res = batch.simulate_batch(motion.step(0.01), [K], n=5, ticks=50)
+        res = batch.simulate_batch(motion.step(0.01), [K], n=5, duration=50 * 0.028)
         assert res.stable.tolist() == [expected]
-        assert metrics.is_stable(C.closed_loop(K, Pe)) is expected
-        assert metrics.radius_is_stable(res.spectral_radius()[0]) is expected
+        assert A.is_stable(A.closed_loop(K, Pe)) is expected
+        assert A.radius_is_stable(res.spectral_radius()[0]) is expected

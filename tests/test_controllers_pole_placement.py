@@ -9,7 +9,9 @@ import sympy as sp
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from labkit import analysis as A
 from labkit import controllers as C
+from labkit import design as D
 from labkit import metrics, models
 from labkit.polynomials import CommonFactorError, poly_from_roots, solve_diophantine, sylvester_matrix
 
@@ -20,7 +22,7 @@ def test_eq2_coefficients_match_the_hand_derivation():
     # z^0: q2 = -1e-5;  z^1: q1 + 4 q2 = 5e-4 -> q1 = 5.4e-4;  z^4: p1 - 1 = -0.5
     # z^3: p2 - p1 + 4 q0 = 0.1;  z^2: -p2 + q0 + 4 q1 = -0.01 -> p2 = q0 + 0.01216,
     # so 5 q0 = 0.58784.
-    pp = C.pole_placement(models.design_plant(5), [0.1] * 5)
+    pp = D.pole_placement(models.design_plant(5), [0.1] * 5)
     q0 = 0.58784 / 5
     np.testing.assert_allclose(pp.q, [q0, 5.4e-4, -1e-5], rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(pp.p, [1.0, 0.5, q0 + 0.01216], rtol=1e-12)
@@ -29,10 +31,10 @@ def test_eq2_coefficients_match_the_hand_derivation():
 
 def test_eq2_structure_and_closed_loop_polynomial():
     P = models.design_plant(5)
-    tf = C.pole_placement(P, [0.1] * 5).to_tf()
+    tf = D.pole_placement(P, [0.1] * 5).to_tf()
     num, den = np.asarray(tf.num[0][0]), np.asarray(tf.den[0][0])
     assert len(num) == 3 and len(den) == 3 and den[0] == 1.0  # (q0 + q1 z^-1 + q2 z^-2)/(1 + p1 z^-1 + p2 z^-2)
-    chi = C.characteristic_polynomial(tf, P)
+    chi = A.characteristic_polynomial(tf, P)
     np.testing.assert_allclose(chi, np.poly([0.1] * 5), rtol=0, atol=1e-9)
 
 
@@ -105,13 +107,13 @@ def test_property_closed_loop_polynomial_is_the_requested_one(case):
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ctl = C.pole_placement(P, poles, integral=integral)
+            ctl = D.pole_placement(P, poles, integral=integral)
     except ValueError as exc:
         # only the biproper algebraic-loop case (1 + C(∞)·P(∞) = 0) may be refused
         assert "biproper" in str(exc) and len(P.num[0][0]) == len(P.den[0][0])
         assume(False)
     # warned exactly when the Sylvester system is ill-conditioned
-    assert any(issubclass(w.category, RuntimeWarning) for w in caught) == (ctl.condition > C.CONDITION_WARNING)
+    assert any(issubclass(w.category, RuntimeWarning) for w in caught) == (ctl.condition > D.CONDITION_WARNING)
     # causal: the difference equation needs no future error; q and p in powers of
     # z^-1 with p0 = 1, so x^u_k depends on e_k … e_{k-m} and past commands only
     assert ctl.p[0] == pytest.approx(1.0) and len(ctl.q) <= len(ctl.p)
@@ -122,7 +124,7 @@ def test_property_closed_loop_polynomial_is_the_requested_one(case):
     assert len(num) <= len(den) and abs(den[0]) > 1e-12  # deg num <= deg den, untrimmed padding removed
     if integral:
         assert abs(np.polyval(den, 1.0)) < 1e-9  # the integrator is in the controller
-    chi = C.characteristic_polynomial(ctl, P)
+    chi = A.characteristic_polynomial(ctl, P)
     want = poly_from_roots(poles)
     scale = max(1.0, np.max(np.abs(want)), ctl.condition * 1e-12)
     np.testing.assert_allclose(chi, want, atol=1e-8 * scale, rtol=0)
@@ -130,31 +132,31 @@ def test_property_closed_loop_polynomial_is_the_requested_one(case):
 
 def test_integral_design_removes_the_ramp_error():
     P = models.design_plant(5)
-    plain = C.pole_placement(P, [0.1] * 5)
-    integ = C.pole_placement(P, [0.1] * 6, integral=True)
-    m0 = metrics.loop_ramp_metrics(C.closed_loop(plain, P), slope=0.01)
-    m1 = metrics.loop_ramp_metrics(C.closed_loop(integ, P), slope=0.01)
+    plain = D.pole_placement(P, [0.1] * 5)
+    integ = D.pole_placement(P, [0.1] * 6, integral=True)
+    m0 = metrics.loop_ramp_metrics(A.closed_loop(plain, P), slope=0.01)
+    m1 = metrics.loop_ramp_metrics(A.closed_loop(integ, P), slope=0.01)
     assert m0.steady_state_error > 1e-4
     assert m1.steady_state_error == 0.0 and m1.settled
 
 
 def test_more_poles_than_minimal_give_a_proper_controller():
     P = models.design_plant(5)
-    ctl = C.pole_placement(P, [0.2] * 7)
-    np.testing.assert_allclose(C.characteristic_polynomial(ctl, P), np.poly([0.2] * 7), atol=1e-9)
+    ctl = D.pole_placement(P, [0.2] * 7)
+    np.testing.assert_allclose(A.characteristic_polynomial(ctl, P), np.poly([0.2] * 7), atol=1e-9)
 
 
 def test_biproper_plant():
     P = control.tf([1.0, -0.5], [1.0, -0.9], 0.1)
-    ctl = C.pole_placement(P, [0.3])
-    np.testing.assert_allclose(C.characteristic_polynomial(ctl, P), [1.0, -0.3], atol=1e-12)
+    ctl = D.pole_placement(P, [0.3])
+    np.testing.assert_allclose(A.characteristic_polynomial(ctl, P), [1.0, -0.3], atol=1e-12)
 
 
 def test_common_factor_is_refused_with_its_root():
     # (z - 0.5) in numerator and denominator: that mode cannot be moved
     P = control.tf(np.polymul([1, -0.5], [4, 1]), np.polymul([1, -0.5], [1, -1, 0, 0]), 0.14)
     with pytest.raises(CommonFactorError, match="share the root") as info:
-        C.pole_placement(P, [0.1] * 7)
+        D.pole_placement(P, [0.1] * 7)
     assert np.min(np.abs(info.value.roots - 0.5)) < 1e-6
 
 
@@ -171,16 +173,16 @@ def test_diophantine_solver_detects_a_singular_sylvester_matrix():
 )
 def test_ill_posed_requests(poles, match):
     with pytest.raises(ValueError, match=match):
-        C.pole_placement(models.design_plant(5), poles)
+        D.pole_placement(models.design_plant(5), poles)
 
 
 def test_bad_plants():
     with pytest.raises(ValueError, match="discrete"):
-        C.pole_placement(control.tf([1], [1, 1]), [0.1])
+        D.pole_placement(control.tf([1], [1, 1]), [0.1])
     with pytest.raises(ValueError, match="improper"):
-        C.pole_placement(control.tf([1, 0, 0], [1, 0.5], 0.1), [0.1])
+        D.pole_placement(control.tf([1, 0, 0], [1, 0.5], 0.1), [0.1])
     with pytest.raises(TypeError):
-        C.pole_placement("plant", [0.1])
+        D.pole_placement("plant", [0.1])
 
 
 def test_exact_plant_with_a_round_off_pair_is_refused_then_designed_on_the_minimal_model():
@@ -188,57 +190,57 @@ def test_exact_plant_with_a_round_off_pair_is_refused_then_designed_on_the_minim
     # be named, not silently inflate the design
     Pe = models.design_plant(5, exact=True)
     with pytest.raises(CommonFactorError, match="minimal=True"):
-        C.pole_placement(Pe, [0.1] * 5)
+        D.pole_placement(Pe, [0.1] * 5)
     Pm = models.design_plant(5, exact=True, minimal=True)
-    ctl = C.pole_placement(Pm, [0.1] * 5)
-    np.testing.assert_allclose(C.characteristic_polynomial(ctl, Pm), np.poly([0.1] * 5), atol=1e-9)
+    ctl = D.pole_placement(Pm, [0.1] * 5)
+    np.testing.assert_allclose(A.characteristic_polynomial(ctl, Pm), np.poly([0.1] * 5), atol=1e-9)
     assert len(ctl.q) == 3 and len(ctl.p) == 3
 
 
 @pytest.mark.parametrize("n", range(3, 10))
 def test_minimal_exact_plant_for_every_n(n):
     Pm = models.design_plant(n, exact=True, minimal=True)
-    ctl = C.pole_placement(Pm, [0.1] * 5)
-    np.testing.assert_allclose(C.characteristic_polynomial(ctl, Pm), np.poly([0.1] * 5), atol=1e-9)
+    ctl = D.pole_placement(Pm, [0.1] * 5)
+    np.testing.assert_allclose(A.characteristic_polynomial(ctl, Pm), np.poly([0.1] * 5), atol=1e-9)
 
 
 def test_repeated_complex_pair_and_biproper_plant():
     P = control.tf([2.0, -0.4, 0.1], [1.0, -1.5, 0.7], 0.1)  # biproper, deg 2
     pair = [0.3 + 0.2j, 0.3 - 0.2j]
-    ctl = C.pole_placement(P, pair * 2 + [0.1])
-    np.testing.assert_allclose(C.characteristic_polynomial(ctl, P), np.real(np.poly(pair * 2 + [0.1])), atol=1e-10)
+    ctl = D.pole_placement(P, pair * 2 + [0.1])
+    np.testing.assert_allclose(A.characteristic_polynomial(ctl, P), np.real(np.poly(pair * 2 + [0.1])), atol=1e-10)
 
 
 def test_integral_flag_must_be_a_bool():
     with pytest.raises(TypeError, match="True or False"):
-        C.pole_placement(models.design_plant(5), [0.1] * 6, integral="no")
+        D.pole_placement(models.design_plant(5), [0.1] * 6, integral="no")
 
 
 @pytest.mark.parametrize("bad", [1.0, -1.2, 0.8 + 0.7j])
 def test_unstable_closed_loop_poles_are_refused(bad):
     poles = [0.1] * 3 + ([bad, np.conj(bad)] if isinstance(bad, complex) else [bad, 0.1])
     with pytest.raises(ValueError, match="unstable closed loop"):
-        C.pole_placement(models.design_plant(5), poles)
+        D.pole_placement(models.design_plant(5), poles)
 
 
 def test_near_common_root_warns_with_the_condition_number():
     # zero 1e-5 from the pole at 0.5: solvable, but huge gains
     P = control.tf([1.0, -0.5 + 1e-5], [1.0, -1.5, 0.5], 0.1)
     with pytest.warns(RuntimeWarning, match="ill-conditioned") as rec:
-        ctl = C.pole_placement(P, [0.1] * 3)
-    assert ctl.condition > C.CONDITION_WARNING and "condition number" in str(rec[0].message)
+        ctl = D.pole_placement(P, [0.1] * 3)
+    assert ctl.condition > D.CONDITION_WARNING and "condition number" in str(rec[0].message)
     assert np.max(np.abs(ctl.q)) > 1e3
     # the paper's design is far from the threshold: no warning
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert C.pole_placement(models.design_plant(5), [0.1] * 5).condition < 100
+        assert D.pole_placement(models.design_plant(5), [0.1] * 5).condition < 100
 
 
 def test_plant_zero_at_one_clashes_with_the_requested_integrator():
     P = control.tf([1.0, -1.0], [1.0, -0.2, -0.3], 0.1)
     with pytest.raises(ValueError, match="zero at z = 1.*integrator"):
-        C.pole_placement(P, [0.1] * 4, integral=True)
-    C.pole_placement(P, [0.1] * 3)  # fine without the integrator
+        D.pole_placement(P, [0.1] * 4, integral=True)
+    D.pole_placement(P, [0.1] * 3)  # fine without the integrator
 
 
 def test_error_messages_of_the_polynomial_helpers():

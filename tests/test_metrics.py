@@ -7,7 +7,9 @@ import control
 import numpy as np
 import pytest
 
+from labkit import analysis as A
 from labkit import controllers as C
+from labkit import design as D
 from labkit import metrics, models
 
 
@@ -60,7 +62,7 @@ def test_unstable_and_marginal_loops_are_reported_not_simulated(K):
     assert m == metrics.StepMetrics.unstable()
     assert not m.stable and m.settling_time is None
     assert r == metrics.RampMetrics.unstable()
-    assert not metrics.is_stable(control.tf([1], [1, -1], 0.1))  # pole on the unit circle
+    assert not A.is_stable(control.tf([1], [1, -1], 0.1))  # pole on the unit circle
 
 
 def test_diverging_and_nan_records_do_not_crash():
@@ -107,8 +109,8 @@ def test_bad_input():
 
 def test_metrics_of_the_papers_controllers_are_in_the_expected_order():
     P = models.design_plant(5)
-    mp = metrics.loop_step_metrics(C.closed_loop(C.proportional(0.05), P))
-    mpp = metrics.loop_step_metrics(C.closed_loop(C.pole_placement(P, [0.1] * 5), P))
+    mp = metrics.loop_step_metrics(A.closed_loop(C.proportional(0.05), P))
+    mpp = metrics.loop_step_metrics(A.closed_loop(D.pole_placement(P, [0.1] * 5), P))
     # pole placement at 0.1 is faster than the best P (whose slowest poles have |p| ≈ 0.6)
     assert mpp.settling_time < mp.settling_time and mpp.iae < mp.iae
 
@@ -116,13 +118,13 @@ def test_metrics_of_the_papers_controllers_are_in_the_expected_order():
 @pytest.mark.parametrize("kw", [dict(amplitude=math.nan), dict(amplitude=math.inf), dict(amplitude=True),
                                 dict(duration=math.nan), dict(duration=-1.0), dict(duration="2")])
 def test_loop_metrics_refuse_bad_scalars(kw):
-    T = C.closed_loop(0.05, models.design_plant(5))
+    T = A.closed_loop(0.05, models.design_plant(5))
     with pytest.raises((ValueError, TypeError), match="amplitude|duration"):
         metrics.loop_step_metrics(T, **kw)
 
 
 def test_ramp_and_record_metrics_refuse_bad_scalars_and_shapes():
-    T = C.closed_loop(0.05, models.design_plant(5))
+    T = A.closed_loop(0.05, models.design_plant(5))
     with pytest.raises(ValueError, match="slope"):
         metrics.loop_ramp_metrics(T, slope=math.nan)
     t = np.arange(50) * 0.14
@@ -140,4 +142,4 @@ def test_loop_with_an_unspecified_period_is_refused():
     with pytest.raises(ValueError, match="numeric dt"):
         metrics.loop_step_metrics(control.tf([0.5], [1, -0.5], True))
     with pytest.raises(ValueError, match="numeric dt"):
-        metrics.is_stable(control.tf([0.5], [1, -0.5], True))
+        A.is_stable(control.tf([0.5], [1, -0.5], True))

@@ -7,7 +7,7 @@ import control
 import numpy as np
 import pytest
 
-from labkit import cli, params, reproduce
+from labkit import cli, params, report, reproduce
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +54,7 @@ def test_multirate_is_also_measured_at_the_t2_samples(rep):
     assert 1000 * p.reduced.iae == pytest.approx(28.35, abs=0.01)
     assert 1000 * p.multirate_t2.iae == pytest.approx(28.41, abs=0.01)
     assert 1000 * p.multirate.iae == pytest.approx(25.03, abs=0.01)
-    text = reproduce.format_text(rep)
+    text = report.format_text(rep)
     assert "multirate model, camera at the T2 samples" in text
     assert f"{1000 * p.multirate_t2.iae:.2f}" in text
 
@@ -85,11 +85,11 @@ def test_reproduce_runs_for_every_n(n):
 
 
 def test_text_and_json(rep, capsys):
-    text = reproduce.format_text(rep)
+    text = report.format_text(rep)
     # our computed values, not the paper's line "K = 0.05"
     assert f"ours  : K = {rep.best_gain:g}" in text and rep.best_gain != params.K_BEST
     assert f"q0 = {rep.pole_placement['q0']:.6g}" in text and "q0 = 0.117568" in text
-    data = reproduce.as_json(rep)
+    data = report.as_json(rep)
     back = json.loads(json.dumps(data))
     assert back["best_gain"]["paper"] == 0.05
     assert back["pole_placement"]["ours"]["p1"] == pytest.approx(0.5)
@@ -126,7 +126,7 @@ def test_cli_figures_into_an_existing_file_is_a_clear_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "not a directory" in err and "Traceback" not in err
     with pytest.raises(NotADirectoryError, match="not a directory"):
-        reproduce.write_figures(None, f)
+        report.write_figures(None, f)
     # a directory below a file cannot be created: also a message, not a traceback
     assert cli.main(["reproduce", "--json", "--figures", str(f / "sub")]) == 2
     err = capsys.readouterr().err
@@ -144,5 +144,5 @@ def test_write_figures_leaves_the_matplotlib_backend_alone(rep, tmp_path, monkey
     monkeypatch.setattr(matplotlib, "use", forbidden)
     for name in ("figure", "subplots", "close", "savefig"):
         monkeypatch.setattr(plt, name, forbidden)
-    files = reproduce.write_figures(rep, tmp_path)
+    files = report.write_figures(rep, tmp_path)
     assert len(files) == 3 and matplotlib.get_backend() == backend

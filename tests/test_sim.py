@@ -170,6 +170,11 @@ def test_non_callable_controller_is_refused():
 
 def test_controller_returning_nan_stops_the_run():
     class Broken:
+        dt = 0.14
+
+        def to_tf(self):
+            raise NotImplementedError
+
         def reset(self):
             pass
 
@@ -184,7 +189,7 @@ def test_controller_returning_nan_stops_the_run():
     (dict(lens_gain=0), ValueError, "lens_gain must be > 0"),
     (dict(lens_gain_estimate=-2), ValueError, "lens_gain_estimate must be > 0"),
     (dict(speed_limit=0), ValueError, "speed_limit must be > 0"),
-    (dict(desired=math.inf), ValueError, "desired relative position must be finite"),
+    (dict(desired=math.inf), ValueError, "desired must be finite"),
     (dict(noise_px=-1), ValueError, "noise_px must be >= 0"),
     (dict(points_per_tick=0), ValueError, "points_per_tick"),
     (dict(low_level="fast"), TypeError, "AlterLowLevel"),
@@ -202,6 +207,11 @@ def test_controller_designed_for_another_n_is_refused():
 
 def test_controller_returning_a_non_number_is_refused():
     class Stringly:
+        dt = 0.14
+
+        def to_tf(self):
+            raise NotImplementedError
+
         def reset(self):
             pass
 

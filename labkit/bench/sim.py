@@ -22,7 +22,7 @@ from labkit.bench import Measurement, benchmark, best_time
 
 K = params.K_BEST  # the paper's best proportional gain (§4.2)
 N = params.N_EXPERIMENT  # T2 = 5·T1, as in the experiments (§3.2)
-TICKS = 1000  # 28 s, the run the issue times
+TICKS = 1000  # 28 s of loop time: the timed run
 H = 0.0005  # s: fine step of the python-control peer, the coarsest dividing 28 ms and 37.5 ms
 
 
@@ -111,7 +111,7 @@ def bench_sim() -> list[Measurement]:
         out.append(Measurement.note("bdsim is not installed: its peer is skipped (pip install bdsim adds it)"))
 
     gains = np.linspace(0.01, 0.1, 10_000)
-    batch_time = best_time(lambda: simulate_batch(1.0, gains, n=N, ticks=TICKS), repeat=3)
+    batch_time = best_time(lambda: simulate_batch(1.0, gains, n=N, duration=TICKS * params.T1), repeat=3)
     rate = gains.size * TICKS / batch_time
     out.append(Measurement("batch: 10,000 parameter sets x 1,000 ticks", batch_time, "s"))
     # each T2 step of the batch is an exact lifted map over n ticks, so a set advances
