@@ -18,6 +18,21 @@ working with a bare Python, before numpy or anything else is installed.
 _LAZY = {
     "data_path": "labkit._setup:data_path",
     "notebook_setup": "labkit._setup:notebook_setup",
+    # the names a student designing and checking a 1-DOF loop uses most
+    "design_plant": "labkit.models:design_plant",
+    "reduced_plant": "labkit.models:reduced_plant",
+    "simulate": "labkit.sim:simulate",
+    "simulate_batch": "labkit.batch:simulate_batch",
+    "proportional": "labkit.controllers:proportional",
+    "SmithPredictor": "labkit.controllers:SmithPredictor",
+    "PID": "labkit.controllers:PID",
+    "best_proportional_gain": "labkit.design:best_proportional_gain",
+    "pole_placement": "labkit.design:pole_placement",
+    "tune_pid": "labkit.design:tune_pid",
+    "closed_loop": "labkit.analysis:closed_loop",
+    "is_stable": "labkit.analysis:is_stable",
+    "step_metrics": "labkit.metrics:step_metrics",
+    "loop_step_metrics": "labkit.metrics:loop_step_metrics",
 }
 
 __all__ = ["__version__", *_LAZY]
