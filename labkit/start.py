@@ -11,8 +11,9 @@ The starter
 1. creates ``.venv/`` beside ``labkit/`` if it has no Python;
 2. installs ``environment.txt`` into it with pip, only when the stamp
    ``.venv/labkit-install.sha256`` differs from :func:`fingerprint` (first run, a
-   changed ``environment.txt``, changed install-relevant tables of ``pyproject.toml``,
-   or a moved project folder); the stamp is written only after pip succeeded;
+   changed requirement in ``environment.txt``, changed install tables of
+   ``pyproject.toml``, or a moved project folder); the stamp is written only after pip
+   succeeded;
 3. replaces itself with ``.venv/bin/python -m labkit lab …`` or ``-m pytest …``,
    passing the further arguments on.
 
@@ -25,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -92,9 +94,10 @@ def fingerprint(project: str | os.PathLike = PROJECT) -> str:
     Returns
     -------
     str
-        SHA-256, in hex, of ``environment.txt``, the install tables of
-        ``pyproject.toml`` (:data:`INSTALL_TABLES`) and the folder's absolute path (the
-        editable install points at it, so a moved project needs a new install).
+        SHA-256, in hex, of ``environment.txt`` without its comments and blank lines,
+        the install tables of ``pyproject.toml`` (:data:`INSTALL_TABLES`) and the
+        folder's absolute path (the editable install points at it, so a moved project
+        needs a new install).
 
     Raises
     ------
@@ -109,7 +112,11 @@ def fingerprint(project: str | os.PathLike = PROJECT) -> str:
         raise ValueError(f"project: {project} has no environment.txt")
     digest = hashlib.sha256()
     digest.update(str(project).encode() + b"\0")
-    digest.update(requirements.read_bytes() + b"\0")
+    # pip's comments: a `#` starting the line or after white space. Editing one must not
+    # cost an install, which needs the network.
+    text = requirements.read_text(encoding="utf-8")
+    lines = (re.sub(r"(^|\s)#.*", "", line).strip() for line in text.splitlines())
+    digest.update("\n".join(line for line in lines if line).encode() + b"\0")
     pyproject = project / "pyproject.toml"
     if pyproject.is_file():
         raw = pyproject.read_bytes()

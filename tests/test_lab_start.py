@@ -147,6 +147,11 @@ def test_starter_installs_once_then_again_when_environment_changes(project):
     assert len(calls(venv)) == 1, "a matching stamp must not run pip"
 
     with (project / "environment.txt").open("a") as f:
+        f.write("\n# a comment changes no requirement\n")
+    start.ensure_environment(project)
+    assert len(calls(venv)) == 1
+
+    with (project / "environment.txt").open("a") as f:
         f.write("tqdm>=4\n")
     start.ensure_environment(project)
     assert len(calls(venv)) == 2
