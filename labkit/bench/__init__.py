@@ -1,9 +1,11 @@
 """``python -m labkit bench``: speed benchmarks, each against its reference peer.
 
 A benchmark is a function registered with :func:`benchmark`; it measures labkit and
-the reference library in the same run and returns :class:`Measurement` objects. The
-printed ratio is what the targets of the issues are stated in, so a slower or faster
-machine moves both sides alike.
+the reference library in the same run and returns :class:`Measurement` objects. Most
+targets are ratios between the two, so a slower or faster machine moves both sides
+alike; a target in absolute time (a tracking update within a fraction of T1) depends
+on the machine. Targets are printed as information: ``python -m labkit bench`` exits
+with status 1 on a missed target only when run with ``--check``.
 
 Benchmarks live in their own modules of this package (``labkit.bench.sim``,
 ``labkit.bench.vision``, ...), listed in :data:`MODULES`.
@@ -38,8 +40,7 @@ class Measurement:
     unit : str
         Unit of ``value`` (``"x"`` for a ratio).
     target : str
-        The target as stated in the issue, e.g. ``">= 1000 x"``; empty for a plain
-        reading.
+        The target, as printed, e.g. ``">= 1000 x"``; empty for a plain reading.
     met : bool or None
         Whether ``value`` meets ``target``; ``None`` for a plain reading.
     """
