@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from labkit._checks import _got
+
 #: Seed of the generator :func:`notebook_setup` returns when none is given. Any fixed
 #: value makes the notebooks reproducible; this one has no other meaning.
 DEFAULT_SEED = 1999
@@ -63,16 +65,94 @@ def notebook_setup(seed: int = DEFAULT_SEED) -> np.random.Generator:
     return np.random.default_rng(int(seed))
 
 
-def data_path(*parts: str) -> Path:
-    """Path of a file in the project's ``data/`` folder.
+#: Environment variable naming labkit's data folder (default: ``data/`` in the project).
+DATA_ENV = "LABKIT_DATA"
+#: Environment variable naming the folder of shared data sets (default: ``datasets/`` in
+#: the ``shared/`` folder beside the project, ``<project>/../shared/datasets``).
+DATASETS_ENV = "LABKIT_DATASETS"
 
-    The folder is the one beside the ``labkit`` package (the project's editable
-    install), or the one named by the environment variable ``LABKIT_DATA``.
+_PROJECT = Path(__file__).resolve().parent.parent
+
+
+def data_folder() -> Path:
+    """The project's ``data/`` folder, or the one named by ``LABKIT_DATA`` (may not exist)."""
+    return Path(os.environ.get(DATA_ENV) or _PROJECT / "data")
+
+
+def datasets_folder() -> Path:
+    """The shared data sets' folder, or the one named by ``LABKIT_DATASETS`` (may not exist).
+
+    By default ``<project>/../shared/datasets``, beside the project rather than in it:
+    the data sets there (such as ViSP's real images, ``visp-images``) are not part of
+    labkit and keep their own licences.
+    """
+    return Path(os.environ.get(DATASETS_ENV) or _PROJECT.parent / "shared" / "datasets")
+
+
+def _check_parts(parts: tuple) -> None:
+    """Each part must be one file or folder name: a non-empty string, no separator,
+    not ``.`` or ``..``."""
+    separators = {"/", os.sep} | ({os.altsep} if os.altsep else set())
+    for k, part in enumerate(parts, start=1):
+        what = f"data_path part {k}"
+        if not isinstance(part, str):
+            raise TypeError(f"{what} must be a file or folder name (a string), got {_got(part)}")
+        if part == "":
+            raise ValueError(f"{what} must be a file or folder name, got an empty string")
+        # one name, no separator, also rules out an absolute path (and a Windows drive)
+        one_name = not any(sep in part for sep in separators) and not Path(part).drive
+        if part in (".", "..") or not one_name or "\x00" in part:
+            raise ValueError(
+                f"{what} must be one file or folder name inside the data folder, got {part!r} "
+                "(no absolute paths, no '..', no separators: give data_path('a', 'b'), not 'a/b')"
+            )
+
+
+def _inside(root: Path, parts: tuple) -> Path:
+    """``root`` joined with ``parts``, refused if it resolves (symlinks followed) outside
+    ``root``."""
+    path = root.joinpath(*parts)
+    resolved, base = path.resolve(), root.resolve()
+    if resolved != base and base not in resolved.parents:
+        raise ValueError(
+            f"data_path{tuple(parts)!r} leads outside {root}: {path} resolves to {resolved} "
+            "(a symbolic link out of the folder)"
+        )
+    return path
+
+
+def _listing(folder: Path, limit: int = 12) -> str:
+    names = sorted(p.name for p in folder.iterdir())
+    shown = ", ".join(names[:limit]) + (f", ... ({len(names)} in all)" if len(names) > limit else "")
+    return shown or "nothing"
+
+
+def _nearest_listing(root: Path, parts: tuple) -> str:
+    """What the deepest existing folder on the way to ``root/parts`` holds."""
+    folder = root
+    for part in parts[:-1]:
+        if not (folder / part).is_dir():
+            break
+        folder = folder / part
+    return f"{folder} holds: {_listing(folder)}"
+
+
+def data_path(*parts: str) -> Path:
+    """Path of a file or folder of labkit's data: the ``data/`` folder, then the shared
+    data sets.
+
+    ``parts`` are looked up first in the project's ``data/`` folder (or the one named by
+    the environment variable ``LABKIT_DATA``), then in the folder of shared data sets,
+    ``<project>/../shared/datasets`` (or the one named by ``LABKIT_DATASETS``). The
+    shared folder holds data that is not part of labkit, such as ViSP's real images::
+
+        labkit.data_path("visp-images", "calibration", "grid36-01.png")
 
     Parameters
     ----------
     *parts : str
-        Path components below ``data/``; none gives the folder itself.
+        File and folder names below the data folder, one name each (``"a", "b"``, not
+        ``"a/b"``); none gives the ``data/`` folder itself.
 
     Returns
     -------
@@ -81,17 +161,35 @@ def data_path(*parts: str) -> Path:
 
     Raises
     ------
+    TypeError
+        If a part is not a string.
+    ValueError
+        If a part is empty, absolute, ``.`` or ``..``, or holds a path separator, or if
+        the path leads outside its folder through a symbolic link.
     FileNotFoundError
-        If the data folder or the file does not exist; the message lists what is there.
+        If the file does not exist (or, without ``parts``, the data folder): the message
+        says where it looked, what is there and which environment variable sets the
+        folder. A test that needs an optional data set skips on this error.
     """
-    root = Path(os.environ.get("LABKIT_DATA", Path(__file__).resolve().parent.parent / "data"))
-    if not root.is_dir():
-        raise FileNotFoundError(
-            f"labkit's data folder {root} does not exist; install labkit editable from the "
-            "project folder (pip install -r environment.txt) or set LABKIT_DATA"
-        )
-    path = root.joinpath(*parts)
-    if not path.exists():
-        listing = sorted(p.name for p in root.iterdir())
-        raise FileNotFoundError(f"{path} does not exist; {root} holds: {', '.join(listing) or 'nothing'}")
-    return path
+    _check_parts(parts)
+    data, datasets = data_folder(), datasets_folder()
+    if not parts:
+        if not data.is_dir():
+            raise FileNotFoundError(
+                f"labkit's data folder {data} does not exist; install labkit editable from the "
+                f"project folder (pip install -r environment.txt) or set {DATA_ENV}"
+            )
+        return data
+    looked = []
+    for root, env in ((data, DATA_ENV), (datasets, DATASETS_ENV)):
+        if not root.is_dir():
+            looked.append(f"{root} ({env}) does not exist")
+            continue
+        path = _inside(root, parts)
+        if path.exists():
+            return path
+        looked.append(f"not in {root} ({env}); {_nearest_listing(root, parts)}")
+    raise FileNotFoundError(
+        f"{Path(*parts)} is not in labkit's data: {'; '.join(looked)}. Set {DATA_ENV} to the data "
+        f"folder, or {DATASETS_ENV} to the folder holding the shared data sets (such as visp-images)"
+    )

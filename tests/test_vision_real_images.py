@@ -1,25 +1,30 @@
 """Real photographs: ViSP's four views of a 6×6 dot grid, against cv2.findCirclesGrid.
 
-The images live outside the project (``../shared/datasets/visp-images``, GPL-2.0-or-later,
-see its LICENSE.txt); a fresh clone does not have them, and then this test skips.
+The images are a shared data set outside the project (``visp-images``, GPL-2.0-or-later,
+see its LICENSE.txt), found through :func:`labkit.data_path`; a fresh clone does not
+have them, and then this test skips.
 """
-
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
+import labkit
 from labkit.vision import detect_grid
 
-FOLDER = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "visp-images" / "calibration"
-IMAGES = [FOLDER / f"grid36-0{i}.png" for i in range(1, 5)]
+NAMES = [f"grid36-0{i}.png" for i in range(1, 5)]
 
-pytestmark = pytest.mark.skipif(not FOLDER.is_dir(), reason=f"{FOLDER} is not here (a fresh clone)")
+try:
+    FOLDER, MISSING = labkit.data_path("visp-images", "calibration"), ""
+except FileNotFoundError as exc:
+    FOLDER, MISSING = None, str(exc)
+
+pytestmark = pytest.mark.skipif(FOLDER is None, reason=f"the real images are not here: {MISSING}")
 
 
-@pytest.mark.parametrize("path", IMAGES, ids=lambda p: p.name)
-def test_all_36_spots_in_grid_order_within_0_3_px_of_findCirclesGrid(path):
+@pytest.mark.parametrize("name", NAMES)
+def test_all_36_spots_in_grid_order_within_0_3_px_of_findCirclesGrid(name):
+    path = labkit.data_path("visp-images", "calibration", name)
     image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     assert image is not None, f"cannot read {path}"
     ok, ref = cv2.findCirclesGrid(image, (6, 6), flags=cv2.CALIB_CB_SYMMETRIC_GRID)
