@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from labkit._checks import _got
+from labkit._checks import _got, integer
 
 #: Seed of the generator :func:`notebook_setup` returns when none is given. Any fixed
 #: value makes the notebooks reproducible; this one has no other meaning.
@@ -34,13 +34,14 @@ def notebook_setup(seed: int = DEFAULT_SEED) -> np.random.Generator:
 
     Raises
     ------
+    TypeError
+        If ``seed`` is not an integer (a bool or a float such as ``1.0`` is refused).
     ValueError
-        If ``seed`` is not a non-negative integer.
+        If ``seed`` is negative.
     RuntimeError
         If the plot style cannot be loaded or matplotlib cannot render figures.
     """
-    if seed is None or isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    seed = integer("seed", seed, minimum=0)
 
     import matplotlib
     import matplotlib.pyplot as plt
@@ -62,7 +63,7 @@ def notebook_setup(seed: int = DEFAULT_SEED) -> np.random.Generator:
         ) from exc
 
     np.set_printoptions(**_NUMPY_PRINT)
-    return np.random.default_rng(int(seed))
+    return np.random.default_rng(seed)
 
 
 #: Environment variable naming labkit's data folder (default: ``data/`` in the project).

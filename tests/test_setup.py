@@ -26,10 +26,15 @@ def test_setup_sets_plot_style_and_printing():
     assert np.get_printoptions()["precision"] == 4
 
 
-@pytest.mark.parametrize("bad", [-1, 1.5, "1", None, True])
-def test_setup_rejects_bad_seed(bad):
-    with pytest.raises(ValueError, match="seed"):
+@pytest.mark.parametrize("bad", [1.5, 1.0, "1", None, True])
+def test_setup_rejects_a_seed_of_the_wrong_type(bad):
+    with pytest.raises(TypeError, match="seed must be an integer"):
         labkit.notebook_setup(seed=bad)
+
+
+def test_setup_rejects_a_negative_seed():
+    with pytest.raises(ValueError, match="seed must be >= 0, got -1"):
+        labkit.notebook_setup(seed=-1)
 
 
 def test_data_path_finds_the_data_folder_and_reports_missing_files():
