@@ -13,9 +13,10 @@ gains from the machine's cores. Each side is timed over the whole sequence, in r
 that alternate the three, and the best round is kept (the least disturbed by other
 work on the machine). Within a round each side's timed pass follows an untimed pass
 over the same frames, so that no side pays for the caches the previous one filled
-(findCirclesGrid's buffers evict the detector's matrices: about 30 µs a frame on the
-next pass). The frames themselves are twenty different images, 8.8 MB in all, more
-than the caches keep: each is read from memory, as a new camera frame would be.
+(findCirclesGrid's buffers evict the detector's matrices from the caches; the untimed
+pass brings them back). The frames themselves are twenty different images, 8.8 MB in
+all, more than the caches keep: each is read from memory, as a new camera frame would
+be.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from labkit.bench import Measurement, benchmark
 
 __all__ = ["frames", "vision"]
 
-#: Targets of issue 5.
+#: Targets, printed beside the measurements (checked only by ``bench --check``).
 DETECT_SPEEDUP_TARGET = 40.0  # x, findCirclesGrid time / detect_grid time
 TRACK_TIME_TARGET = 0.1e-3  # s per tracking update
 #: Frames in the sequence and rounds of timing.
@@ -75,8 +76,8 @@ def vision() -> list[Measurement]:
             raise RuntimeError(f"findCirclesGrid missed {found.count(False)} of the benchmark frames")
         for img in images:
             # Warm-up: fills the caches of window matrices, and compiles (or loads from
-            # the disk cache) the detector's numba kernels, which costs about 20 s on
-            # a fresh installation and must not count as detection time.
+            # the disk cache) the detector's numba kernels, which is slow on a fresh
+            # installation and must not count as detection time.
             V.detect_grid(img, (5, 5))
 
         def opencv():

@@ -15,8 +15,8 @@ products as the reference's, through another BLAS build (scipy's, not numpy's), 
 numbers match to about 1e-6 px, not to the last bit.
 
 The kernels are compiled on first use and cached on disk (``cache=True``, next to this
-file), so the compile cost (about 20 s for all of them) is paid once per installation,
-not per session or per test run.
+file), so the compile cost is paid once per installation, not in every process or
+test run.
 """
 
 from __future__ import annotations

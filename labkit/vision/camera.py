@@ -28,7 +28,7 @@ from labkit._checks import is_number, number
 __all__ = ["Camera", "PAL_WIDTH", "PAL_HEIGHT", "PIXEL_PITCH", "DEFAULT_FOCAL_LENGTH"]
 
 #: Image width, px. A PAL CCD digitised with square pixels gives 768×576; the paper's
-#: camera is a Pulnix CCD (§5) but its resolution is not stated: an assumption of issue 5.
+#: camera is a Pulnix CCD (§5) but its resolution is not stated: an assumption.
 PAL_WIDTH = 768
 #: Image height, px (see :data:`PAL_WIDTH`).
 PAL_HEIGHT = 576
@@ -135,7 +135,7 @@ class Camera:
 
         Notes
         -----
-        Every number here is an assumption (issue 5), not the paper's: the paper names
+        Every number here is an assumption, not the paper's: the paper names
         a Pulnix CCD camera and nothing more. The principal point is the image centre,
         ``((W - 1) / 2, (H - 1) / 2)`` in OpenCV's pixel-centre convention.
         """

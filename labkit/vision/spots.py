@@ -132,8 +132,7 @@ def shrink(image: np.ndarray, factor: int) -> np.ndarray:
     -----
     Half the rows: the blobs to be found are several blocks tall, the noise is
     averaged over ``factor²/2`` pixels (σ/√8 for the default 4), and reading the
-    image from memory is most of the shrink's time (about 20 µs of a 768×576 frame,
-    which the skipped rows halve).
+    image from memory is most of the shrink's time, which the skipped rows halve.
     """
     f = int(factor)
     count, first = _fast.shrink_rows(f)
