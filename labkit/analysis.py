@@ -254,7 +254,8 @@ def ultimate_gain(plant, k_max: float = 1e6) -> float:
     scale = float(np.max(np.abs(B)))
     if not GAIN_SCALES[0] <= scale <= GAIN_SCALES[1]:
         # a plant scaled far from 1: find the gain of B/scale, then scale it back
-        k_u = ultimate_gain(control.tf(B / scale, A, P.dt), min(k_max * scale, 1e300))
+        # (past 1e12 the root finder misjudges loops whose gain dwarfs the plant's poles)
+        k_u = ultimate_gain(control.tf(B / scale, A, P.dt), min(k_max * scale, 1e12))
         if math.isfinite(k_u) and not 0 < k_u / scale < math.inf:
             raise ValueError(f"the plant's gain {scale:.3g} is outside what a float gain can "
                              "compensate; rescale the plant's units")
