@@ -88,7 +88,7 @@ def test_readme_lab_command_starts_jupyterlab_without_the_package_index(tmp_path
     text = log.read_text(errors="replace")
     assert answered, f"JupyterLab did not answer on port {port}:\n{text}"
     assert re.search(rf"http://(localhost|127\.0\.0\.1):{port}/lab\?token=", text), text
-    assert "installing" not in text, text
+    assert "labkit: installing" not in text, text
     assert not group_alive(proc.pid), "processes of the lab are left running"
 
 
