@@ -8,11 +8,9 @@ a python-control ``TransferFunction``; for one with saturation, its linear part)
 transfer function or such an object into a controller; the simulators, the batch mode
 and :mod:`labkit.analysis` all take controllers through it.
 
-Here: :class:`DifferenceEquation` (the general form of §3.3) and :func:`proportional`;
-:class:`PolePlacement` (eq. 2, made by :func:`labkit.design.pole_placement`);
-:class:`SmithPredictor`; :class:`PID`. python-control has no Smith predictor and no PID
-object with anti-windup, so those are written here. Designing controllers is
-:mod:`labkit.design`; checking a loop is :mod:`labkit.analysis`.
+Here: :class:`DifferenceEquation` (§3.3's form), :func:`proportional`, :class:`PolePlacement`
+(eq. 2, from :func:`labkit.design.pole_placement`), :class:`SmithPredictor` and :class:`PID`
+(python-control has neither); designing is :mod:`labkit.design`, checking :mod:`labkit.analysis`.
 
 Sign convention: negative feedback, ``u = C(z)·e`` with ``e = r - y``; a closed loop
 with plant ``P`` is ``control.feedback(C.to_tf() * P, 1)``.
@@ -51,13 +49,7 @@ MAX_DELAY_SAMPLES = 200
 
 @runtime_checkable
 class Controller(Protocol):
-    """What labkit takes as a controller of the visual level (see the module docstring).
-
-    Attributes
-    ----------
-    dt : float
-        Sampling period the controller was designed for, s.
-    """
+    """What labkit takes as a controller of the visual level (see the module docstring)."""
 
     dt: float
 
@@ -99,8 +91,7 @@ def as_controller(controller, dt: float | None = None) -> Controller:
     Raises
     ------
     TypeError
-        If ``controller`` is none of the above (a string, a complex number, an object
-        lacking a method or ``dt``).
+        If ``controller`` is none of the above (a string, a complex, an object lacking one).
     ValueError
         If ``dt`` is not a positive number of seconds, or the controller was designed
         for another period (a design for another ``n`` would run at the wrong rate).
@@ -128,11 +119,9 @@ def as_controller(controller, dt: float | None = None) -> Controller:
 
 
 def retimed(controller, dt: float) -> "DifferenceEquation":
-    """The same difference equation, run at another period ``dt`` (s).
-
-    What a linear controller designed for one ``n`` does when the loop runs at another:
-    the coefficients stay, the period changes. Simulators refuse a controller whose
-    ``dt`` is not their T2; this is how to run one there on purpose.
+    """The same difference equation run at another period: what a linear controller
+    designed for one ``n`` does when the loop runs at another. (The simulators refuse a
+    controller whose ``dt`` is not their T2; this runs one there on purpose.)
 
     Parameters
     ----------
@@ -159,16 +148,6 @@ def retimed(controller, dt: float) -> "DifferenceEquation":
     return DifferenceEquation(de.b, de.a, dt)
 
 
-def _error(error) -> float:
-    """The error fed to a controller, as a finite float, or raise."""
-    if not is_number(error):
-        raise TypeError(f"error must be a number in m, got {error!r} ({type(error).__name__})")
-    e = float(error)
-    if not math.isfinite(e):
-        raise ValueError(f"error must be finite (m), got {error!r}")
-    return e
-
-
 class DifferenceEquation:
     """The paper's general controller (§3.3), one coordinate::
 
@@ -188,8 +167,7 @@ class DifferenceEquation:
     Notes
     -----
     The transfer function is ``(b0 + b1 z^-1 + … + bm z^-m) / (1 - a1 z^-1 - … - an z^-n)``.
-    ``step`` works on Python floats and lists (no numpy per call): it runs once per
-    T2 inside the simulators' Python loops.
+    ``step`` works on Python floats (no numpy per call): it runs once per T2 in a loop.
     """
 
     #: Its output is a linear function of its inputs (the batch simulator needs that).
@@ -267,7 +245,7 @@ class DifferenceEquation:
         ValueError
             If it is not finite.
         """
-        e = _error(error)
+        e = number("error", error, unit="m")
         b = self._b
         u = b[0] * e
         x = self._x
@@ -334,29 +312,19 @@ def proportional(K: float, dt: float = DEFAULT_DT) -> DifferenceEquation:
 class PolePlacement(DifferenceEquation):
     """A pole-placement controller: a :class:`DifferenceEquation` that remembers its design.
 
-    Made by :func:`labkit.design.pole_placement`.
+    Made by :func:`labkit.design.pole_placement`; each parameter is kept as the
+    attribute of the same name.
 
     Parameters
     ----------
-    q, p : array_like
-        Numerator ``[q0, q1, …]`` and denominator ``[1, p1, p2, …]`` in powers of ``z^-1``.
+    q : array_like
+        ``[q0, q1, …]``: numerator in powers of ``z^-1`` (eq. 2's ``q0 + q1 z^-1 + …``).
+    p : array_like
+        ``[1, p1, p2, …]``: denominator in powers of ``z^-1``, including any fixed
+        factor such as the integrator's ``1 - z^-1``.
     dt : float
         Sampling period, s.
     poles : array_like of complex
-        The closed-loop poles it was designed for.
-    plant : control.TransferFunction
-        The plant it was designed for.
-    condition : float
-        Condition number of the Sylvester system solved for it.
-
-    Attributes
-    ----------
-    q : ndarray
-        ``[q0, q1, …]``: numerator in powers of ``z^-1`` (eq. 2's ``q0 + q1 z^-1 + …``).
-    p : ndarray
-        ``[1, p1, p2, …]``: denominator in powers of ``z^-1``, including any fixed
-        factor such as the integrator's ``1 - z^-1``.
-    poles : ndarray of complex
         The requested closed-loop poles.
     plant : control.TransferFunction
         The plant it was designed for.
@@ -480,7 +448,7 @@ class SmithPredictor:
             The command ``u_k`` (m/tick), computed by the primary from the corrected
             error ``e_k - (ŷ_k - ŷ_{k-d})``.
         """
-        e = _error(error)
+        e = number("error", error, unit="m")
         y_hat = self._y_hat
         y_old = self._hist[-1]
         u = float(self.primary.step(e - (y_hat - y_old)))
@@ -602,7 +570,7 @@ class PID:
         float
             ``u_k = clip(P_k + I_k + D_k, u_min, u_max)``.
         """
-        e = _error(error)
+        e = number("error", error, unit="m")
         d = self._alpha * self._d + self._beta * (e - self._e)
         di = self.Ki * self.dt * e
         i = self._i + di
@@ -628,7 +596,5 @@ class PID:
         return tf
 
     def __repr__(self) -> str:
-        return (
-            f"PID(Kp={self.Kp}, Ki={self.Ki}, Kd={self.Kd}, dt={self.dt}, Tf={self.Tf}, "
-            f"u_min={self.u_min}, u_max={self.u_max})"
-        )
+        limits = f"u_min={self.u_min}, u_max={self.u_max}"
+        return f"PID(Kp={self.Kp}, Ki={self.Ki}, Kd={self.Kd}, dt={self.dt}, Tf={self.Tf}, {limits})"

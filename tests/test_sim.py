@@ -152,7 +152,7 @@ def test_nan_in_signals_is_refused():
         sim.simulate(motion.samples([0, 1, 2], [0, math.nan, 1]), 0.05)
     with pytest.raises(ValueError, match="finite"):
         sim.simulate(math.nan, 0.05)
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match="NaN|finite"):
         motion.step(1.0)(np.array([0.0, math.nan]))
 
 
