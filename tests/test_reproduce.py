@@ -119,18 +119,21 @@ def test_rounding_of_the_model_moves_the_five_fold_pole(rep):
     assert rep.exact_pole_placement["q0"] != pytest.approx(rep.pole_placement["q0"], rel=1e-6)
 
 
-def test_cli_figures_into_an_existing_file_is_a_clear_error(tmp_path, capsys):
+def test_cli_figures_into_an_existing_file_is_a_clear_error(rep, tmp_path, capsys):
     f = tmp_path / "taken.png"
     f.write_bytes(b"x")
     assert cli.main(["reproduce", "--figures", str(f)]) == 2
     err = capsys.readouterr().err
     assert "not a directory" in err and "Traceback" not in err
     with pytest.raises(NotADirectoryError, match="not a directory"):
-        report.write_figures(None, f)
+        report.write_figures(rep, f)
+    with pytest.raises(TypeError, match="Reproduction"):
+        report.write_figures(None, tmp_path)
     # a directory below a file cannot be created: also a message, not a traceback
     assert cli.main(["reproduce", "--json", "--figures", str(f / "sub")]) == 2
     err = capsys.readouterr().err
-    assert "cannot write into" in err and "Traceback" not in err
+    assert ("cannot be created" in err or "cannot write into" in err) and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_write_figures_leaves_the_matplotlib_backend_alone(rep, tmp_path, monkeypatch):
