@@ -54,9 +54,7 @@ class Controller(Protocol):
     dt: float
 
     def step(self, error: float) -> float: ...  # error in m -> command in m/tick
-
     def reset(self) -> None: ...
-
     def to_tf(self) -> control.TransferFunction: ...
 
 

@@ -7,6 +7,7 @@ the table reports.
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -169,11 +170,24 @@ def as_json(rep: Reproduction) -> dict:
 def check_figures_directory(directory) -> Path:
     """``directory`` as a :class:`~pathlib.Path`, or raise if it cannot hold the figures.
 
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        Where the figures are to go (created later if missing).
+
+    Returns
+    -------
+    pathlib.Path
+
     Raises
     ------
+    TypeError
+        If ``directory`` is not a path.
     NotADirectoryError
         If the path exists and is not a directory (for example a file).
     """
+    if not isinstance(directory, (str, os.PathLike)):
+        raise TypeError(f"directory must be a path (str or os.PathLike), got {type(directory).__name__}")
     out = Path(directory)
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(

@@ -130,7 +130,18 @@ class SimResult:
     def plot(self, ax=None, title: str | None = None, **kwargs):
         """Continuous motion with the T1 and T2 samples in one figure.
 
-        Keyword arguments go to :func:`labkit.plots.plot_multirate`.
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into (default: a new figure).
+        title : str, optional
+            The axes' title.
+        **kwargs
+            Passed on to :func:`labkit.plots.plot_multirate`.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
         """
         from labkit.plots import plot_multirate
 
