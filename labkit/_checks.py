@@ -14,7 +14,7 @@ samples, grid sizes) are checked the same way and the message states the limit.
 from __future__ import annotations
 
 import math
-from numbers import Integral, Real
+from numbers import Integral, Number, Real
 
 import numpy as np
 
@@ -36,7 +36,10 @@ def _kind(unit: str, what: str = "a number") -> str:
 
 
 def _got(value) -> str:
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long for Python's int-to-str limit
+        text = f"<int of {value.bit_length()} bits>"
     if len(text) > 60:
         text = text[:57] + "..."
     return f"{text} ({type(value).__name__})" if not is_number(value) else text
@@ -76,7 +79,10 @@ def number(name: str, value, *, minimum: float | None = None, maximum: float | N
         return None
     if not is_number(value):
         raise TypeError(f"{name} must be {_kind(unit)}, got {_got(value)}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond float's range
+        raise ValueError(f"{name} must be finite ({_kind(unit)}), got {_got(value)}") from None
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite ({_kind(unit)}), got {value!r}")
     if minimum is not None and (v < minimum or (strict and v == minimum)):
@@ -193,11 +199,15 @@ def integer_array(name: str, value, *, minimum: int | None = None, maximum: int 
     """Return ``value`` as a 1-D int array, or raise (like :func:`real_array`, integers only)."""
     if isinstance(value, (str, bytes)):
         raise TypeError(f"{name} must hold integers, got {_got(value)}")
-    arr = np.atleast_1d(np.asarray(value))
+    try:
+        arr = np.atleast_1d(np.asarray(value))
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting and the like
+        raise ValueError(f"{name} must be an integer or a non-empty 1-D array of them: {exc}") from None
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be an integer or a non-empty 1-D array of them, got shape {arr.shape}")
     if arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
         raise TypeError(f"{name} must hold integers, got {arr.dtype} values such as {arr.flat[0]!r}")
+    _no_bools(name, value, "")
     if minimum is not None and np.any(arr < minimum):
         raise ValueError(f"{name} must be >= {minimum} everywhere, got {arr.min()}")
     if maximum is not None and np.any(arr > maximum):
@@ -215,8 +225,13 @@ def work(name: str, amount: float, limit: float, what: str, hint: str = "") -> N
     """
     if not amount <= limit:
         raise ValueError(
-            f"{name} asks for {amount:,.0f} {what}; the limit is {limit:,.0f}{'; ' + hint if hint else ''}"
+            f"{name} asks for {_count(amount)} {what}; the limit is {_count(limit)}{'; ' + hint if hint else ''}"
         )
+
+
+def _count(x) -> str:
+    # an int of any size, exactly (float formatting overflows beyond 1e308)
+    return f"{x:,}" if isinstance(x, Integral) else f"{x:,.0f}"
 
 
 def discrete_siso(sys, name: str = "system"):
@@ -300,3 +315,271 @@ def grid_shape(value) -> tuple[int, int]:
     if rows < 2 or cols < 2:
         raise ValueError(f"a grid needs at least 2 rows and 2 columns, got {rows}x{cols}")
     return rows, cols
+
+
+# --- arrays of any shape, points, objects ---------------------------------------------
+
+
+def _no_bools(name: str, value, unit: str) -> None:
+    # numpy turns a list such as [True, 2] into integers: look at the elements themselves.
+    if isinstance(value, (list, tuple)):
+        try:
+            items = np.asarray(value, dtype=object).ravel()
+        except (TypeError, ValueError):
+            return  # ragged: refused by the caller
+        for item in items:
+            if isinstance(item, (bool, np.bool_)):
+                raise TypeError(f"{name} must hold numbers ({_kind(unit)}), not True or False, got {_got(value)}")
+
+
+_KINDS = {"U": "strings", "S": "bytes", "b": "bools", "c": "complex numbers", "O": "objects", "M": "dates",
+          "m": "durations", "V": "records"}
+
+
+def _elements(arr: np.ndarray) -> str:
+    """What an array holds, in words, with its first element: ``strings such as 'a'``."""
+    first = arr.flat[0]
+    first = first.item() if isinstance(first, np.generic) else first
+    return f"{_KINDS.get(arr.dtype.kind, str(arr.dtype))} such as {_got(first)}"
+
+
+def real_values(name: str, value, *, unit: str = "", allow_nan: bool = False, allow_inf: bool = False,
+                max_size: int | None = None) -> np.ndarray:
+    """Return ``value`` as a float array of its own shape (a number gives a 0-d array), or raise.
+
+    Like :func:`real_array`, without a required shape: for functions that keep the
+    shape of what they are given.
+
+    Parameters
+    ----------
+    name, unit : str
+        For the messages.
+    value : array_like
+        A real number or a (nested) sequence or array of them: no strings, bools,
+        complex numbers or ``None``.
+    allow_nan : bool
+        Let NaN through (a value not known).
+    allow_inf : bool
+        Let ±inf through.
+    max_size : int, optional
+        Largest number of elements accepted (checked on a sequence's length before it
+        is converted, so that a huge one is refused quickly).
+
+    Returns
+    -------
+    numpy.ndarray of float64
+
+    Raises
+    ------
+    TypeError
+        If an element is not a real number.
+    ValueError
+        If the nesting is ragged, an element is NaN or infinite (unless allowed) or too
+        large for a float, or there are more than ``max_size`` elements.
+    """
+    if isinstance(value, (str, bytes)) or value is None:
+        raise TypeError(f"{name} must hold numbers ({_kind(unit)}), got {_got(value)}")
+    if max_size is not None and not isinstance(value, np.ndarray) and hasattr(value, "__len__"):
+        try:
+            length = len(value)
+        except TypeError:
+            length = 0
+        if length > max_size:
+            raise ValueError(f"{name} may hold at most {max_size:,} values, got {length:,}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting and the like
+        raise ValueError(f"{name} must be an array of numbers ({_kind(unit)}): {exc}") from None
+    if arr.dtype == object and arr.size and all(is_number(v) for v in arr.flat):
+        # Python ints beyond int64 (numpy keeps them as objects)
+        try:
+            arr = arr.astype(float)
+        except OverflowError:
+            raise ValueError(f"{name} holds a number too large for a float ({_kind(unit)})") from None
+    if arr.size and (arr.dtype == bool or not (np.issubdtype(arr.dtype, np.integer)
+                                                or np.issubdtype(arr.dtype, np.floating))):
+        raise TypeError(f"{name} must hold real numbers ({_kind(unit)}), got {_elements(arr)}")
+    _no_bools(name, value, unit)
+    if max_size is not None and arr.size > max_size:
+        raise ValueError(f"{name} may hold at most {max_size:,} values, got {arr.size:,}")
+    arr = arr.astype(float) if arr.size else np.zeros(arr.shape)  # (an empty array of any dtype)
+    if not (allow_nan and allow_inf):
+        bad = ~np.isfinite(arr)
+        if allow_nan:
+            bad &= ~np.isnan(arr)
+        if allow_inf:
+            bad &= ~np.isinf(arr)
+        if bad.any():
+            allowed = " (NaN allowed)" if allow_nan else " (inf allowed)" if allow_inf else ""
+            raise ValueError(f"{name} must be finite{allowed} ({_kind(unit)}), got {float(arr[bad].flat[0])!r}")
+    return arr
+
+
+def points(name: str, value, *, dim: int = 2, count: int | None = None, unit: str = "px",
+           single: bool = False, allow_nan: bool = False, max_count: int | None = None) -> np.ndarray:
+    """Return ``value`` as an ``(N, dim)`` float array of points, or raise.
+
+    Parameters
+    ----------
+    name, unit : str
+        For the messages.
+    value : array_like, shape (N, dim)
+        The points' coordinates (real numbers).
+    dim : int
+        Coordinates per point.
+    count : int, optional
+        Required number of points.
+    single : bool
+        Also accept one point of shape ``(dim,)`` (returned as ``(1, dim)``).
+    allow_nan : bool
+        Let NaN through (a point not known); ±inf is still refused.
+    max_count : int, optional
+        Largest number of points accepted (a bound on the work done with them).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, dim)
+
+    Raises
+    ------
+    TypeError
+        If a coordinate is not a real number.
+    ValueError
+        If the shape is wrong, or a coordinate is not finite (the message names the
+        first rows that are not).
+    """
+    if max_count is not None and not isinstance(value, np.ndarray) and hasattr(value, "__len__"):
+        try:
+            length = len(value)
+        except TypeError:
+            length = 0
+        if length > max_count:
+            raise ValueError(f"{name} may hold at most {max_count:,} points, got {length:,}")
+    arr = real_values(name, value, unit=unit, allow_nan=True, allow_inf=True)
+    if max_count is not None and arr.ndim == 2 and arr.shape[0] > max_count:
+        raise ValueError(f"{name} may hold at most {max_count:,} points, got {arr.shape[0]:,}")
+    if single and arr.shape == (dim,):
+        arr = arr[None, :]
+    want = f"({'N' if count is None else count}, {dim})"
+    if arr.ndim != 2 or arr.shape[1] != dim or (count is not None and arr.shape[0] != count):
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    bad = np.isinf(arr).any(axis=1) if allow_nan else ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        rows = np.flatnonzero(bad)[:5].tolist()
+        what = "inf" if allow_nan else "NaN or inf"
+        raise ValueError(f"{name} must be finite ({_kind(unit)}); rows {rows} hold {what}")
+    return arr
+
+
+def complex_array(name: str, value, *, unit: str = "", nonempty: bool = False,
+                  max_size: int | None = None) -> np.ndarray:
+    """Return ``value`` as a 1-D complex array of finite numbers, or raise.
+
+    Parameters
+    ----------
+    name, unit : str
+        For the messages.
+    value : array_like
+        A number or a 1-D sequence of real or complex numbers (no strings or bools).
+    nonempty : bool
+        Refuse an empty sequence.
+    max_size : int, optional
+        Largest number of elements accepted.
+
+    Returns
+    -------
+    numpy.ndarray of complex128, shape (k,)
+
+    Raises
+    ------
+    TypeError
+        If an element is not a number.
+    ValueError
+        If the array is not 1-D, is empty (when refused), too long, or holds a NaN or
+        infinite value.
+    """
+    if isinstance(value, (str, bytes)) or value is None:
+        raise TypeError(f"{name} must hold numbers ({_kind(unit)}), got {_got(value)}")
+    if max_size is not None and not isinstance(value, np.ndarray) and hasattr(value, "__len__"):
+        if len(value) > max_size:
+            raise ValueError(f"{name} may hold at most {max_size:,} values, got {len(value):,}")
+    try:
+        arr = np.atleast_1d(np.asarray(value))
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(f"{name} must be an array of numbers ({_kind(unit)}): {exc}") from None
+    if arr.dtype == object and arr.size and all(isinstance(v, Number) and not isinstance(v, (bool, np.bool_))
+                                                 for v in arr.flat):
+        try:
+            arr = arr.astype(complex)
+        except (OverflowError, TypeError):
+            raise ValueError(f"{name} holds a number too large for a float ({_kind(unit)})") from None
+    if arr.size and (arr.dtype == bool or not (np.issubdtype(arr.dtype, np.number))):
+        raise TypeError(f"{name} must hold numbers ({_kind(unit)}), got {_elements(arr)}")
+    _no_bools(name, value, unit)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
+    if nonempty and arr.size == 0:
+        raise ValueError(f"{name} must not be empty")
+    if max_size is not None and arr.size > max_size:
+        raise ValueError(f"{name} may hold at most {max_size:,} values, got {arr.size:,}")
+    arr = arr.astype(complex) if arr.size else np.zeros(arr.shape, complex)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite ({_kind(unit)}), got a NaN or infinite value")
+    return arr
+
+
+def instance(name: str, value, types, what: str, *, allow_none: bool = False):
+    """Return ``value`` if it is an instance of ``types``, or raise :class:`TypeError`.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the message.
+    value : object
+        What the caller passed.
+    types : type or tuple of type
+        The accepted types.
+    what : str
+        What is expected, in words (``"a labkit.vision.Camera"``).
+    allow_none : bool
+        Let ``None`` through (meaning "not set").
+
+    Returns
+    -------
+    object
+        ``value``, unchanged.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not an instance of ``types``.
+    """
+    if value is None and allow_none:
+        return None
+    if not isinstance(value, types):
+        raise TypeError(f"{name} must be {what}, got {_got(value)}")
+    return value
+
+
+def text(name: str, value, *, allow_none: bool = False) -> str | None:
+    """Return ``value`` if it is a string, or raise :class:`TypeError`.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the message.
+    value : object
+        What the caller passed.
+    allow_none : bool
+        Let ``None`` through (meaning "not set").
+
+    Returns
+    -------
+    str or None
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a string.
+    """
+    return instance(name, value, str, "a string", allow_none=allow_none)
