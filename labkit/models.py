@@ -43,18 +43,28 @@ import numpy as np
 from scipy.linalg import expm
 
 from labkit import params
+from labkit import _checks
 from labkit._checks import number
 
-__all__ = [
-    "G_arm",
-    "AlterLowLevel",
-    "ArmStep",
-    "Lifted",
-    "check_n",
-    "reduced_plant",
-    "paper_reduced_plant",
-    "design_plant",
-]
+__all__ = ["G_arm", "AlterLowLevel", "ArmStep", "Lifted", "check_n", "reduced_plant", "paper_reduced_plant",
+           "design_plant", "MIN_TIME", "MAX_TIME", "MAX_DELAY_TICKS", "MAX_ARM_STEPS", "MAX_LENS_GAIN_RATIO"]
+
+#: Shortest period, delay or time constant accepted, in s. The paper's are milliseconds;
+#: from a microsecond to a quarter of an hour (:data:`MAX_TIME`) the arm's exponentials
+#: stay finite, accurate to 1e-7 even at T1/τ = 1e9 (1e-12 at the paper's numbers).
+MIN_TIME = 1e-6
+#: Longest period, delay or time constant accepted, in s (see :data:`MIN_TIME`).
+MAX_TIME = 1e3
+#: Most whole T1 periods in the delay, one state each: beyond about 30 the T1 transfer
+#: function from ``control.ss2tf`` loses its digits (1e-9 at 30, 1e-6 at 40, nothing at
+#: 60). 32 ticks is 0.9 s at the paper's T1, 24 times its 37.5 ms.
+MAX_DELAY_TICKS = 32
+#: Most durations in one :meth:`AlterLowLevel.arm_step` call, each a 3×3 exponential of
+#: 0.25 ms: a few seconds at most (the simulator asks for 28, one per point in a tick).
+MAX_ARM_STEPS = 10_000
+#: Largest lens-gain ratio ``K_l / K̂_l`` (and smallest, its inverse): an estimate off a
+#: millionfold is no calibration, and the loop polynomials stay far from overflow.
+MAX_LENS_GAIN_RATIO = 1e6
 
 
 def check_n(n) -> int:
@@ -76,7 +86,7 @@ def check_n(n) -> int:
     ValueError
         If ``n`` is outside ``params.N_MIN … params.N_MAX``.
     """
-    if isinstance(n, bool) or not isinstance(n, Integral):
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, Integral):
         raise TypeError(f"n = T2/T1 must be an integer, got {n!r} ({type(n).__name__})")
     if not params.N_MIN <= n <= params.N_MAX:
         raise ValueError(
@@ -86,7 +96,11 @@ def check_n(n) -> int:
 
 
 def _check_time(name: str, value, allow_zero: bool = False) -> float:
-    return number(name, value, minimum=0.0, strict=not allow_zero, unit="s")
+    t = number(name, value, minimum=0.0, strict=not allow_zero, unit="s")
+    if (t != 0.0 or not allow_zero) and not MIN_TIME <= t <= MAX_TIME:
+        zero = "0 or " if allow_zero else ""
+        raise ValueError(f"{name} must be {zero}{MIN_TIME:g} s to {MAX_TIME:g} s, got {value!r}")
+    return t
 
 
 def G_arm(tau1: float = params.TAU1, tau2: float = params.TAU2) -> control.TransferFunction:
@@ -95,12 +109,18 @@ def G_arm(tau1: float = params.TAU1, tau2: float = params.TAU2) -> control.Trans
     Parameters
     ----------
     tau1, tau2 : float
-        Time constants in s (default 3 ms and 5 ms, eq. 1).
+        Time constants in s (default 3 ms and 5 ms, eq. 1), each from :data:`MIN_TIME`
+        to :data:`MAX_TIME`.
 
     Returns
     -------
     control.TransferFunction
         Continuous-time, unit DC gain (metres of motion per metre of destination).
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a time constant that is not a real number from ``MIN_TIME`` to ``MAX_TIME``.
     """
     tau1 = _check_time("tau1", tau1)
     tau2 = _check_time("tau2", tau2)
@@ -156,11 +176,19 @@ class AlterLowLevel:
     Parameters
     ----------
     T1 : float
-        Low-level period in s (28 ms, §3.1).
+        Low-level period in s (28 ms, §3.1), from :data:`MIN_TIME` to :data:`MAX_TIME`.
     delay : float
-        Transport delay from the start of a cycle to the servos, in s (37.5 ms, §3.1).
+        Transport delay from the start of a cycle to the servos, in s (37.5 ms, §3.1):
+        0, or from :data:`MIN_TIME` to :data:`MAX_TIME`, and at most
+        :data:`MAX_DELAY_TICKS` whole periods T1 (one state each).
     tau1, tau2 : float
-        Time constants of ``G_arm`` in s (eq. 1).
+        Time constants of ``G_arm`` in s (eq. 1), :data:`MIN_TIME` to :data:`MAX_TIME`.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a parameter that is not a real number in its range, a delay of more than
+        ``MAX_DELAY_TICKS`` periods, or an exact discrete model that is not finite.
 
     Notes
     -----
@@ -180,6 +208,12 @@ class AlterLowLevel:
         object.__setattr__(self, "delay", _check_time("delay", self.delay, allow_zero=True))
         object.__setattr__(self, "tau1", _check_time("tau1", self.tau1))
         object.__setattr__(self, "tau2", _check_time("tau2", self.tau2))
+        _checks.work("delay / T1", self.m, MAX_DELAY_TICKS, "whole periods of delay (one state each)",
+                     "use a longer T1 or a shorter delay")
+        # The model every method uses, made (and checked) once, here.
+        if not all(np.isfinite(m).all() for m in self.matrices):
+            raise ValueError(f"{self!r} gives a discrete model that is not finite: the time constants are too far "
+                             "from T1")
 
     # --- the delay split d = m*T1 + eps ------------------------------------------------
     @property
@@ -215,20 +249,35 @@ class AlterLowLevel:
         Parameters
         ----------
         tau : float or array_like, shape (k,)
-            Durations in s, each ``>= 0``.
+            Durations in s, each from 0 to :data:`MAX_TIME`; at most
+            :data:`MAX_ARM_STEPS` of them.
 
         Returns
         -------
         ArmStep
             ``(Phi, Gamma)``, one per duration when ``tau`` is an array.
+
+        Raises
+        ------
+        TypeError, ValueError
+            For a duration that is not a real number from 0 to ``MAX_TIME``, or a
+            ``tau`` that is empty, not 1-D or longer than ``MAX_ARM_STEPS``.
         """
-        taus = np.atleast_1d(np.asarray(tau, dtype=float))
-        if np.any(taus < 0) or not np.all(np.isfinite(taus)):
-            raise ValueError("arm_step needs finite, non-negative durations")
+        taus = _checks.real_values("tau", tau, unit="s", max_size=MAX_ARM_STEPS)
+        if taus.ndim > 1 or taus.size == 0:
+            raise ValueError(f"tau must be a duration or a non-empty 1-D array of them, in s, got shape {taus.shape}")
+        taus = np.atleast_1d(taus)
+        out = (taus < 0) | (taus > MAX_TIME)
+        if out.any():
+            raise ValueError(f"tau must be 0 s to {MAX_TIME:g} s, got {taus[out][0]!r}")
         M = np.zeros((3, 3))
         M[:2, :2] = self.A_arm
         M[:2, 2] = self.B_arm
-        E = np.array([expm(M * t) for t in taus])
+        with np.errstate(all="ignore"):
+            E = np.array([expm(M * t) for t in taus])
+        if not np.isfinite(E).all():
+            raise ValueError(f"the arm's propagation over tau = {taus[~np.isfinite(E).all(axis=(1, 2))][0]!r} s is "
+                             f"not finite for tau1 = {self.tau1!r} s, tau2 = {self.tau2!r} s")
         Phi, Gamma = E[:, :2, :2], E[:, :2, 2]
         if np.ndim(tau) == 0:
             return ArmStep(Phi[0], Gamma[0])
@@ -298,6 +347,11 @@ class AlterLowLevel:
         -------
         Lifted
             Cached per ``(low level, n)``; the arrays are read-only.
+
+        Raises
+        ------
+        TypeError, ValueError
+            For an ``n`` that is not an integer in 3…9.
         """
         return _lifted(self, check_n(n))
 
@@ -314,6 +368,11 @@ class AlterLowLevel:
         control.StateSpace
             The exact single-rate equivalent (lifting): ``A2 = A^n``,
             ``B2 = (A^{n-1} + … + A + I) B``, ``dt = n·T1``.
+
+        Raises
+        ------
+        TypeError, ValueError
+            For an ``n`` that is not an integer in 3…9.
         """
         lift = self.lifted(n)
         _, _, C, D = self.matrices
@@ -351,6 +410,11 @@ def paper_reduced_plant(n: int = params.N_EXPERIMENT) -> control.TransferFunctio
     control.TransferFunction
         ``((n-1)z + 1)/(z(z-1))``, ``dt = n·T1``; for ``n = 5`` the paper's
         ``(4z+1)/(z(z-1))``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For an ``n`` that is not an integer in 3…9.
     """
     n = check_n(n)
     return _z_tf([n - 1, 1], [1, -1, 0], n * params.T1)
@@ -373,6 +437,8 @@ def _trim_tf(sys: control.TransferFunction, tol: float = 1e-13) -> control.Trans
     den = np.where(np.abs(den) < tol * scale, 0.0, den)
     num = np.trim_zeros(num, "f")
     den = np.trim_zeros(den, "f")
+    if den.size == 0:  # ss2tf's numerator dwarfs its denominator: an ill-conditioned model
+        raise ValueError("the model's transfer function is not defined to working precision")
     # cancel common trailing zeros: z^k factors on both sides
     while len(num) > 1 and len(den) > 1 and num[-1] == 0.0 and den[-1] == 0.0:
         num, den = num[:-1], den[:-1]
@@ -417,14 +483,20 @@ def reduced_plant(
     control.TransferFunction
         Input: the increment per T1 tick, held over the T2 period (m/tick). Output: the
         camera position at the T2 instants (m). ``dt = n·T1``.
+
+    Raises
+    ------
+    TypeError
+        For an ``n`` that is not an integer, an ``exact`` or ``minimal`` that is not a
+        bool, or a ``low_level`` that is not an :class:`AlterLowLevel`.
+    ValueError
+        For an ``n`` outside 3…9, ``low_level`` or ``minimal`` without ``exact=True``,
+        or (``minimal``) a pulse response that does not settle within 64 T2 periods.
     """
     n = check_n(n)
-    if not isinstance(exact, bool):
-        raise TypeError(f"exact must be True or False, got {exact!r}")
-    if low_level is not None and not isinstance(low_level, AlterLowLevel):
-        raise TypeError(f"low_level must be an AlterLowLevel, got {type(low_level).__name__}")
-    if not isinstance(minimal, bool):
-        raise TypeError(f"minimal must be True or False, got {minimal!r}")
+    exact = _checks.flag("exact", exact)
+    _checks.instance("low_level", low_level, AlterLowLevel, "a labkit.models.AlterLowLevel", allow_none=True)
+    minimal = _checks.flag("minimal", minimal)
     if not exact:
         if low_level is not None or minimal:
             raise ValueError("low_level and minimal are used only with exact=True; the paper's form is fixed")
@@ -435,17 +507,27 @@ def reduced_plant(
     return _trim_tf(control.ss2tf(low_level.resampled(n)))
 
 
+# T2 periods for the short model's pulse response to settle: 3 for the paper's chain, at
+# most 11 more for the longest delay accepted.
+_FIR_PERIODS = 64
+
+
 def _integrator_fir(low_level: AlterLowLevel, n: int, tol: float = 1e-6) -> control.TransferFunction:
     """``G(z) = z/(z-1) · Σ g_k z^-k`` from the exact T2 increments of a held input."""
     lift = low_level.lifted(n)
     _, _, C, _ = low_level.matrices
     # pulse response h_k = C A2^(k-1) B2 until it has settled at n increments
     h, x = [0.0], lift.B2.copy()
-    for _ in range(64):
+    for _ in range(_FIR_PERIODS):
         h.append(float(C @ x))
         if len(h) > 2 and abs(h[-1] - n) < 1e-15 * n and abs(h[-2] - n) < 1e-15 * n:
             break
         x = lift.A2 @ x
+    else:
+        raise ValueError(
+            f"minimal=True needs the pulse response to settle within {_FIR_PERIODS} T2 periods; with "
+            f"tau1 = {low_level.tau1:g} s, tau2 = {low_level.tau2:g} s and delay = {low_level.delay:g} s at "
+            f"T2 = {n * low_level.T1:g} s it has not: use the exact model (minimal=False)")
     g = np.diff(h, prepend=0.0)
     g[np.abs(g) < tol * n] = 0.0
     last = int(np.nonzero(g)[0][-1])
@@ -480,7 +562,7 @@ def design_plant(
     exact : bool
         Use the exact resampled model instead of the paper's rounded one.
     lens_gain_ratio : float
-        ``K_l / K̂_l`` (1 when the lens gain is known exactly); must be finite and > 0.
+        ``K_l / K̂_l``, 1 for an exact estimate; ``1/MAX_LENS_GAIN_RATIO`` to :data:`MAX_LENS_GAIN_RATIO`.
     low_level : AlterLowLevel, optional
         Passed to :func:`reduced_plant` (``exact=True`` only).
     minimal : bool
@@ -500,8 +582,17 @@ def design_plant(
     the object lowers it, so the loop is the usual negative feedback
     ``e = r - P·u`` with ``r = (K_l/K̂_l)·z^{-1}·x_o - ĉx_o^d``:
     ``control.feedback(C * P, 1)`` is the loop from ``x_o`` to ``x_c``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`reduced_plant`; also for a ``lens_gain_ratio`` that is not a real
+        number, or not within ``1/MAX_LENS_GAIN_RATIO … MAX_LENS_GAIN_RATIO``.
     """
     ratio = number("lens_gain_ratio K_l/K̂_l", lens_gain_ratio, minimum=0.0, strict=True)
+    if not 1 / MAX_LENS_GAIN_RATIO <= ratio <= MAX_LENS_GAIN_RATIO:
+        raise ValueError(f"lens_gain_ratio K_l/K̂_l must be {1 / MAX_LENS_GAIN_RATIO:g} to {MAX_LENS_GAIN_RATIO:g}, "
+                         f"got {lens_gain_ratio!r}")
     G = reduced_plant(n, exact=exact, low_level=low_level, minimal=minimal)
     num = ratio * np.asarray(G.num[0][0], float)
     den = np.polymul(np.asarray(G.den[0][0], float), [1.0, 0.0])  # the vision delay z^-1
