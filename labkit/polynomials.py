@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from labkit import _checks
+
 __all__ = [
     "CommonFactorError",
     "DiophantineSolution",
@@ -26,6 +28,7 @@ __all__ = [
     "spectral_radius",
     "sylvester_matrix",
     "solve_diophantine",
+    "MAX_DEGREE",
 ]
 
 #: Smallest singular value of the (column-scaled) Sylvester matrix, relative to its
@@ -36,9 +39,43 @@ COPRIME_RTOL = 1e-10
 #: Relative size below which a leading coefficient counts as zero when trimming.
 TRIM_RTOL = 1e-14
 
+#: Highest degree of a polynomial (and of the unknowns of a Diophantine equation). The
+#: course's loops are of degree 10 or less, the exact plant at the longest delay
+#: :mod:`labkit.models` accepts about 40; at 500 the Sylvester solve or the roots of one
+#: polynomial take about a second.
+MAX_DEGREE = 500
+
+
+def _finite(what: str, arr: np.ndarray) -> np.ndarray:
+    """``arr``, or a ValueError when it overflowed (coefficients near float's limit)."""
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} is not finite: the coefficients are too large for float64 "
+                         "(scale the polynomials)")
+    return arr
+
+
+def _roots(p: np.ndarray, name: str) -> np.ndarray:
+    """``np.roots`` of a validated polynomial, with its failures as a ValueError."""
+    with np.errstate(all="ignore"):
+        try:
+            r = np.roots(p)
+        except np.linalg.LinAlgError:
+            r = np.array([np.nan])
+    if not np.all(np.isfinite(r)):
+        raise ValueError(f"the roots of {name} cannot be computed in float64: its coefficients span too "
+                         f"many orders of magnitude ({np.min(np.abs(p[p != 0])):.3g} to {np.max(np.abs(p)):.3g})")
+    return r
+
 
 class CommonFactorError(ValueError):
     """``a`` and ``b`` share a root, so ``a·x + b·y = c`` has no solution for a general ``c``.
+
+    Parameters
+    ----------
+    message : str
+        What was found, in words.
+    roots : array_like of complex
+        The (near-)common roots.
 
     Attributes
     ----------
@@ -92,17 +129,17 @@ def as_poly(p, name: str = "polynomial") -> np.ndarray:
     Raises
     ------
     TypeError
-        If ``p`` is not a 1-D sequence of real numbers.
+        If ``name`` is not a string, or a coefficient is not a real number (strings,
+        bools and complex numbers are refused).
     ValueError
-        If it is empty or has non-finite coefficients.
+        If ``p`` is empty, not 1-D, of degree above :data:`MAX_DEGREE`, or has
+        non-finite coefficients.
     """
-    try:
-        arr = np.asarray(p, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a 1-D sequence of real coefficients, got {p!r}") from None
+    _checks.text("name", name)
+    arr = _checks.real_values(name, p, allow_nan=True, allow_inf=True, max_size=MAX_DEGREE + 1)
     arr = np.atleast_1d(arr)
     if arr.ndim != 1 or arr.size == 0:
-        raise TypeError(f"{name} must be a non-empty 1-D sequence of coefficients, got shape {arr.shape}")
+        raise ValueError(f"{name} must be a non-empty 1-D sequence of coefficients, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} has non-finite coefficients: {arr.tolist()}")
     scale = np.max(np.abs(arr))
@@ -128,14 +165,14 @@ def poly_from_roots(roots) -> np.ndarray:
 
     Raises
     ------
+    TypeError
+        If a root is not a number (strings and bools are refused).
     ValueError
-        If a root is not finite, or a complex root has no conjugate partner.
+        If ``roots`` is not 1-D, has more than :data:`MAX_DEGREE` roots, a root that
+        is not finite, a complex root without a conjugate partner, or roots so large
+        that the coefficients overflow.
     """
-    r = np.atleast_1d(np.asarray(roots, dtype=complex))
-    if r.ndim != 1:
-        raise ValueError(f"roots must be a 1-D sequence, got shape {r.shape}")
-    if not np.all(np.isfinite(r)):
-        raise ValueError(f"roots must be finite, got {r.tolist()}")
+    r = _checks.complex_array("roots", roots, max_size=MAX_DEGREE)
     scale = max(1.0, float(np.max(np.abs(r)))) if r.size else 1.0
     tol = 1e-9 * scale
     cplx = r[np.abs(r.imag) > tol]
@@ -149,7 +186,11 @@ def poly_from_roots(roots) -> np.ndarray:
                 f"complex poles in conjugate pairs (give both {z:.4g} and its conjugate {np.conj(z):.4g})"
             )
         unmatched.pop(partner[0])
-    return np.real(np.poly(r)) if r.size else np.ones(1)
+    if not r.size:
+        return np.ones(1)
+    with np.errstate(all="ignore"):
+        poly = np.real(np.poly(r))
+    return _finite("the polynomial with these roots", poly)
 
 
 def sylvester_matrix(a, b, deg_x: int, deg_y: int) -> np.ndarray:
@@ -168,11 +209,19 @@ def sylvester_matrix(a, b, deg_x: int, deg_y: int) -> np.ndarray:
         With ``N = max(deg_a + deg_x, deg_b + deg_y)``. Row ``i`` holds the coefficient
         of ``z^(N - i)``; the first ``deg_x + 1`` columns multiply ``x``'s coefficients,
         the rest ``y``'s (both in descending powers).
+
+    Raises
+    ------
+    TypeError
+        If a coefficient is not a real number, or a degree not an integer.
+    ValueError
+        If ``a`` or ``b`` is not a valid polynomial (:func:`as_poly`), or a degree is
+        negative or above :data:`MAX_DEGREE`.
     """
     a = as_poly(a, "a")
     b = as_poly(b, "b")
-    if deg_x < 0 or deg_y < 0:
-        raise ValueError(f"degrees must be non-negative, got deg_x={deg_x}, deg_y={deg_y}")
+    deg_x = _checks.integer("deg_x", deg_x, minimum=0, maximum=MAX_DEGREE)
+    deg_y = _checks.integer("deg_y", deg_y, minimum=0, maximum=MAX_DEGREE)
     da, db = len(a) - 1, len(b) - 1
     N = max(da + deg_x, db + deg_y)
     M = np.zeros((N + 1, deg_x + deg_y + 2))
@@ -190,7 +239,10 @@ def _near_common_roots(a, b) -> np.ndarray:
     """Roots of ``a`` closest to a root of ``b``: those within 1e-3 (relative), else the nearest."""
     if len(a) < 2 or len(b) < 2:
         return np.zeros(0, dtype=complex)
-    ra, rb = np.roots(a), np.roots(b)
+    try:
+        ra, rb = _roots(a, "a"), _roots(b, "b")
+    except ValueError:  # only the message's detail is lost
+        return np.zeros(0, dtype=complex)
     dist = np.array([np.min(np.abs(rb - z)) / max(1.0, abs(z)) for z in ra])
     close = ra[dist <= 1e-3]
     return close if close.size else ra[[int(np.argmin(dist))]]
@@ -219,12 +271,21 @@ def loop_polynomial(num_c, den_c, num_p, den_p, gain: float = 1.0) -> np.ndarray
 
     Raises
     ------
+    TypeError
+        If a coefficient or ``gain`` is not a real number.
     ValueError
-        If the polynomial is zero (the loop has no characteristic equation).
+        If a polynomial is not valid (:func:`as_poly`), ``gain`` is not finite, the
+        coefficients overflow, or the polynomial is zero (the loop has no
+        characteristic equation).
     """
-    chi = np.polyadd(np.polymul(as_poly(den_p, "plant denominator"), as_poly(den_c, "controller denominator")),
-                     float(gain) * np.polymul(as_poly(num_p, "plant numerator"), as_poly(num_c, "controller numerator")))
-    chi = as_poly(chi, "characteristic polynomial")
+    gain = _checks.number("gain", gain)
+    den_p = as_poly(den_p, "plant denominator")
+    den_c = as_poly(den_c, "controller denominator")
+    num_p = as_poly(num_p, "plant numerator")
+    num_c = as_poly(num_c, "controller numerator")
+    with np.errstate(all="ignore"):
+        chi = np.polyadd(np.polymul(den_p, den_c), gain * np.polymul(num_p, num_c))
+    chi = as_poly(_finite("the characteristic polynomial", chi), "characteristic polynomial")
     if not np.any(chi):
         raise ValueError("the closed loop's characteristic polynomial is zero (1 + C·P = 0 identically)")
     return chi / chi[0]
@@ -241,9 +302,17 @@ def spectral_radius(poly) -> float:
     Returns
     -------
     float
+
+    Raises
+    ------
+    TypeError
+        If a coefficient is not a real number.
+    ValueError
+        If ``poly`` is not a valid polynomial (:func:`as_poly`), or its roots cannot be
+        computed in float64.
     """
-    p = as_poly(poly)
-    return float(np.max(np.abs(np.roots(p)))) if len(p) > 1 else 0.0
+    p = as_poly(poly, "poly")
+    return float(np.max(np.abs(_roots(p, "poly")))) if len(p) > 1 else 0.0
 
 
 def common_roots(a, b, rtol: float = 1e-6) -> np.ndarray:
@@ -260,12 +329,21 @@ def common_roots(a, b, rtol: float = 1e-6) -> np.ndarray:
     -------
     ndarray of complex
         One entry per root of ``a`` that has a partner in ``b`` (empty if coprime).
+
+    Raises
+    ------
+    TypeError
+        If a coefficient or ``rtol`` is not a real number.
+    ValueError
+        If a polynomial is not valid (:func:`as_poly`) or its roots cannot be computed,
+        or ``rtol`` is negative or not finite.
     """
     a = as_poly(a, "a")
     b = as_poly(b, "b")
+    rtol = _checks.number("rtol", rtol, minimum=0.0)
     if len(a) < 2 or len(b) < 2:
         return np.zeros(0, dtype=complex)
-    ra, rb = np.roots(a), np.roots(b)
+    ra, rb = _roots(a, "a"), _roots(b, "b")
     near = [z for z in ra if np.min(np.abs(rb - z)) <= rtol * max(1.0, abs(z))]
     return np.asarray(near, dtype=complex)
 
@@ -298,8 +376,12 @@ def solve_diophantine(a, b, c, deg_x: int, deg_y: int) -> DiophantineSolution:
 
     Raises
     ------
+    TypeError
+        If a coefficient is not a real number, or a degree not an integer.
     ValueError
-        If the degrees do not give a square system or ``c`` is of too high a degree.
+        If a polynomial is not valid (:func:`as_poly`) or zero, a degree is negative
+        or above :data:`MAX_DEGREE`, the degrees do not give a square system, ``c`` is
+        of too high a degree, or the coefficients are too large for float64.
     CommonFactorError
         If ``a`` and ``b`` share a root (the Sylvester matrix is singular, or so close
         to singular that the answer would be meaningless).
@@ -326,9 +408,17 @@ def solve_diophantine(a, b, c, deg_x: int, deg_y: int) -> DiophantineSolution:
     rhs = np.zeros(rows)
     rhs[rows - len(c):] = c
     # column scaling makes the rank test independent of how a and b are normalised
-    norms = np.linalg.norm(M, axis=0)
-    Ms = M / norms
-    s = np.linalg.svd(Ms, compute_uv=False)
+    with np.errstate(all="ignore"):
+        norms = np.linalg.norm(M, axis=0)
+    if not np.all(norms > 0):
+        raise ValueError("the coefficients of a or b are too small for float64 (their squares underflow): "
+                         "scale the polynomials")
+    Ms = M / _finite("the Sylvester matrix's column norms", norms)
+    try:
+        s = np.linalg.svd(Ms, compute_uv=False)
+    except np.linalg.LinAlgError:
+        raise ValueError("the Sylvester matrix's singular values did not converge: the coefficients "
+                         "span too many orders of magnitude") from None
     condition = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
     if s[-1] <= COPRIME_RTOL * s[0]:
         common = _near_common_roots(a, b)
@@ -343,8 +433,10 @@ def solve_diophantine(a, b, c, deg_x: int, deg_y: int) -> DiophantineSolution:
             "requested poles if it is stable",
             common,
         )
-    sol = np.linalg.solve(Ms, rhs) / norms
+    with np.errstate(all="ignore"):
+        sol = np.linalg.solve(Ms, rhs) / norms
+        resid = M @ sol - rhs
+    _finite("the solution", sol)
     x, y = sol[: deg_x + 1], sol[deg_x + 1:]
-    resid = M @ sol - rhs
     residual = float(np.max(np.abs(resid)) / max(np.max(np.abs(rhs)), np.finfo(float).tiny))
     return DiophantineSolution(x=x, y=y, residual=residual, condition=condition)
