@@ -23,6 +23,8 @@ import sys
 import types
 from dataclasses import dataclass
 
+from labkit import _checks
+
 __all__ = [
     "Constant",
     "T1",
@@ -46,6 +48,11 @@ __all__ = [
 ]
 
 
+def _texts(unit, source, description) -> None:
+    for name, value in (("unit", unit), ("source", source), ("description", description)):
+        _checks.text(name, value)
+
+
 class Constant(float):
     """A number from the paper with its unit and source.
 
@@ -60,12 +67,21 @@ class Constant(float):
         Section, equation or figure of the paper that states it.
     description : str
         One line saying what it is.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a real number (a string or a bool is refused) or a text
+        field is not a string.
+    ValueError
+        If ``value`` is not finite.
     """
 
     __slots__ = ("unit", "source", "description")
 
     def __new__(cls, value: float, unit: str, source: str, description: str):
-        self = super().__new__(cls, value)
+        _texts(unit, source, description)
+        self = super().__new__(cls, _checks.number("value", value, unit=unit if unit != "1" else ""))
         object.__setattr__(self, "unit", unit)
         object.__setattr__(self, "source", source)
         object.__setattr__(self, "description", description)
@@ -85,10 +101,25 @@ class Constant(float):
 
 
 class IntConstant(int):
-    """An integer from the paper with its unit and source (see :class:`Constant`)."""
+    """An integer from the paper with its unit and source (see :class:`Constant`).
+
+    Parameters
+    ----------
+    value : int
+        The value, in ``unit``.
+    unit, source, description : str
+        As for :class:`Constant`.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not an integer (a float such as 5.0 or a bool is refused) or a
+        text field is not a string.
+    """
 
     def __new__(cls, value: int, unit: str, source: str, description: str):
-        self = super().__new__(cls, value)
+        _texts(unit, source, description)
+        self = super().__new__(cls, _checks.integer("value", value))
         object.__setattr__(self, "unit", unit)
         object.__setattr__(self, "source", source)
         object.__setattr__(self, "description", description)
@@ -145,7 +176,18 @@ GRID_SPOTS = IntConstant(25, "1", "§2.2", "spots on the template (P_wi, i = 1..
 
 @dataclass(frozen=True)
 class Row:
-    """One line of :func:`table`."""
+    """One line of :func:`table`.
+
+    Attributes
+    ----------
+    name : str
+        The constant's name in this module (``"K_VALIDATION[0]"`` for an element of a
+        tuple).
+    value : float
+        The constant itself.
+    unit, source, description : str
+        As for :class:`Constant`.
+    """
 
     name: str
     value: float
