@@ -107,7 +107,7 @@ def test_scalar_and_array_inputs_are_checked_by_name():
         Camera("a", 900.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="last row"):
         Camera.from_opencv(np.array([[900, 0, 300], [0, 900, 200], [0, 0, 2.0]]), np.zeros(5), (640, 480))
-    with pytest.raises(TypeError, match="width must be a whole number"):
+    with pytest.raises(TypeError, match="width must be an integer in px"):
         Camera.pal().crop(0, 0, 10.5, 10)
     with pytest.raises(TypeError, match="depth must be a number"):
         Camera.pal().lens_gain("x")

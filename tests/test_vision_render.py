@@ -95,7 +95,7 @@ def test_render_checks_its_scalars_by_name():
         (dict(illumination=(1,)), "illumination must be"),
         (dict(illumination=(-1.5, 0.6)), "unlit or negative"),
         (dict(white=300), "8-bit grey levels"),
-        (dict(supersample=2.7), "supersample must be a positive integer"),
+        (dict(supersample=2.7), "supersample must be an integer"),
         (dict(polarity="grey"), "polarity"),
     ]:
         with pytest.raises((TypeError, ValueError), match=message):

@@ -23,9 +23,11 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from labkit._checks import is_number, number
+from labkit import _checks
+from labkit._checks import number
 
-__all__ = ["Camera", "PAL_WIDTH", "PAL_HEIGHT", "PIXEL_PITCH", "DEFAULT_FOCAL_LENGTH"]
+__all__ = ["Camera", "PAL_WIDTH", "PAL_HEIGHT", "PIXEL_PITCH", "DEFAULT_FOCAL_LENGTH", "MAX_IMAGE_SIDE",
+           "MAX_FOCAL_LENGTH"]
 
 #: Image width, px. A PAL CCD digitised with square pixels gives 768×576; the paper's
 #: camera is a Pulnix CCD (§5) but its resolution is not stated: an assumption.
@@ -37,6 +39,11 @@ PIXEL_PITCH = 6.4e-3 / PAL_WIDTH
 #: Focal length of the default lens, m. An 8 mm lens, common on 1/2-inch CCDs; assumed,
 #: not in the paper.
 DEFAULT_FOCAL_LENGTH = 8e-3
+#: Largest image width or height, px: four times the widest sensors made (about
+#: 16 000 px), and within OpenCV's 32-bit sizes.
+MAX_IMAGE_SIDE = 2**16
+#: Longest focal length :meth:`Camera.pal` accepts, m: twice the longest lenses made.
+MAX_FOCAL_LENGTH = 10.0
 
 # OpenCV accepts 4, 5, 8, 12 or 14 coefficients; the last two forms (thin prism, tilted
 # sensor) are not modelled here, so a calibration with those flags is refused, not
@@ -44,19 +51,12 @@ DEFAULT_FOCAL_LENGTH = 8e-3
 _SUPPORTED_DIST_LENGTHS = (4, 5, 8)
 
 
-def _as_points(points, dim: int, name: str) -> np.ndarray:
-    arr = np.asarray(points, dtype=float)
-    if arr.ndim == 1 and arr.shape[0] == dim:
-        arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] != dim:
-        raise ValueError(f"{name} must have shape (N, {dim}), got {np.shape(points)}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be finite (no NaN or inf)")
-    return arr
+def _as_points(points, dim: int, name: str, unit: str = "px") -> np.ndarray:
+    return _checks.points(name, points, dim=dim, unit=unit, single=True)
 
 
 def _as_pose(pose, name: str = "pose") -> np.ndarray:
-    H = np.asarray(pose, dtype=float)
+    H = _checks.real_values(name, pose, unit="m", allow_nan=True, allow_inf=True)
     if H.shape != (4, 4):
         raise ValueError(f"{name} must be a 4x4 homogeneous transform, got shape {H.shape}")
     if not np.isfinite(H).all():
@@ -64,6 +64,13 @@ def _as_pose(pose, name: str = "pose") -> np.ndarray:
     if not np.allclose(H[3], [0, 0, 0, 1]):
         raise ValueError(f"{name} must have last row [0, 0, 0, 1], got {H[3]}")
     return H
+
+
+def _finite(result: np.ndarray, what: str) -> np.ndarray:
+    """``result``, or a ValueError when the arithmetic overflowed (extreme inputs)."""
+    if not np.isfinite(result).all():
+        raise ValueError(f"{what} is not finite: the coordinates or camera parameters are too extreme for float64")
+    return result
 
 
 @dataclass(frozen=True)
@@ -84,9 +91,12 @@ class Camera:
 
     Raises
     ------
+    TypeError
+        If a focal length, the principal point or a coefficient is not a real number,
+        or the image size is not an integer.
     ValueError
-        If a focal length or the image size is not positive, or ``dist`` has a length
-        other than 4, 5 or 8.
+        If one is not finite, a focal length is not positive, the image size is not
+        from 1 to :data:`MAX_IMAGE_SIDE`, or ``dist`` has a length other than 4, 5 or 8.
     """
 
     fx: float
@@ -103,23 +113,15 @@ class Camera:
         for name in ("cx", "cy"):
             object.__setattr__(self, name, number(name, getattr(self, name), unit="px"))
         for name in ("width", "height"):
-            v = getattr(self, name)
-            if not is_number(v) or v != int(v):
-                raise TypeError(f"{name} must be a whole number of pixels, got {v!r}")
-        if int(self.width) <= 0 or int(self.height) <= 0:
-            raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
-        raw = np.ravel(self.dist)
-        if not all(is_number(d) for d in raw) or not np.isfinite(np.asarray(raw, dtype=float)).all():
-            raise ValueError(f"dist must hold finite numbers, got {tuple(raw)!r}")
-        dist = tuple(float(d) for d in raw)
+            object.__setattr__(self, name, _checks.integer(name, getattr(self, name), minimum=1,
+                                                           maximum=MAX_IMAGE_SIDE, unit="px"))
+        dist = tuple(float(d) for d in _checks.real_values("dist", self.dist).ravel())
         if len(dist) not in _SUPPORTED_DIST_LENGTHS:
             raise ValueError(
                 f"dist must hold 4, 5 or 8 OpenCV coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]]), "
                 f"got {len(dist)}; thin-prism and tilted-sensor models are not supported"
             )
         object.__setattr__(self, "dist", dist)
-        object.__setattr__(self, "width", int(self.width))
-        object.__setattr__(self, "height", int(self.height))
 
     # --- construction -------------------------------------------------------------
     @classmethod
@@ -129,9 +131,22 @@ class Camera:
         Parameters
         ----------
         focal_length : float, optional
-            Lens focal length, m (default :data:`DEFAULT_FOCAL_LENGTH`, 8 mm).
+            Lens focal length, m (default :data:`DEFAULT_FOCAL_LENGTH`, 8 mm), at most
+            :data:`MAX_FOCAL_LENGTH`.
         dist : sequence of float, optional
             OpenCV distortion coefficients.
+
+        Returns
+        -------
+        Camera
+
+        Raises
+        ------
+        TypeError
+            If ``focal_length`` or a coefficient is not a real number.
+        ValueError
+            If ``focal_length`` is not in (0, ``MAX_FOCAL_LENGTH``], or ``dist`` is not
+            valid (see :class:`Camera`).
 
         Notes
         -----
@@ -139,8 +154,10 @@ class Camera:
         a Pulnix CCD camera and nothing more. The principal point is the image centre,
         ``((W - 1) / 2, (H - 1) / 2)`` in OpenCV's pixel-centre convention.
         """
+        focal_length = number("focal_length", focal_length, minimum=0.0, strict=True, maximum=MAX_FOCAL_LENGTH,
+                              unit="m")
         f = focal_length / PIXEL_PITCH
-        return cls(f, f, (PAL_WIDTH - 1) / 2, (PAL_HEIGHT - 1) / 2, PAL_WIDTH, PAL_HEIGHT, tuple(dist))
+        return cls(f, f, (PAL_WIDTH - 1) / 2, (PAL_HEIGHT - 1) / 2, PAL_WIDTH, PAL_HEIGHT, dist)
 
     @classmethod
     def from_opencv(cls, camera_matrix, dist_coeffs, image_size) -> "Camera":
@@ -154,8 +171,21 @@ class Camera:
             Distortion coefficients in OpenCV's order.
         image_size : (int, int)
             ``(width, height)``, px, as passed to ``cv2.calibrateCamera``.
+
+        Returns
+        -------
+        Camera
+
+        Raises
+        ------
+        TypeError
+            If ``camera_matrix`` or ``dist_coeffs`` holds other than real numbers, or
+            ``image_size`` is not a pair of integers.
+        ValueError
+            If ``camera_matrix`` is not a finite 3x3 matrix of OpenCV's form (no skew,
+            last row ``[0, 0, 1]``), or the values are not valid for :class:`Camera`.
         """
-        K = np.asarray(camera_matrix, dtype=float)
+        K = _checks.real_values("camera_matrix", camera_matrix, unit="px", allow_nan=True, allow_inf=True)
         if K.shape != (3, 3):
             raise ValueError(f"camera_matrix must be 3x3, got {K.shape}")
         if not np.isfinite(K).all():
@@ -166,10 +196,18 @@ class Camera:
             raise ValueError(f"camera_matrix must have K[1, 0] = 0 and last row [0, 0, 1] (OpenCV's form), "
                              f"got rows {K[1].tolist()} and {K[2].tolist()}; divide by K[2, 2] if it is scaled")
         try:
-            width, height = image_size
-        except (TypeError, ValueError):
-            raise ValueError(f"image_size must be (width, height), got {image_size!r}") from None
-        return cls(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(width), int(height), tuple(np.ravel(dist_coeffs)))
+            size = None if isinstance(image_size, (str, bytes, dict, set)) else len(image_size)
+        except TypeError:
+            size = None
+        if size is None:
+            raise TypeError(f"image_size must be a pair (width, height) of integers, px, got {image_size!r}")
+        if size != 2:
+            raise ValueError(f"image_size must be (width, height), got {len(image_size)} values")
+        width, height = image_size
+        width = _checks.integer("image_size width", width, unit="px")
+        height = _checks.integer("image_size height", height, unit="px")
+        dist = _checks.real_values("dist_coeffs", dist_coeffs).ravel()
+        return cls(K[0, 0], K[1, 1], K[0, 2], K[1, 2], width, height, tuple(dist))
 
     def crop(self, x0: int, y0: int, width: int, height: int) -> "Camera":
         """The same camera seeing only the region ``[x0, x0+width) × [y0, y0+height)``.
@@ -192,13 +230,16 @@ class Camera:
 
         Raises
         ------
-        TypeError, ValueError
-            For a value that is not a whole number, or a size that is not positive.
+        TypeError
+            For a value that is not an integer (a float such as 10.0 is refused).
+        ValueError
+            For an offset beyond ``±MAX_IMAGE_SIDE`` or a size not from 1 to
+            :data:`MAX_IMAGE_SIDE`.
         """
-        for name, v in (("x0", x0), ("y0", y0), ("width", width), ("height", height)):
-            if not is_number(v) or not np.isfinite(v) or v != int(v):
-                raise TypeError(f"{name} must be a whole number of pixels, got {v!r}")
-        x0, y0, width, height = int(x0), int(y0), int(width), int(height)
+        x0 = _checks.integer("x0", x0, minimum=-MAX_IMAGE_SIDE, maximum=MAX_IMAGE_SIDE, unit="px")
+        y0 = _checks.integer("y0", y0, minimum=-MAX_IMAGE_SIDE, maximum=MAX_IMAGE_SIDE, unit="px")
+        width = _checks.integer("width", width, minimum=1, maximum=MAX_IMAGE_SIDE, unit="px")
+        height = _checks.integer("height", height, minimum=1, maximum=MAX_IMAGE_SIDE, unit="px")
         return Camera(self.fx, self.fy, self.cx - x0, self.cy - y0, width, height, self.dist)
 
     # --- OpenCV views -------------------------------------------------------------
@@ -241,16 +282,27 @@ class Camera:
         -------
         numpy.ndarray, shape (N, 2)
             Distorted normalised coordinates (OpenCV's ``x''``, ``y''``).
+
+        Raises
+        ------
+        TypeError
+            If a coordinate is not a real number.
+        ValueError
+            If ``normalised`` is not of shape (N, 2) or not finite, or the distortion
+            overflows (points far outside the field of view).
         """
-        xy = _as_points(normalised, 2, "normalised")
+        return self._distort(_as_points(normalised, 2, "normalised", unit=""))
+
+    def _distort(self, xy: np.ndarray) -> np.ndarray:
         d = self.dist + (0.0,) * (8 - len(self.dist))
         k1, k2, p1, p2, k3, k4, k5, k6 = d
         x, y = xy[:, 0], xy[:, 1]
-        r2 = x * x + y * y
-        radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-        return np.stack([xd, yd], axis=1)
+        with np.errstate(all="ignore"):
+            r2 = x * x + y * y
+            radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+            xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+            yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        return _finite(np.stack([xd, yd], axis=1), "the distorted coordinates")
 
     def project(self, points_camera) -> np.ndarray:
         """Project points given in the camera frame to pixels.
@@ -267,17 +319,25 @@ class Camera:
 
         Raises
         ------
+        TypeError
+            If a coordinate is not a real number.
         ValueError
-            If a point is not in front of the camera.
+            If ``points_camera`` is not of shape (N, 3) or not finite, a point is not in
+            front of the camera, or the projection overflows.
         """
-        P = _as_points(points_camera, 3, "points_camera")
+        return self._project(_as_points(points_camera, 3, "points_camera", unit="m"))
+
+    def _project(self, P: np.ndarray) -> np.ndarray:
         z = P[:, 2]
         if np.any(z <= 0):
             raise ValueError(f"{int(np.sum(z <= 0))} point(s) are not in front of the camera (z <= 0)")
-        xy = P[:, :2] / z[:, None]
+        with np.errstate(all="ignore"):
+            xy = P[:, :2] / z[:, None]
         if self.has_distortion:
-            xy = self.distort(xy)
-        return np.stack([self.fx * xy[:, 0] + self.cx, self.fy * xy[:, 1] + self.cy], axis=1)
+            xy = self._distort(_finite(xy, "the normalised coordinates"))
+        with np.errstate(all="ignore"):
+            uv = np.stack([self.fx * xy[:, 0] + self.cx, self.fy * xy[:, 1] + self.cy], axis=1)
+        return _finite(uv, "the projection")
 
     def project_object(self, points_object, cam_H_obj) -> np.ndarray:
         """Project points of an object seen at pose ``cam_H_obj`` (ᶜH_o).
@@ -293,10 +353,20 @@ class Camera:
         -------
         numpy.ndarray, shape (N, 2)
             Pixel coordinates, px.
+
+        Raises
+        ------
+        TypeError
+            If a coordinate is not a real number.
+        ValueError
+            If the points are not of shape (N, 3), the pose not a finite 4x4 transform,
+            a point is not in front of the camera, or the projection overflows.
         """
         H = _as_pose(cam_H_obj, "cam_H_obj")
-        P = _as_points(points_object, 3, "points_object")
-        return self.project(P @ H[:3, :3].T + H[:3, 3])
+        P = _as_points(points_object, 3, "points_object", unit="m")
+        with np.errstate(all="ignore"):
+            Pc = P @ H[:3, :3].T + H[:3, 3]
+        return self._project(_finite(Pc, "points_object in the camera frame"))
 
     def world_to_screen(self, points_world, world_H_cam) -> np.ndarray:
         """The paper's World-to-Screen module (Fig. 3 and 5, module (1)).
@@ -312,9 +382,21 @@ class Camera:
         -------
         numpy.ndarray, shape (N, 2)
             Where the points appear in the image, px.
+
+        Raises
+        ------
+        TypeError
+            If a coordinate is not a real number.
+        ValueError
+            As :meth:`project_object`; also if ``world_H_cam`` is singular.
         """
         H = _as_pose(world_H_cam, "world_H_cam")
-        return self.project_object(points_world, np.linalg.inv(H))
+        try:
+            with np.errstate(all="ignore"):
+                inverse = np.linalg.inv(H)
+        except np.linalg.LinAlgError:
+            raise ValueError("world_H_cam is singular: not a pose") from None
+        return self.project_object(points_world, _finite(inverse, "the inverse of world_H_cam"))
 
     # --- inverse model ------------------------------------------------------------
     def undistort_pixels(self, pixels) -> np.ndarray:
@@ -330,6 +412,14 @@ class Camera:
         numpy.ndarray, shape (N, 2)
             Normalised coordinates, dimensionless.
 
+        Raises
+        ------
+        TypeError
+            If a coordinate is not a real number.
+        ValueError
+            If ``pixels`` is not of shape (N, 2) or not finite, or the inversion does not
+            give finite coordinates.
+
         Notes
         -----
         ``cv2.undistortPoints`` iterates a fixed 5 times by default, which leaves an
@@ -338,10 +428,12 @@ class Camera:
         """
         uv = _as_points(pixels, 2, "pixels")
         if not self.has_distortion:
-            return np.stack([(uv[:, 0] - self.cx) / self.fx, (uv[:, 1] - self.cy) / self.fy], axis=1)
+            with np.errstate(all="ignore"):
+                xy = np.stack([(uv[:, 0] - self.cx) / self.fx, (uv[:, 1] - self.cy) / self.fy], axis=1)
+            return _finite(xy, "the normalised coordinates")
         criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-12)
         out = cv2.undistortPoints(uv.reshape(-1, 1, 2), self.K, self.dist_coeffs, criteria=criteria)
-        return out.reshape(-1, 2).astype(float)
+        return _finite(out.reshape(-1, 2).astype(float), "the undistorted coordinates")
 
     # --- the 1-DOF special case ---------------------------------------------------
     def lens_gain(self, depth: float) -> float:
@@ -360,5 +452,15 @@ class Camera:
         -------
         float
             K_l, px/m.
+
+        Raises
+        ------
+        TypeError
+            If ``depth`` is not a real number.
+        ValueError
+            If it is not finite and positive, or so small that K_l overflows.
         """
-        return self.fx / number("depth", depth, minimum=0.0, strict=True, unit="m")
+        gain = self.fx / number("depth", depth, minimum=0.0, strict=True, unit="m")
+        if not np.isfinite(gain):
+            raise ValueError(f"depth {depth!r} m is too small: K_l = fx/depth is not finite")
+        return gain

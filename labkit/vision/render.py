@@ -19,13 +19,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from labkit._checks import is_number, number
+from labkit._checks import number
 from labkit import _checks
 from labkit.vision.camera import Camera, _as_pose
 from labkit.vision.poses import twist_motion
 from labkit.vision.target import DotGrid
 
-__all__ = ["Frame", "render", "spot_coverage", "crop_to_target", "WHITE", "BLACK"]
+__all__ = ["Frame", "render", "spot_coverage", "crop_to_target", "WHITE", "BLACK", "MAX_PIXELS",
+           "MAX_RENDER_WORK", "MAX_SUPERSAMPLE", "MAX_NOISE", "MAX_BLUR", "MAX_EXPOSURE", "MAX_MARGIN"]
 
 #: Grey level of the white background, on a 0–255 scale. Assumed: a well exposed image
 #: with headroom below saturation.
@@ -39,6 +40,35 @@ _MOTION_STEP_PX = 0.25
 # A cap on the instants rendered per exposure (100 px of smear at that step), so that an
 # absurd velocity costs seconds, not hours.
 _MAX_TIME_SAMPLES = 400
+#: Most pixels of a rendered image (``width × height``): 8192 × 4096, 75 times a PAL
+#: frame. Each instant rendered allocates and sums a float image of that size.
+MAX_PIXELS = 2**25
+#: Most pixel-instants of one :func:`render` (pixels × instants of the exposure): a PAL
+#: frame at the 400 instants of the longest smear fits, 1.5 times over.
+MAX_RENDER_WORK = 2**28
+#: Largest ``supersample``: 1024 sub-samples per edge pixel; beyond 8 the coverage
+#: changes by less than the 8-bit quantisation.
+MAX_SUPERSAMPLE = 32
+#: Largest noise, grey levels: four times the whole 8-bit range (pure noise long before).
+MAX_NOISE = 1000.0
+#: Largest blur, px: a Gaussian kernel about 800 px wide, a fraction of a second on a PAL
+#: frame; wider leaves nothing to see.
+MAX_BLUR = 100.0
+#: Longest exposure, s: a shutter open a whole minute on a moving camera.
+MAX_EXPOSURE = 60.0
+#: Largest margin of :func:`crop_to_target`, px.
+MAX_MARGIN = 10_000
+
+
+def _scene(camera, target) -> None:
+    _checks.instance("camera", camera, Camera, "a labkit.vision.Camera")
+    _checks.instance("target", target, DotGrid, "a labkit.vision.DotGrid")
+
+
+def _pixels(camera: Camera) -> int:
+    pixels = camera.width * camera.height
+    _checks.work("camera", pixels, MAX_PIXELS, "pixels", "render a crop of it (Camera.crop, crop_to_target)")
+    return pixels
 
 
 @dataclass(frozen=True)
@@ -97,19 +127,36 @@ def crop_to_target(camera: Camera, target: DotGrid, pose, margin: int = 16) -> C
     Parameters
     ----------
     camera : Camera
+        The whole camera.
     target : DotGrid
+        The target seen.
     pose : array_like, shape (4, 4)
         ᶜH_o.
     margin : int
-        Pixels of paper kept around the target's outline.
+        Pixels of paper kept around the target's outline, 0 to :data:`MAX_MARGIN`.
 
     Returns
     -------
     Camera
         The cropped camera (its pixel (0, 0) is pixel ``(x0, y0)`` of ``camera``, with
         ``x0 = camera.cx - crop.cx``).
+
+    Raises
+    ------
+    TypeError
+        If ``camera`` or ``target`` is not labkit's, ``pose`` holds other than real
+        numbers, or ``margin`` is not an integer.
+    ValueError
+        If ``pose`` is not a finite 4x4 transform, the target is not wholly in front of
+        the camera or not in its image, or ``margin`` is out of range.
     """
-    uv = camera.project_object(target.boundaries(32).reshape(-1, 3), _as_pose(pose))
+    _scene(camera, target)
+    H = _as_pose(pose)
+    margin = _checks.integer("margin", margin, minimum=0, maximum=MAX_MARGIN, unit="px")
+    edge = target.boundaries(32).reshape(-1, 3)
+    if not ((edge @ H[:3, :3].T + H[:3, 3])[:, 2] > 0).all():
+        raise ValueError("the target is not wholly in front of the camera at this pose")
+    uv = camera.project_object(edge, H)
     x0, y0 = np.maximum(np.floor(uv.min(axis=0)).astype(int) - margin, 0)
     x1 = min(int(np.ceil(uv[:, 0].max())) + margin + 1, camera.width)
     y1 = min(int(np.ceil(uv[:, 1].max())) + margin + 1, camera.height)
@@ -124,21 +171,42 @@ def spot_coverage(camera: Camera, target: DotGrid, pose, supersample: int = 4) -
     Parameters
     ----------
     camera : Camera
+        The camera, at most :data:`MAX_PIXELS` pixels.
     target : DotGrid
+        The target seen.
     pose : array_like, shape (4, 4)
         ᶜH_o.
     supersample : int
-        Sub-samples per pixel along each axis (``supersample**2`` per pixel).
+        Sub-samples per pixel along each axis (``supersample**2`` per pixel), 1 to
+        :data:`MAX_SUPERSAMPLE`.
 
     Returns
     -------
     numpy.ndarray, shape (height, width), float32
         Coverage in [0, 1].
+
+    Raises
+    ------
+    TypeError
+        If ``camera`` or ``target`` is not labkit's, ``pose`` holds other than real
+        numbers, or ``supersample`` is not an integer.
+    ValueError
+        If ``pose`` is not a finite 4x4 transform, the camera has more than
+        ``MAX_PIXELS`` pixels, or ``supersample`` is out of range.
     """
+    _scene(camera, target)
     H = _as_pose(pose)
-    if isinstance(supersample, bool) or not isinstance(supersample, (int, np.integer)) or supersample < 1:
-        raise ValueError(f"supersample must be a positive integer, got {supersample!r}")
-    s = int(supersample)
+    s = _supersample(supersample)
+    _pixels(camera)
+    return _spot_coverage(camera, target, H, s)
+
+
+def _supersample(value) -> int:
+    return _checks.integer("supersample", value, minimum=1, maximum=MAX_SUPERSAMPLE)
+
+
+def _spot_coverage(camera: Camera, target: DotGrid, H: np.ndarray, s: int) -> np.ndarray:
+    """:func:`spot_coverage` on checked arguments."""
     boxes, _ = _spot_boxes(camera, target, H)
     spots = np.flatnonzero((boxes[:, 2] > boxes[:, 0]))
     if spots.size == 0:
@@ -206,18 +274,23 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
     Parameters
     ----------
     camera : Camera
+        The camera, at most :data:`MAX_PIXELS` pixels.
     target : DotGrid
+        The target seen.
     pose : array_like, shape (4, 4)
         ᶜH_o at the frame's time stamp (the end of the exposure).
     rng : numpy.random.Generator, optional
         Needed when ``noise > 0``.
     noise : float
-        Standard deviation of additive Gaussian noise, grey levels.
+        Standard deviation of additive Gaussian noise, grey levels, 0 to
+        :data:`MAX_NOISE`.
     blur : float
-        Standard deviation of the optics' Gaussian blur, px.
+        Standard deviation of the optics' Gaussian blur, px, 0 to :data:`MAX_BLUR`.
     white, black : float
         Grey levels of the background and of the spots for ``polarity="dark"``;
         swapped for ``"bright"`` (white spots on black).
+    polarity : {"dark", "bright"}
+        Black spots on white paper, or white spots on black.
     illumination : (float, float)
         Relative brightness change across the image width and height: the image is
         multiplied by ``1 + gx (u - cx) / width + gy (v - cy) / height``.
@@ -225,10 +298,11 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
         Camera twist ``(vx, vy, vz, wx, wy, wz)`` in its own frame, m/s and rad/s,
         held during the exposure.
     exposure : float
-        Exposure time, s; with ``velocity``, the image is the mean of the scene over
-        ``[-exposure, 0]`` (without it the camera is still and the image sharp).
+        Exposure time, s, 0 to :data:`MAX_EXPOSURE`; with ``velocity``, the image is the
+        mean of the scene over ``[-exposure, 0]`` (without it the camera is still and
+        the image sharp).
     supersample : int
-        Sub-samples per pixel along each axis.
+        Sub-samples per pixel along each axis, 1 to :data:`MAX_SUPERSAMPLE`.
 
     Returns
     -------
@@ -236,46 +310,62 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
 
     Raises
     ------
-    TypeError, ValueError
-        For a noise, blur, exposure or grey level that is not a finite number (or is
-        negative), an ``illumination`` that is not two finite numbers or leaves part
-        of the image unlit (``|gx| + |gy| >= 2``), an unknown
-        polarity, a ``supersample`` that is not a positive integer, or noise without
-        a generator.
+    TypeError
+        For a ``camera`` or ``target`` that is not labkit's, a number that is not a
+        real number, a ``polarity`` that is not a string, a ``supersample`` that is
+        not an integer, an ``rng`` that is not a numpy Generator, or noise without one.
+    ValueError
+        For a noise, blur, exposure or grey level that is not finite, negative or too
+        large, an ``illumination`` that is not two finite numbers or leaves part of
+        the image unlit (``|gx| + |gy| >= 2``), an unknown polarity, a ``velocity``
+        that is not a finite 6-vector (or whose motion over the exposure leaves float
+        range), a ``supersample`` out of range, or more work than ``MAX_PIXELS`` pixels
+        or ``MAX_RENDER_WORK`` pixel-instants.
     """
+    _scene(camera, target)
     H = _as_pose(pose)
     _checks.polarity(polarity)
-    noise = number("noise", noise, minimum=0.0, unit="grey levels")
-    blur = number("blur", blur, minimum=0.0, unit="px")
-    exposure = number("exposure", exposure, minimum=0.0, unit="s")
+    noise = number("noise", noise, minimum=0.0, maximum=MAX_NOISE, unit="grey levels")
+    blur = number("blur", blur, minimum=0.0, maximum=MAX_BLUR, unit="px")
+    exposure = number("exposure", exposure, minimum=0.0, maximum=MAX_EXPOSURE, unit="s")
     white = number("white", white, minimum=0.0, unit="grey levels")
     black = number("black", black, minimum=0.0, unit="grey levels")
     if max(white, black) > 255:
         raise ValueError(f"white and black are 8-bit grey levels (0 to 255), got {white:g} and {black:g}")
-    if np.shape(illumination) != (2,) or not all(is_number(g) and np.isfinite(g) for g in illumination):
+    gains = _checks.real_values("illumination", illumination, allow_nan=True, allow_inf=True)
+    if gains.shape != (2,) or not np.isfinite(gains).all():
         raise ValueError(f"illumination must be (gx, gy), two finite numbers (relative change across the "
                          f"image's width and height), got {illumination!r}")
-    gx, gy = (float(g) for g in illumination)
+    gx, gy = (float(g) for g in gains)
     # The factor's smallest value over the image, at a corner (|u|, |v| <= 1/2).
     if 1 - (abs(gx) + abs(gy)) / 2 <= 0:
         raise ValueError(f"illumination {illumination!r} makes part of the image unlit or negative: the "
                          "factor 1 + gx u + gy v must stay positive, |gx| + |gy| < 2")
-    if noise > 0 and not isinstance(rng, np.random.Generator):
+    _checks.instance("rng", rng, np.random.Generator, "a numpy.random.Generator", allow_none=True)
+    if noise > 0 and rng is None:
         raise TypeError("noise > 0 needs rng, a numpy.random.Generator")
+    supersample = _supersample(supersample)
+    pixels = _pixels(camera)
 
     poses = [H]
     if velocity is not None and exposure > 0:
         start = twist_motion(H, velocity, -exposure)
         c = target.centres()
-        shift = np.max(np.linalg.norm(camera.project_object(c, start) - camera.project_object(c, H), axis=1))
-        steps = int(np.clip(np.ceil(shift / _MOTION_STEP_PX), 1, _MAX_TIME_SAMPLES))
+        with np.errstate(all="ignore"):
+            shift = np.max(np.linalg.norm(camera.project_object(c, start) - camera.project_object(c, H), axis=1))
+        steps = int(np.clip(np.ceil(shift / _MOTION_STEP_PX), 1, _MAX_TIME_SAMPLES)) if np.isfinite(shift) else \
+            _MAX_TIME_SAMPLES
+        _checks.work("render", pixels * steps, MAX_RENDER_WORK, "pixel-instants (pixels × instants of the smear)",
+                     "render a crop (crop_to_target) or a shorter smear")
         taus = -exposure * (np.arange(steps) + 0.5) / steps
         poses = [twist_motion(H, velocity, tau) for tau in taus]
+    elif velocity is not None:
+        twist_motion(H, velocity, 0.0)  # checked even when unused
 
     cov = np.zeros((camera.height, camera.width), dtype=np.float32)
     inside = np.ones(target.n, dtype=bool)
     for P in poses:
-        cov += spot_coverage(camera, target, P, supersample)
+        cov += _spot_coverage(camera, target, P, supersample)
         inside &= _spot_boxes(camera, target, P)[1]
     cov /= len(poses)
     if blur > 0:
