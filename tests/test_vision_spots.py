@@ -103,7 +103,7 @@ def test_bad_images_raise_clear_errors():
 
 
 @pytest.mark.parametrize("option, value, error", [
-    ("downsample", 2.5, ValueError), ("downsample", True, ValueError), ("min_area", float("nan"), ValueError),
+    ("downsample", 2.5, TypeError), ("downsample", True, TypeError), ("downsample", 4.0, TypeError), ("min_area", float("nan"), ValueError),
     ("min_area", -1.0, ValueError), ("max_area", 5.0, ValueError), ("min_roundness", 2.0, ValueError),
     ("min_roundness", "round", TypeError), ("margin", -5.0, ValueError), ("margin", float("inf"), ValueError),
 ])

@@ -44,38 +44,46 @@ previous points) and gets the rotation nearest them instead
 
 from __future__ import annotations
 
-from functools import lru_cache
-
-import cv2
 import numpy as np
 
 from labkit import params
 from labkit.vision import _fast
 from labkit import _checks
-from labkit.vision.spots import MIN_CONTRAST, Spots, _settings, _spots_from_kernel, compiled, detect_spots
+from labkit.vision._ordering import (
+    LATTICE_TOLERANCE,
+    MAX_POINTS,
+    RESIDUAL_GATE,
+    RESIDUAL_TOLERANCE,
+    TIE_BAND,
+    GridNotFound,
+    _check_reference,
+    _check_residual,
+    _fmt,
+    _order_grid,
+    _rotation_table,
+    _shape,
+    grid_rotations,
+    homography_residual,
+    lattice,
+    match_rotation,
+    order_grid,
+)
+from labkit.vision.spots import (
+    MIN_CONTRAST,
+    Spots,
+    _settings,
+    _spots_from_kernel,
+    check_spot_options,
+    compiled,
+    detect_spots,
+)
 
 __all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "match_rotation",
            "homography_residual", "lattice", "LATTICE_TOLERANCE", "RESIDUAL_TOLERANCE", "RESIDUAL_GATE",
-           "AREA_TOLERANCE", "ROUNDNESS_TOLERANCE", "SHAPE_FACTOR", "SHAPE_FLOOR", "TIE_BAND"]
+           "AREA_TOLERANCE", "ROUNDNESS_TOLERANCE", "SHAPE_FACTOR", "SHAPE_FLOOR", "TIE_BAND", "MAX_POINTS"]
 
 #: The template's shape, (rows, cols): 5×5 spots (§2.2).
 PAPER_GRID = (int(params.GRID_ROWS), int(params.GRID_COLS))
-#: Largest distance, in grid cells, between a spot mapped by the corner homography and
-#: its lattice node. Perspective is exact under a homography; the slack is for lens
-#: distortion and centroid errors. A third of a cell leaves any wrong node at least two
-#: thirds of a cell away.
-LATTICE_TOLERANCE = 0.33
-#: Largest residual, in grid cells, of the least-squares homography through every spot.
-#: Correct grids measure at most 0.014 cell on the four ViSP photographs and 0.081 for a
-#: 7×9 grid behind a strong barrel lens (k1 = −0.35); one spot 3 px off in a 38 px cell
-#: is 0.08.
-RESIDUAL_TOLERANCE = 0.1
-#: The cheap test that decides whether the least-squares residual is computed: the
-#: corner homography is itself a homography, so when it puts every spot within this of
-#: its node the best one does too, and the least-squares one (which spreads the error
-#: over all spots instead of pinning the corners) within about twice this: the
-#: tolerance. Clean synthetic grids measure at most 0.008 cell.
-RESIDUAL_GATE = RESIDUAL_TOLERANCE / 2
 #: Largest relative difference between a spot's area, scaled by its local cell area
 #: (:func:`_spot_shape_outlier`), and the grid's mean. Under perspective a spot and the
 #: cell around it are images of the same small patch of the plane, so the ratio is the
@@ -103,11 +111,6 @@ SHAPE_FACTOR = 8.0
 #: tiny numbers say nothing). Clean noise-free views measure at most 0.005; a blob
 #: that pulls a centroid 0.5 px, 0.048 or more.
 SHAPE_FLOOR = 0.01
-#: Width, in px of ``u + v``, of the band in which two corners count as tied for
-#: "nearest the top-left" in the documented order: outside it the choice is stable
-#: against centroid noise (a few hundredths of a px); inside it (a square grid turned
-#: by about 45°) either may be returned, so pass ``reference=`` to follow a grid.
-TIE_BAND = 0.5
 # A spot whose nearest neighbour is more than this many times the median
 # nearest-neighbour distance is isolated (grid spots are one spacing from the next;
 # 2.5 spacings leaves room for perspective foreshortening at 50° of tilt and for a
@@ -117,341 +120,6 @@ _ISOLATED = 2.5
 # spots: a grid's spots vary by much less under perspective (at most about 1.5 between
 # the nearest and farthest at 50° of tilt), specks and merged blobs by more.
 _AREA_FACTOR = 4.0
-
-
-class GridNotFound(Exception):
-    """No grid of the requested shape in the image.
-
-    Attributes
-    ----------
-    reason : str
-        Which test failed, in words.
-    n_spots : int
-        Spots found (after leaving out blobs unlike the others).
-    expected : int
-        ``rows * cols``.
-    at_border : int
-        Blobs left out because they touch the image border.
-    """
-
-    def __init__(self, reason: str, n_spots: int, expected: int, at_border: int = 0):
-        self.reason = reason
-        self.n_spots = n_spots
-        self.expected = expected
-        self.at_border = at_border
-        border = f", {at_border} more at the image border" if at_border else ""
-        super().__init__(f"{reason} (found {n_spots} spots{border}; a grid needs {expected})")
-
-
-def grid_rotations(shape) -> list[np.ndarray]:
-    """The re-orderings of a grid that its shape cannot tell apart (rotations only).
-
-    Parameters
-    ----------
-    shape : (int, int)
-        ``(rows, cols)``.
-
-    Returns
-    -------
-    list of numpy.ndarray, each shape (rows*cols,)
-        Index arrays ``p`` such that ``points[p]`` is the same grid, turned; the first
-        is the identity. Four for a square grid, two otherwise.
-    """
-    return list(_rotations(*_checks.grid_shape(shape)))
-
-
-@lru_cache(maxsize=64)
-def _rotations(rows: int, cols: int) -> tuple:
-    k = np.arange(rows * cols).reshape(rows, cols)
-    rots = [np.rot90(k, i).ravel() for i in range(4)] if rows == cols else [k.ravel(), k[::-1, ::-1].ravel()]
-    for r in rots:
-        r.flags.writeable = False
-    return tuple(rots)
-
-
-def match_rotation(points, reference, shape) -> tuple[np.ndarray, float, float]:
-    """The rotation of a grid nearest a reference, and how near.
-
-    Parameters
-    ----------
-    points : numpy.ndarray, shape (rows*cols, 2)
-        A grid in grid order (some rotation of the reference's numbering), px.
-    reference : numpy.ndarray, shape (rows*cols, 2)
-        The same grid's earlier positions in the numbering to keep, px; rows of NaN
-        (spots not known) are left out.
-    shape : (int, int)
-        ``(rows, cols)``.
-
-    Returns
-    -------
-    perm : numpy.ndarray, shape (rows*cols,)
-        Index array: ``points[perm]`` is numbered like ``reference``.
-    cost : float
-        Mean distance, px, between ``points[perm]`` and the known reference points
-        (``inf`` when none is known).
-    runner_up : float
-        The same for the next best rotation: a runner-up close to ``cost`` means the
-        choice is a guess.
-    """
-    rots = _rotations(*_checks.grid_shape(shape))
-    ref = np.asarray(reference, dtype=float)
-    known = np.isfinite(ref).all(axis=1)
-    if not known.any():
-        return rots[0], float("inf"), float("inf")
-    cost = [float(np.linalg.norm(points[r][known] - ref[known], axis=1).mean()) for r in rots]
-    best = int(np.argmin(cost))
-    return rots[best], cost[best], min(c for i, c in enumerate(cost) if i != best)
-
-
-@lru_cache(maxsize=64)
-def lattice(rows: int, cols: int) -> np.ndarray:
-    """The integer lattice ``(col, row)`` of a rows×cols grid in grid order.
-
-    Parameters
-    ----------
-    rows, cols : int
-
-    Returns
-    -------
-    numpy.ndarray, shape (rows*cols, 2), read-only
-        Node ``k = row * cols + col`` at ``(col, row)``, in cells.
-    """
-    r, c = np.divmod(np.arange(rows * cols), cols)
-    out = np.stack([c, r], axis=1).astype(np.float64)
-    out.flags.writeable = False
-    return out
-
-
-
-def _hull_corners(points: np.ndarray) -> np.ndarray | None:
-    """Indices of the four sharpest turns of the convex hull, in the image's clockwise
-    order (row-major order on the screen: top-left, top-right, bottom-right, ...)."""
-    hull = cv2.convexHull(points.astype(np.float32), returnPoints=False).ravel()
-    if len(hull) < 4:
-        return None
-    p = points[hull]
-    nxt = (np.arange(len(hull)) + 1) % len(hull)
-    # Shoelace sign with v pointing down: positive means clockwise on the screen.
-    area = np.sum(p[:, 0] * p[nxt, 1] - p[nxt, 0] * p[:, 1])
-    if area < 0:
-        hull, p = hull[::-1], p[::-1]
-    e_out = p[nxt] - p
-    e_in = e_out[nxt - 2]  # the edge before each vertex (index -1 for the first)
-    turn = np.arctan2(e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0],
-                      (e_in * e_out).sum(axis=1))
-    four = np.sort(np.argsort(-turn)[:4])
-    return hull[four]
-
-
-def _lattice_fit(points, corners, shape):
-    """Fit of ``points`` to the lattice through ``corners``: (order or None, reason,
-    badness = nodes empty or doubly taken, largest distance of a spot from its node)."""
-    rows, cols = shape
-    target = np.array([[0, 0], [cols - 1, 0], [cols - 1, rows - 1], [0, rows - 1]], np.float32)
-    H = cv2.getPerspectiveTransform(points[corners].astype(np.float32), target)
-    q = cv2.perspectiveTransform(points.reshape(-1, 1, 2).astype(np.float64), H).reshape(-1, 2)
-    node = np.rint(q)
-    off = np.abs(q - node).max(axis=1)
-    near = off <= LATTICE_TOLERANCE
-    inside = (node[:, 0] >= 0) & (node[:, 0] < cols) & (node[:, 1] >= 0) & (node[:, 1] < rows)
-    on = near & inside
-    k = (node[on, 1] * cols + node[on, 0]).astype(int)
-    counts = np.bincount(k, minlength=rows * cols)
-    empty, double = int((counts == 0).sum()), int((counts > 1).sum())
-    if double:
-        return None, "two spots fall on the same grid node", empty + double, np.inf
-    if empty:
-        return None, (f"{empty} grid node(s) have no spot within {LATTICE_TOLERANCE} cell of them"), empty, np.inf
-    order = np.empty(rows * cols, dtype=int)
-    order[k] = on.nonzero()[0]
-    return order, "", 0, float(off[on].max())
-
-
-def _fit(pts, shape):
-    """Both starts of the hull's corners (the hull gives them in screen-clockwise order
-    but not which one is (0, 0) nor, for rows != cols, which side is a row)."""
-    corners = _hull_corners(pts)
-    if corners is None:
-        return None, "the spots are collinear", np.inf, np.inf
-    best = (None, "", np.inf, np.inf)
-    for start in (0, 1):
-        order, why, bad, dev = _lattice_fit(pts, np.roll(corners, -start), shape)
-        if order is not None:
-            return order, why, bad, dev
-        if bad < best[2]:
-            best = (order, why, bad, dev)
-    return best
-
-
-def _fmt(p) -> str:
-    return f"({p[0]:.0f}, {p[1]:.0f})"
-
-
-def _fit_without_extras(pts, shape, need, why):
-    """Retry a failed fit leaving out each hull vertex in turn (a surplus blob on the
-    outline spoils the corners). One level only: a fit found after leaving out two
-    points could as well have left out a real spot. Returns (order, reason)."""
-    hull = cv2.convexHull(pts.astype(np.float32), returnPoints=False).ravel()
-    found, best = [], (np.inf, None)
-    for v in hull:
-        keep = np.delete(np.arange(len(pts)), v)
-        order, _, bad, _ = _fit(pts[keep], shape)
-        if order is None:
-            if bad < best[0]:
-                best = (bad, v)
-            continue
-        if len(keep) > need:
-            try:
-                _check_unambiguous(pts[keep], order, shape)
-            except GridNotFound as exc:
-                return None, exc.reason
-        found.append(keep[order])
-    if found:
-        first = set(found[0].tolist())
-        if any(set(f.tolist()) != first for f in found[1:]):
-            return None, "ambiguous: more than one grid fits, leaving out different blobs on its outline"
-        return found[0], ""
-    if best[1] is None:
-        return None, why
-    return None, f"{why}; possible extra blob at {_fmt(pts[best[1]])}"
-
-
-def _check_unambiguous(pts, order, shape):
-    """With surplus points, no other grid may fit once a chosen corner is left out."""
-    rows, cols = shape
-    need = rows * cols
-    for c in dict.fromkeys(order[[0, cols - 1, need - 1, need - cols]].tolist()):
-        keep = np.delete(np.arange(len(pts)), c)
-        if _fit(pts[keep], shape)[0] is not None:
-            raise GridNotFound(
-                f"ambiguous: another {rows}x{cols} grid fits without the spot at {_fmt(pts[c])} "
-                "(extra blobs along the grid's outline)", len(pts), need)
-
-
-def _check_residual(ordered, shape, dev, n_spots):
-    """The least-squares residual test, run when the corner fit's ``dev`` says so."""
-    if dev <= RESIDUAL_GATE:
-        return
-    r = homography_residual(ordered, lattice(*shape))
-    if r > RESIDUAL_TOLERANCE:
-        rows, cols = shape
-        raise GridNotFound(
-            f"the spots are not a projected {rows}x{cols} grid: the least-squares homography leaves "
-            f"a spot {r:.2f} cell off its node (tolerance {RESIDUAL_TOLERANCE}); a biased or extra spot?",
-            n_spots, rows * cols)
-
-
-def _check_points(points) -> np.ndarray:
-    pts = np.asarray(points, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise ValueError(f"points must have shape (n, 2), got {pts.shape}")
-    if not np.isfinite(pts).all():
-        bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
-        raise ValueError(f"points must be finite; rows {bad[:5].tolist()} hold NaN or inf "
-                         "(leave spots that were not measured out)")
-    return pts
-
-
-def _pick_rotation(pts, order, shape, reference):
-    rows, cols = shape
-    need = rows * cols
-    if reference is not None:
-        ref = np.asarray(reference, dtype=float)
-        if ref.shape != (need, 2):
-            raise ValueError(f"reference must have shape ({need}, 2), got {ref.shape}")
-        perm, _, _ = match_rotation(pts[order], ref, shape)
-        return order[perm]
-    # Among the rotations the shape allows, the one starting nearest the top-left; the
-    # first spot of each rotation is one of the grid's corners.
-    corner_k = [0, cols - 1, need - 1, need - cols] if rows == cols else [0, need - 1]
-    first = pts[order[corner_k]]
-    best = min(range(len(corner_k)), key=lambda i: (first[i, 0] + first[i, 1], first[i, 1]))
-    return order[_rotations(rows, cols)[best]] if best else order
-
-
-def order_grid(points, shape, reference=None) -> np.ndarray:
-    """Put spot positions in grid order.
-
-    Parameters
-    ----------
-    points : array_like, shape (n, 2)
-        Spot centres, px, finite, n >= rows*cols (extra points off the grid's nodes are
-        allowed; one that makes the grid ambiguous is an error).
-    shape : (int, int)
-        ``(rows, cols)``, each >= 2.
-    reference : array_like, shape (rows*cols, 2), optional
-        Earlier positions of the same grid (NaN rows allowed): the rotation nearest them
-        is returned instead of the top-left rule of the module docstring.
-
-    Returns
-    -------
-    numpy.ndarray, shape (rows*cols,)
-        Indices into ``points``, in the order described in the module docstring.
-
-    Raises
-    ------
-    GridNotFound
-        With the test that failed.
-    ValueError
-        For points of the wrong shape or not finite.
-    """
-    rows, cols = _checks.grid_shape(shape)
-    pts = _check_points(points)
-    need = rows * cols
-    if len(pts) < need:
-        raise GridNotFound("too few spots", len(pts), need)
-    order, why, _, dev = _fit(pts, (rows, cols))
-    if order is None and len(pts) > need:
-        first_why = why
-        order, why = _fit_without_extras(pts, (rows, cols), need, why)
-        dev = np.inf  # through the full residual test below
-        if order is not None and len(pts) > need + 1:
-            # With two or more surplus points a grid found this way may hold one of
-            # them in place of a real spot (4 in 3,000 random poses of a 2×6 grid with
-            # two blobs by its outline): name the candidates, do not guess.
-            off = np.setdiff1d(np.arange(len(pts)), order)
-            order, why = None, f"{first_why}; possible extra blobs among {', '.join(_fmt(pts[i]) for i in off)}"
-    if order is None:
-        reason = why if why.startswith(("the spots are", "ambiguous")) else \
-            f"the spots do not form a {rows}x{cols} grid: {why}"
-        raise GridNotFound(reason, len(pts), need)
-    if len(pts) > need:
-        _check_unambiguous(pts, order, (rows, cols))
-    _check_residual(pts[order], (rows, cols), dev, len(pts))
-    return _pick_rotation(pts, order, (rows, cols), reference)
-
-
-@lru_cache(maxsize=64)
-def _rotation_table(rows: int, cols: int) -> np.ndarray:
-    """:func:`grid_rotations` as one (n_rotations, rows*cols) array, for the kernel."""
-    out = np.stack(_rotations(rows, cols))
-    out.flags.writeable = False
-    return out
-
-
-def homography_residual(src: np.ndarray, dst: np.ndarray) -> float:
-    """Largest residual, in ``dst`` units, of the least-squares homography src → dst.
-
-    Parameters
-    ----------
-    src, dst : numpy.ndarray, shape (n, 2)
-        Matched points, n >= 4 (e.g. :func:`detect_grid`'s output and
-        :func:`lattice`).
-
-    Returns
-    -------
-    float
-        ``max |H(src) - dst|`` over the points and both coordinates, for the homography
-        ``H`` of ``cv2.findHomography`` (all points, no RANSAC); ``inf`` when OpenCV
-        finds none.
-    """
-    src = np.asarray(src, dtype=np.float64)
-    dst = np.asarray(dst, dtype=np.float64)
-    H, _ = cv2.findHomography(src, dst, 0)
-    if H is None:
-        return float("inf")
-    q = cv2.perspectiveTransform(src.reshape(-1, 1, 2), H).reshape(-1, 2)
-    return float(np.abs(q - dst).max())
 
 
 def _prune(spots: Spots, need: int, isolated: bool = False) -> Spots:
@@ -465,12 +133,12 @@ def _prune(spots: Spots, need: int, isolated: bool = False) -> Spots:
     med = np.median(a)
     keep = (a > med / _AREA_FACTOR) & (a < med * _AREA_FACTOR)
     if keep.sum() >= need:
-        spots = spots.take(keep)
+        spots = spots._take(keep)
     if len(spots) > need or (isolated and len(spots) > 4):
         nn = _nearest(spots.centroids)
         keep = nn < _ISOLATED * np.median(nn)
         if keep.sum() >= need or isolated:
-            spots = spots.take(keep)
+            spots = spots._take(keep)
     return spots
 
 
@@ -529,10 +197,14 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
         roundness is far from the others' (``AREA_TOLERANCE``, ``ROUNDNESS_TOLERANCE``):
         a spot partly hidden or touched by another blob, whose centroid is off by a
         pixel or more, is refused rather than returned.
+    TypeError, ValueError
+        As :func:`detect_grid`.
     """
     image = _checks.image(image)
     _checks.polarity(polarity)
-    shape = _checks.grid_shape(shape)
+    shape = _shape(shape)
+    check_spot_options(spot_options)
+    reference = _check_reference(reference, shape)
     return _ordered(detect_spots(image, polarity, **spot_options), shape, reference)
 
 
@@ -551,11 +223,11 @@ def _ordered(spots: Spots, shape, reference) -> Spots:
         # reference below says which.
         order = _fast.order_grid(spots.centroids, rows, cols, LATTICE_TOLERANCE, _rotation_table(rows, cols))
         if len(order):
-            ordered = spots.take(order)
+            ordered = spots._take(order)
     compiled = ordered is not None
     if ordered is None:
         try:
-            order = order_grid(spots.centroids, (rows, cols), reference)
+            order = _order_grid(spots.centroids, (rows, cols), reference)
         except GridNotFound as exc:
             # An isolated blob among no more spots than nodes (then a spot is missing,
             # or the fit failed for it): leave it out and say where it is.
@@ -569,13 +241,13 @@ def _ordered(spots: Spots, shape, reference) -> Spots:
                               "others, are left out (a spot hidden or outside the image?)")
                 else:
                     try:
-                        ordered = pruned.take(order_grid(pruned.centroids, (rows, cols), reference))
+                        ordered = pruned._take(_order_grid(pruned.centroids, (rows, cols), reference))
                     except GridNotFound as exc2:
                         reason = f"{exc2.reason}; possible extra blob at {gone}"
             if ordered is None:
                 raise GridNotFound(reason, len(spots), need, spots.at_border) from None
         else:
-            ordered = spots.take(order)
+            ordered = spots._take(order)
     bad, dev = _spot_shape_outlier(ordered, (rows, cols))
     if compiled:
         # order_grid runs the residual test; the compiled ordering does not.
@@ -618,10 +290,15 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
         If the spots found do not make such a grid; the message gives how many spots
         were found and which test failed.
     TypeError, ValueError
-        For an image that is not 2-D uint8, an empty image, or a bad shape.
+        For an image that is not 2-D uint8, an empty image, a bad shape or polarity, a
+        ``reference`` that is not a (rows*cols, 2) array of real numbers (NaN allowed),
+        or a spot option that :func:`labkit.vision.detect_spots` does not take or
+        refuses.
     """
+    if spot_options:
+        check_spot_options(spot_options)
     if _fast.ENABLED and reference is None:
-        rows, cols = _checks.grid_shape(shape)
+        rows, cols = _shape(shape)
         found = compiled(_fast.detect_grid, _settings(image, polarity, **spot_options), rows, cols,
                          LATTICE_TOLERANCE, _rotation_table(rows, cols), RESIDUAL_GATE, AREA_TOLERANCE,
                          ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)

@@ -32,22 +32,26 @@ from functools import lru_cache
 
 import numpy as np
 
+from labkit import _checks
+
 __all__ = ["WindowMoments", "window_moments", "ellipse_moments", "moment_matrix", "moments_from_sums",
            "centroids_from_sums", "spot_shape", "plateau_level", "clip_to_plateau", "PLATEAU", "gather", "half_size",
-           "RING"]
+           "RING", "MAX_RADIUS"]
 
 #: Width of the background annulus, px: two pixels keep the plane fit's noise well below
 #: the disc's (its lever arm is the whole circumference).
 RING = 2
+#: Largest disc radius of the public functions, px: past half a PAL image (a moment matrix of a million rows).
+MAX_RADIUS = 512
 
 
-def half_size(radius: int) -> int:
-    """Half-size, px, of the square window holding a disc of ``radius`` and its annulus."""
+def _half_size(radius: int) -> int:
+    """:func:`half_size`, unchecked."""
     return int(radius) + RING
 
 
 def _grid(radius: int, step: int = 1):
-    h = half_size(radius)
+    h = _half_size(radius)
     k = h - h % step
     y, x = np.mgrid[-k:k + 1:step, -k:k + 1:step].astype(np.float64)
     x, y = x.ravel(), y.ravel()
@@ -60,20 +64,8 @@ def _grid(radius: int, step: int = 1):
 
 
 @lru_cache(maxsize=256)
-def moment_matrix(radius: int, dark: bool = True, step: int = 1) -> np.ndarray:
-    """The (P, 9) matrix taking a window's P = (2h+1)² pixels (row by row) to the sums
-    behind its spot's moments.
-
-    Columns: ``m0, mx, my, mxx, myy, mxy``, the raw moments (about the window centre)
-    of the weights ``±(plane - image)`` over the disc, where the plane is the
-    least-squares fit ``a + b x + c y`` to the annulus; then ``a, b, c``. Fit and moments
-    are both linear in the pixels, so they fold into one matrix.
-
-    With ``step`` > 1 the matrix is for the window's pixels at offsets that are
-    multiples of ``step`` from its centre (:func:`gather` with that step), and the
-    moments are estimates of the whole disc's (each pixel stands for ``step²``): a
-    first look at a spot, at a fraction of the cost.
-    """
+def _moment_matrix(radius: int, dark: bool = True, step: int = 1) -> np.ndarray:
+    """:func:`moment_matrix` (cached, arguments unchecked)."""
     h, x, y, disc, bg = _grid(radius, step)
     A = np.stack([np.ones(bg.sum()), x[bg], y[bg]], axis=1)
     G = np.zeros((x.size, 3))
@@ -88,16 +80,8 @@ def moment_matrix(radius: int, dark: bool = True, step: int = 1) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([M, G], axis=1).astype(np.float32))
 
 
-def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
-    """:class:`WindowMoments` from the sums of :func:`moment_matrix` (shape (n, 9)) about
-    integer window centres (shape (n, 2)).
-
-    The weights are divided by the background plane (to first order in its slope):
-    light falls on the spot as on the paper around it, so the spot's deficit ``plane -
-    image`` scales with the illumination while its *relative* deficit ``1 - image /
-    plane`` does not; without this an illumination gradient pulls the centroid towards
-    the brighter side.
-    """
+def _moments_from_sums(S: np.ndarray, centres: np.ndarray) -> "WindowMoments":
+    """:func:`moments_from_sums`, arguments unchecked."""
     S = np.asarray(S, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         g = S[:, 7:9] / S[:, 6:7]
@@ -116,11 +100,8 @@ def moments_from_sums(S: np.ndarray, centres: np.ndarray) -> WindowMoments:
     return WindowMoments(cen, S[:, 0], cov)
 
 
-def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
-    """Only the centroids (shape (n, 2), px), masses (shape (n,)) and shapes (shape
-    (n, 3)) of :func:`moments_from_sums`, for the tracker's hot path. A shape is the
-    spread, the trace of the second-moment matrix (``uu + vv``, px²), and the
-    anisotropy ``((uu - vv) / 2, uv)`` over it."""
+def _centroids_from_sums(S: np.ndarray, centres: np.ndarray):
+    """:func:`centroids_from_sums`, arguments unchecked (the tracker's hot path)."""
     S = np.asarray(S, dtype=np.float64)
     a = S[:, 6]
     gb, gc = S[:, 7] / a, S[:, 8] / a
@@ -129,12 +110,11 @@ def centroids_from_sums(S: np.ndarray, centres: np.ndarray):
     my = S[:, 2] - gb * S[:, 5] - gc * S[:, 4]
     mean = S[:, 1:3] / S[:, :1]
     cov = S[:, 3:6] / S[:, :1] - mean[:, [0, 1, 0]] * mean[:, [0, 1, 1]]
-    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0], spot_shape(cov)
+    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0], _spot_shape(cov)
 
 
-def spot_shape(cov: np.ndarray) -> np.ndarray:
-    """Spread and anisotropy (shape (n, 3)) of second moments ``(uu, vv, uv)`` (shape
-    (n, 3)): ``uu + vv`` (px²), then ``((uu - vv) / 2, uv)`` over it."""
+def _spot_shape(cov: np.ndarray) -> np.ndarray:
+    """:func:`spot_shape`, arguments unchecked."""
     cov = np.asarray(cov, dtype=np.float64)
     trace = cov[:, 0] + cov[:, 1]
     return np.stack([trace, (cov[:, 0] - cov[:, 1]) / 2 / trace, cov[:, 2] / trace], axis=1)
@@ -147,33 +127,23 @@ def spot_shape(cov: np.ndarray) -> np.ndarray:
 PLATEAU = 0.95
 
 
-def plateau_level(background, contrast, dark: bool = True) -> np.ndarray:
-    """The grey level (shape (n,), uint8) beyond which a spot's pixels are clipped.
-
-    ``background`` and ``contrast`` (shape (n,), grey levels) come from a first
-    measurement; the plateau is at ``background ∓ PLATEAU · contrast``, in whole grey
-    levels (the plateau's own noise is larger than the rounding). No usable contrast
-    (NaN, from an empty window) clips nothing.
-    """
+def _plateau_level(background, contrast, dark: bool = True) -> np.ndarray:
+    """:func:`plateau_level`, arguments unchecked."""
     b, c = np.asarray(background, dtype=np.float64), np.asarray(contrast, dtype=np.float64)
     level = b - PLATEAU * c if dark else b + PLATEAU * c
     level = np.where(np.isfinite(level), level, 0.0 if dark else 255.0).clip(0.0, 255.0)
     return np.rint(level).astype(np.uint8)
 
 
-def clip_to_plateau(windows: np.ndarray, level, dark: bool = True) -> np.ndarray:
-    """Windows (shape (n, P), uint8) with pixels beyond their spot's plateau
-    (:func:`plateau_level`, shape (n,)) clipped to it."""
+def _clip_to_plateau(windows: np.ndarray, level, dark: bool = True) -> np.ndarray:
+    """:func:`clip_to_plateau`, arguments unchecked."""
     level = np.asarray(level, dtype=windows.dtype)[:, None]
     return np.maximum(windows, level) if dark else np.minimum(windows, level)
 
 
-def gather(image: np.ndarray, centres: np.ndarray, radius: int, step: int = 1) -> np.ndarray:
-    """The square window (disc, annulus and corners) of each spot, shape (n, (2h+1)²),
-    uint8, ``h = half_size(radius)``; ``image`` must be C-contiguous and every window
-    inside it. With ``step`` > 1, only the pixels at offsets from the centre that are
-    multiples of ``step`` (for ``moment_matrix(radius, dark, step)``)."""
-    h = half_size(radius)
+def _gather(image: np.ndarray, centres: np.ndarray, radius: int, step: int = 1) -> np.ndarray:
+    """:func:`gather`, arguments unchecked (``image`` C-contiguous, every window inside it)."""
+    h = _half_size(radius)
     k = h - h % step
     side = 2 * k // step + 1
     c = np.asarray(centres, dtype=np.intp)
@@ -239,45 +209,9 @@ class WindowMoments:
         return np.nan_to_num(r, nan=0.0)
 
 
-def window_moments(image: np.ndarray, centres: np.ndarray, radius: int, dark: bool = True) -> WindowMoments:
-    """Moments of the spot around each integer ``centres`` position.
-
-    Parameters
-    ----------
-    image : numpy.ndarray, shape (height, width), uint8
-        C-contiguous grey image.
-    centres : numpy.ndarray, shape (n, 2), int
-        Window centres ``(u, v)``, px; each window must lie inside the image (the
-        caller checks: ``h <= u < width - h`` and likewise for ``v``, with
-        ``h = half_size(radius)``).
-    radius : int
-        Radius of the disc that holds the spot (and its blur), px.
-    dark : bool
-        Dark spots on a bright background (True) or the reverse.
-
-    Returns
-    -------
-    WindowMoments
-    """
-    c = np.asarray(centres, dtype=np.intp)
-    return moments_from_sums(gather(image, c, radius) @ moment_matrix(radius, dark), c)
-
-
-def ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: float, angle: float,
-                    dark: bool = True) -> WindowMoments | None:
-    """Moments of one spot over an elliptical disc, for spots too crowded for a round one.
-
-    Same weights as :func:`window_moments`, but the disc is an ellipse (semi-axes in
-    px, major axis at ``angle`` rad from the ``u`` axis towards ``v``) and the background
-    plane is fitted on the elliptical annulus ``RING`` px wider. Slower (one spot per
-    call); used when a tilted grid packs its spots closer than their long axes.
-
-    Returns
-    -------
-    WindowMoments or None
-        Moments of a single spot; None if the ellipse reaches out of the image (its
-        annulus may be cut by the border).
-    """
+def _ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: float, angle: float,
+                     dark: bool = True) -> "WindowMoments | None":
+    """:func:`ellipse_moments`, arguments unchecked."""
     height, width = image.shape
     cu, cv = int(round(centre[0])), int(round(centre[1]))
     h = int(np.ceil(semi_major + RING))
@@ -319,3 +253,346 @@ def ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: fl
     cov = np.array([[(w * (xd - dx) ** 2).sum() / m0, (w * (yd - dy) ** 2).sum() / m0,
                      (w * (xd - dx) * (yd - dy)).sum() / m0]])
     return WindowMoments(np.array([[cu + dx, cv + dy]]), np.array([m0]), cov)
+
+
+# --- the public functions, checked (the detectors and the tracker call the ones above,
+# with arguments they made themselves, frame after frame) ------------------------------
+
+
+def _radius(value, name: str = "radius", maximum: int = MAX_RADIUS) -> int:
+    return _checks.integer(name, value, minimum=1, maximum=maximum, unit="px")
+
+
+def _window_centres(image: np.ndarray, centres, radius: int, step: int = 1) -> np.ndarray:
+    """Integer window centres (n, 2) whose windows lie inside ``image``."""
+    c = _checks.points("centres", centres)
+    if c.size and not np.issubdtype(np.asarray(centres).dtype, np.integer):
+        raise TypeError(f"centres must be integer pixel positions (u, v), got {np.asarray(centres).dtype} values")
+    k = _half_size(radius) - _half_size(radius) % step
+    height, width = image.shape
+    inside = (c[:, 0] >= k) & (c[:, 0] < width - k) & (c[:, 1] >= k) & (c[:, 1] < height - k)
+    if not inside.all():
+        i = int(np.flatnonzero(~inside)[0])
+        raise ValueError(f"centres: the window of half-size {k} px around {tuple(int(v) for v in c[i])} reaches "
+                         f"outside the {width}x{height} image")
+    return c.astype(np.intp)
+
+
+def _sums(S) -> np.ndarray:
+    return _checks.points("S", S, dim=9, unit="")
+
+
+def half_size(radius: int) -> int:
+    """Half-size, px, of the square window holding a disc of ``radius`` and its annulus.
+
+    Parameters
+    ----------
+    radius : int
+        Disc radius, px, from 1 to :data:`MAX_RADIUS`.
+
+    Returns
+    -------
+    int
+        ``radius + RING``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a ``radius`` that is not an integer, or out of range.
+    """
+    return _half_size(_radius(radius))
+
+
+def moment_matrix(radius: int, dark: bool = True, step: int = 1) -> np.ndarray:
+    """The (P, 9) matrix taking a window's P = (2h+1)² pixels (row by row) to the sums
+    behind its spot's moments.
+
+    Columns: ``m0, mx, my, mxx, myy, mxy``, the raw moments (about the window centre)
+    of the weights ``±(plane - image)`` over the disc, where the plane is the
+    least-squares fit ``a + b x + c y`` to the annulus; then ``a, b, c``. Fit and
+    moments are both linear in the pixels, so they fold into one matrix.
+
+    Parameters
+    ----------
+    radius : int
+        Disc radius, px, from 1 to :data:`MAX_RADIUS`.
+    dark : bool
+        Dark spots on a bright background (True) or the reverse.
+    step : int
+        From 1 to ``radius``. With ``step`` > 1 the matrix is for the window's pixels at
+        offsets that are multiples of ``step`` from its centre (:func:`gather` with that
+        step), and the moments are estimates of the whole disc's (each pixel stands for
+        ``step²``): a first look at a spot, at a fraction of the cost.
+
+    Returns
+    -------
+    numpy.ndarray, shape (P, 9), float32
+        Cached: do not modify it.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a ``radius`` or ``step`` that is not an integer in range, or a ``dark``
+        that is not a bool.
+    """
+    radius = _radius(radius)
+    return _moment_matrix(radius, _checks.flag("dark", dark), _radius(step, "step", radius))
+
+
+def gather(image: np.ndarray, centres, radius: int, step: int = 1) -> np.ndarray:
+    """The square window (disc, annulus and corners) of each spot.
+
+    Parameters
+    ----------
+    image : numpy.ndarray, shape (height, width), uint8
+        The grey image.
+    centres : array_like of int, shape (n, 2)
+        Window centres ``(u, v)``, px; every window must lie inside the image.
+    radius : int
+        Disc radius, px, from 1 to :data:`MAX_RADIUS`: windows of half-size
+        ``h = half_size(radius)``.
+    step : int
+        From 1 to ``radius``; with ``step`` > 1, only the pixels at offsets from the
+        centre that are multiples of ``step`` (for ``moment_matrix(radius, dark, step)``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, (2k/step + 1)²), uint8
+        The windows' pixels row by row, ``k = h - h % step``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For an image that is not 2-D uint8 or is empty, ``centres`` that are not
+        integers of shape (n, 2) or whose windows reach outside the image, or a
+        ``radius`` or ``step`` that is not an integer in range.
+    """
+    image = _checks.image(image)
+    radius = _radius(radius)
+    step = _radius(step, "step", radius)
+    return _gather(image, _window_centres(image, centres, radius, step), radius, step)
+
+
+def window_moments(image: np.ndarray, centres, radius: int, dark: bool = True) -> WindowMoments:
+    """Moments of the spot around each integer ``centres`` position.
+
+    Parameters
+    ----------
+    image : numpy.ndarray, shape (height, width), uint8
+        The grey image.
+    centres : array_like of int, shape (n, 2)
+        Window centres ``(u, v)``, px; every window must lie inside the image.
+    radius : int
+        Radius of the disc that holds the spot and its blur, px, 1 to :data:`MAX_RADIUS`.
+    dark : bool
+        Dark spots on a bright background (True) or the reverse.
+
+    Returns
+    -------
+    WindowMoments
+        NaN centroids for windows whose weights sum to zero.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`gather`; also if ``dark`` is not a bool.
+    """
+    image = _checks.image(image)
+    radius = _radius(radius)
+    dark = _checks.flag("dark", dark)
+    c = _window_centres(image, centres, radius)
+    return _moments_from_sums(_gather(image, c, radius) @ _moment_matrix(radius, dark), c)
+
+
+def ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: float, angle: float,
+                    dark: bool = True) -> WindowMoments | None:
+    """Moments of one spot over an elliptical disc, for spots too crowded for a round one.
+
+    Same weights as :func:`window_moments`, over an ellipse and its annulus ``RING`` px
+    wider; one spot per call, for a tilted grid that packs spots closer than their axes.
+
+    Parameters
+    ----------
+    image : numpy.ndarray, shape (height, width), uint8
+        The grey image.
+    centre : array_like, shape (2,)
+        Centre ``(u, v)`` of the ellipse, px (rounded to a pixel).
+    semi_major, semi_minor : float
+        Semi-axes, px, each from 0.5 to :data:`MAX_RADIUS`.
+    angle : float
+        Direction of the major axis, rad from the ``u`` axis towards ``v``.
+    dark : bool
+        Dark spots on a bright background (True) or the reverse.
+
+    Returns
+    -------
+    WindowMoments or None
+        Moments of one spot; None if the ellipse reaches out of the image or holds none.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For an image that is not 2-D uint8 or is empty, a ``centre`` that is not two
+        finite numbers, a semi-axis or angle that is not a number in range, or a
+        ``dark`` that is not a bool.
+    """
+    image = _checks.image(image)
+    c = _checks.real_values("centre", centre, unit="px")
+    if c.shape != (2,):
+        raise ValueError(f"centre must be (u, v), px, got shape {c.shape}")
+    # Below half a pixel an ellipse may hold no pixel centre at all.
+    a = _checks.number("semi_major", semi_major, minimum=0.5, maximum=MAX_RADIUS, unit="px")
+    b = _checks.number("semi_minor", semi_minor, minimum=0.5, maximum=MAX_RADIUS, unit="px")
+    angle = _checks.number("angle", angle, minimum=-1e6, maximum=1e6, unit="rad")
+    return _ellipse_moments(image, c, a, b, angle, _checks.flag("dark", dark))
+
+
+def moments_from_sums(S, centres) -> WindowMoments:
+    """:class:`WindowMoments` from the sums of :func:`moment_matrix` about integer window
+    centres.
+
+    The weights are divided by the background plane (see the module docstring).
+
+    Parameters
+    ----------
+    S : array_like, shape (n, 9)
+        The windows' pixels times :func:`moment_matrix`.
+    centres : array_like, shape (n, 2)
+        The windows' centres, px.
+
+    Returns
+    -------
+    WindowMoments
+        NaN (or inf) where a window's weights (or its background) sum to zero.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For ``S`` or ``centres`` that are not finite real arrays of shapes (n, 9) and
+        (n, 2).
+    """
+    S = _sums(S)
+    c = _checks.points("centres", centres, count=len(S))
+    with np.errstate(all="ignore"):  # extreme sums give inf or NaN, as documented
+        return _moments_from_sums(S, c)
+
+
+def centroids_from_sums(S, centres):
+    """Only the centroids, masses and shapes of :func:`moments_from_sums`.
+
+    Parameters
+    ----------
+    S : array_like, shape (n, 9)
+        The windows' pixels times :func:`moment_matrix`.
+    centres : array_like, shape (n, 2)
+        The windows' centres, px.
+
+    Returns
+    -------
+    centroids, mass, shape : numpy.ndarray, shapes (n, 2), (n,), (n, 3)
+        px; grey levels × px; the spread and anisotropy of :func:`spot_shape`. NaN
+        where a window's weights sum to zero.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For ``S`` or ``centres`` that are not finite real arrays of shapes (n, 9) and
+        (n, 2).
+    """
+    S = _sums(S)
+    c = _checks.points("centres", centres, count=len(S))
+    with np.errstate(all="ignore"):
+        return _centroids_from_sums(S, c)
+
+
+def spot_shape(cov) -> np.ndarray:
+    """Spread and anisotropy of second moments.
+
+    Parameters
+    ----------
+    cov : array_like, shape (n, 3)
+        Central second moments ``(uu, vv, uv)``, px².
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+        ``uu + vv`` (px²), then ``((uu - vv) / 2, uv)`` over it (NaN for no spread).
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a ``cov`` that is not a finite real array of shape (n, 3).
+    """
+    cov = _checks.points("cov", cov, dim=3, unit="px²")
+    with np.errstate(all="ignore"):
+        return _spot_shape(cov)
+
+
+def plateau_level(background, contrast, dark: bool = True) -> np.ndarray:
+    """The grey level beyond which a spot's pixels are clipped.
+
+    ``background ∓ PLATEAU · contrast`` in whole grey levels (the plateau's noise is
+    larger than the rounding); no usable contrast (NaN: an empty window) clips nothing.
+
+    Parameters
+    ----------
+    background : array_like, shape (n,)
+        Each spot's background level, grey levels, from a first measurement.
+    contrast : array_like, shape (n,)
+        Depth of each spot below (above, for bright spots) its background, grey
+        levels; NaN for none.
+    dark : bool
+        Dark spots on a bright background (True) or the reverse.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), uint8
+
+    Raises
+    ------
+    TypeError, ValueError
+        For arrays that are not real, 1-D of the same length, ``background`` finite and
+        ``contrast`` finite or NaN; or a ``dark`` that is not a bool.
+    """
+    b = _checks.real_values("background", background, unit="grey levels")
+    c = _checks.real_values("contrast", contrast, unit="grey levels", allow_nan=True)
+    if b.ndim != 1 or c.shape != b.shape:
+        raise ValueError(f"background and contrast must be 1-D of the same length, got shapes {b.shape} "
+                         f"and {c.shape}")
+    return _plateau_level(b, c, _checks.flag("dark", dark))
+
+
+def clip_to_plateau(windows, level, dark: bool = True) -> np.ndarray:
+    """Windows with the pixels beyond their spot's plateau clipped to it.
+
+    Parameters
+    ----------
+    windows : numpy.ndarray, shape (n, P), uint8
+        Windows' pixels, as :func:`gather` gives them.
+    level : array_like of int, shape (n,)
+        Each window's plateau, grey levels 0 to 255 (:func:`plateau_level`).
+    dark : bool
+        Dark spots (darker pixels raised to the level) or bright ones (lowered to it).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, P), uint8
+
+    Raises
+    ------
+    TypeError, ValueError
+        For ``windows`` that are not a 2-D uint8 array, a ``level`` that is not one
+        integer grey level per window, or a ``dark`` that is not a bool.
+    """
+    if not isinstance(windows, np.ndarray) or windows.dtype != np.uint8:
+        raise TypeError(f"windows must be a uint8 numpy array, got "
+                        f"{windows.dtype if isinstance(windows, np.ndarray) else type(windows).__name__}")
+    if windows.ndim != 2:
+        raise ValueError(f"windows must have shape (n, P), got {windows.shape}")
+    if windows.shape[0] == 0:
+        lv = _checks.real_values("level", level, unit="grey levels")
+    else:
+        lv = _checks.integer_array("level", level, minimum=0, maximum=255)
+    if lv.shape != (windows.shape[0],):
+        raise ValueError(f"level must hold one grey level per window ({windows.shape[0]}), got {lv.size}")
+    return _clip_to_plateau(windows, lv.astype(np.uint8), _checks.flag("dark", dark))

@@ -30,15 +30,15 @@ from labkit.vision.moments import (
     PLATEAU,
     RING,
     WindowMoments,
-    ellipse_moments,
-    gather,
-    clip_to_plateau,
-    moment_matrix,
-    moments_from_sums,
-    plateau_level,
+    _clip_to_plateau as clip_to_plateau,
+    _ellipse_moments as ellipse_moments,
+    _gather as gather,
+    _moment_matrix as moment_matrix,
+    _moments_from_sums as moments_from_sums,
+    _plateau_level as plateau_level,
 )
 
-__all__ = ["Spots", "detect_spots", "MIN_CONTRAST"]
+__all__ = ["Spots", "detect_spots", "MIN_CONTRAST", "MAX_MARGIN", "SPOT_OPTIONS"]
 
 #: Smallest difference, grey levels, between the brightest and darkest parts of the
 #: shrunk image for it to hold any spot; below it the image is blank or saturated.
@@ -48,6 +48,13 @@ MIN_CONTRAST = 20.0
 #: Margin, px, between a spot's measured semi-major axis and the edge of the disc its
 #: moments are taken over: the blur's tail, 3σ for an optical blur of σ up to 1 px.
 DEFAULT_MARGIN = 3.0
+#: Largest ``margin``, px: for a blur of σ up to 30 px, where no spot of the course's
+#: images would be left to measure. The margin widens every window, whose moment matrices
+#: grow with its square.
+MAX_MARGIN = 100.0
+#: The options of :func:`detect_spots` that :func:`labkit.vision.detect_grid` and the
+#: tracker pass on.
+SPOT_OPTIONS = ("downsample", "min_area", "max_area", "min_roundness", "margin")
 # Pixel step of the first look at each blob (its offset, size and depth, which choose
 # the measuring disc, to a whole pixel, and the plateau level): every second pixel of
 # every second row: a quarter of the pixels. Against the look at every pixel, over 667
@@ -107,7 +114,47 @@ class Spots:
         return len(self.centroids)
 
     def take(self, index) -> "Spots":
-        """The spots at ``index`` (an integer array or a boolean mask), in that order."""
+        """The spots at ``index``, in that order.
+
+        Parameters
+        ----------
+        index : array_like of int or of bool
+            Indices into the spots (each from ``-len(self)`` to ``len(self) - 1``), or a
+            boolean mask of ``len(self)`` elements.
+
+        Returns
+        -------
+        Spots
+
+        Raises
+        ------
+        TypeError
+            If ``index`` holds other than integers or bools.
+        ValueError
+            If it is not 1-D, a mask of the wrong length or an index out of range.
+        """
+        n = len(self)
+        if isinstance(index, (str, bytes)) or index is None:
+            raise TypeError(f"index must be integers or a boolean mask, got {index!r}")
+        try:
+            idx = np.asarray(index)
+        except (TypeError, ValueError):
+            raise ValueError(f"index must be a 1-D array of integers or a boolean mask, got {index!r}") from None
+        if idx.ndim != 1:
+            raise ValueError(f"index must be 1-D, got shape {idx.shape}")
+        if idx.dtype == bool:
+            if idx.size != n:
+                raise ValueError(f"a boolean index must have {n} elements (one per spot), got {idx.size}")
+        elif idx.size and not np.issubdtype(idx.dtype, np.integer):
+            raise TypeError(f"index must be integers or a boolean mask, got {idx.dtype} values")
+        elif idx.size and (idx.min() < -n or idx.max() >= n):
+            raise ValueError(f"index must be from {-n} to {n - 1} (there are {n} spots), got "
+                             f"{idx.min() if idx.min() < -n else idx.max()}")
+        if idx.size == 0:
+            idx = np.zeros(0, np.intp)
+        return self._take(idx.astype(np.intp) if idx.dtype != bool else idx)
+
+    def _take(self, index) -> "Spots":
         return Spots(self.centroids[index], self.areas[index], self.roundness[index],
                      self.contrast[index], self.semi_axis[index], self.angle[index], self.crowded[index],
                      self.at_border, self.image_contrast, self.threshold)
@@ -180,13 +227,14 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     Raises
     ------
     TypeError
-        If the image is not a uint8 numpy array; if an area, ``min_roundness`` or
-        ``margin`` is not a number.
+        If the image is not a uint8 numpy array; if ``polarity`` is not a string,
+        ``downsample`` not an integer, or an area, ``min_roundness`` or ``margin`` not a
+        number.
     ValueError
-        If it is not 2-D, is empty, or is smaller than the shrink factor; for an unknown
-        polarity, a ``downsample`` that is not a positive integer, a negative or
-        non-finite area or margin, ``max_area < min_area``, or ``min_roundness``
-        outside [0, 1].
+        If the image is not 2-D, is empty, or is smaller than four times the shrink
+        factor; for an unknown polarity, a ``downsample`` below 1, a negative or
+        non-finite area or margin, a margin above :data:`MAX_MARGIN`,
+        ``max_area < min_area``, or ``min_roundness`` outside [0, 1].
     """
     s = _settings(image, polarity, downsample, min_area, max_area, min_roundness, margin)
     if _fast.ENABLED:
@@ -229,19 +277,31 @@ def _settings(image, polarity="dark", downsample=4, min_area=12.0, max_area=None
     return _Settings(image, dark, f, min_area, max_area, min_roundness, margin)
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=16, typed=True)  # typed: 4.0 and True must not hit the entries of 4 and 1
 def _options(downsample, min_area, max_area, min_roundness, margin) -> tuple:
     """The scalar options of :func:`detect_spots`, checked (cached: a detection must
     not spend microseconds on the same checks frame after frame)."""
-    if isinstance(downsample, bool) or not isinstance(downsample, (int, np.integer)) or downsample < 1:
-        raise ValueError(f"downsample must be a positive integer, got {downsample!r}")
+    downsample = _checks.integer("downsample", downsample, minimum=1)
     min_area = number("min_area", min_area, minimum=0.0, unit="px²")
     max_area = number("max_area", max_area, minimum=min_area, unit="px²", allow_none=True)
     min_roundness = number("min_roundness", min_roundness, minimum=0.0)
     if min_roundness > 1:
         raise ValueError(f"min_roundness is a ratio of axes, at most 1, got {min_roundness!r}")
-    margin = number("margin", margin, minimum=0.0, unit="px")
-    return int(downsample), min_area, max_area, min_roundness, margin
+    margin = number("margin", margin, minimum=0.0, maximum=MAX_MARGIN, unit="px")
+    return downsample, min_area, max_area, min_roundness, margin
+
+
+def check_spot_options(options: dict) -> dict:
+    """``options`` for :func:`detect_spots` (by keyword), checked: the names, and the
+    values against the defaults for those not given. Raises TypeError or ValueError."""
+    unknown = sorted(set(options) - set(SPOT_OPTIONS))
+    if unknown:
+        raise TypeError(f"unknown spot option(s) {', '.join(map(repr, unknown))}; the options of detect_spots "
+                        f"are {', '.join(SPOT_OPTIONS)}")
+    given = dict(downsample=4, min_area=12.0, max_area=None, min_roundness=0.2, margin=DEFAULT_MARGIN)
+    given.update(options)
+    _options.__wrapped__(*(given[k] for k in SPOT_OPTIONS))
+    return options
 
 
 def compiled(kernel, s: _Settings, *extra):
@@ -287,7 +347,7 @@ def _spots_from_kernel(status, lo, hi, at_border, R, ic, cen, props) -> Spots | 
     good = props[6]
     spots = Spots(cen, props[1], props[2], props[3], props[0], props[4], props[5] != 0, at_border, hi - lo,
                   threshold)
-    return spots if good.all() else spots.take(good != 0)
+    return spots if good.all() else spots._take(good != 0)
 
 
 #: The outer radius of the last image's windows and its matrices, per polarity: the
@@ -356,7 +416,7 @@ def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
     good = ok & (m.mass > 0) & (area_px >= min_area) & (area_px <= max_area) & (roundness >= min_roundness)
     spots = Spots(m.centroids, area_px, roundness, contrast, semi, m.angle, crowded, at_border,
                   float(hi - lo), float(threshold))
-    return spots if good.all() else spots.take(good)
+    return spots if good.all() else spots._take(good)
 
 
 def _measure(image, centre, extent, room, f, margin, dark):

@@ -24,9 +24,17 @@ import numpy as np
 from labkit._checks import number
 from labkit.vision import _fast
 from labkit import _checks
-from labkit.vision.grid import PAPER_GRID, GridNotFound, grid_spots, lattice, match_rotation
-from labkit.vision.moments import RING, centroids_from_sums, ellipse_moments, gather, moment_matrix, spot_shape
-from labkit.vision.spots import DEFAULT_MARGIN
+from labkit.vision._ordering import GridNotFound, _lattice, _match_rotation, _shape
+from labkit.vision.grid import PAPER_GRID, grid_spots
+from labkit.vision.moments import (
+    RING,
+    _centroids_from_sums as centroids_from_sums,
+    _ellipse_moments as ellipse_moments,
+    _gather as gather,
+    _moment_matrix as moment_matrix,
+    _spot_shape as spot_shape,
+)
+from labkit.vision.spots import DEFAULT_MARGIN, MAX_MARGIN, check_spot_options
 
 __all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "MASS_JUMP", "SHAPE_TOLERANCE", "TRACK_MARGIN",
            "IDENTITY_TOLERANCE"]
@@ -160,6 +168,16 @@ class GridTracker:
     **spot_options
         Passed to the full detection (:func:`labkit.vision.detect_grid`).
 
+    Raises
+    ------
+    TypeError
+        If ``shape`` is not a pair of integers, ``polarity`` not a string, ``margin``
+        not a number, ``predict`` not a bool, or a spot option unknown or of the wrong
+        type.
+    ValueError
+        If ``shape`` is not a valid grid, ``polarity`` unknown, ``margin`` not in
+        (0, ``MAX_MARGIN``], or a spot option out of range.
+
     Examples
     --------
     >>> tracker = GridTracker((5, 5))              # doctest: +SKIP
@@ -171,12 +189,12 @@ class GridTracker:
 
     def __init__(self, shape=PAPER_GRID, polarity: str = "dark", *, margin: float = TRACK_MARGIN,
                  predict: bool = True, **spot_options):
-        self.shape = _checks.grid_shape(shape)
+        self.shape = _shape(shape)
         self._dark = _checks.polarity(polarity)
         self.polarity = polarity
-        self.margin = number("margin", margin, minimum=0.0, strict=True, unit="px")
-        self.predict = bool(predict)
-        self._spot_options = dict(spot_options)
+        self.margin = number("margin", margin, minimum=0.0, strict=True, maximum=MAX_MARGIN, unit="px")
+        self.predict = _checks.flag("predict", predict)
+        self._spot_options = dict(check_spot_options(spot_options))
         self.reset()
 
     def reset(self) -> None:
@@ -219,7 +237,7 @@ class GridTracker:
         if self._acquired:
             # Keep identities: the rotation of the new grid closest to the last known
             # (or homography-predicted) positions.
-            perm, cost, runner_up = match_rotation(pts, self._pts, self.shape)
+            perm, cost, runner_up = _match_rotation(pts, self._pts, self.shape)
             spacing = self._spacing(pts)
             if not self._tracked.any():
                 uncertain = "every spot had been lost"
@@ -293,10 +311,18 @@ class GridTracker:
         Parameters
         ----------
         image : numpy.ndarray, shape (height, width), uint8
+            The next frame.
 
         Returns
         -------
         TrackUpdate
+
+        Raises
+        ------
+        TypeError
+            If ``image`` is not a uint8 numpy array.
+        ValueError
+            If it is not 2-D or is empty.
         """
         image = _checks.image(image)
         self._frame += 1
@@ -443,7 +469,7 @@ class GridTracker:
                 f"{SHAPE_TOLERANCE}): another blob touching it, or partly hidden")
 
     def _from_homography(self, lost) -> np.ndarray:
-        nodes = lattice(*self.shape)
+        nodes = _lattice(*self.shape)
         H, _ = cv2.findHomography(nodes[~lost], self._pts[~lost], 0)
         if H is None:
             return self._pts[lost]
