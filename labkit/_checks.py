@@ -24,6 +24,8 @@ POLARITIES = ("dark", "bright")
 
 def is_number(value) -> bool:
     """Whether ``value`` is a real number (numpy scalars included, bools excluded)."""
+    if type(value) is float or type(value) is int:  # the common case, without the ABC check
+        return True
     return isinstance(value, Real) and not isinstance(value, (bool, np.bool_))
 
 

@@ -243,7 +243,7 @@ class DifferenceEquation:
         ValueError
             If it is not finite.
         """
-        e = number("error", error, unit="m")
+        e = error if type(error) is float and math.isfinite(error) else number("error", error, unit="m")
         b = self._b
         u = b[0] * e
         x = self._x
@@ -446,7 +446,7 @@ class SmithPredictor:
             The command ``u_k`` (m/tick), computed by the primary from the corrected
             error ``e_k - (ŷ_k - ŷ_{k-d})``.
         """
-        e = number("error", error, unit="m")
+        e = error if type(error) is float and math.isfinite(error) else number("error", error, unit="m")
         y_hat = self._y_hat
         y_old = self._hist[-1]
         u = float(self.primary.step(e - (y_hat - y_old)))
@@ -568,7 +568,7 @@ class PID:
         float
             ``u_k = clip(P_k + I_k + D_k, u_min, u_max)``.
         """
-        e = number("error", error, unit="m")
+        e = error if type(error) is float and math.isfinite(error) else number("error", error, unit="m")
         d = self._alpha * self._d + self._beta * (e - self._e)
         di = self.Ki * self.dt * e
         i = self._i + di

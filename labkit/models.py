@@ -287,6 +287,10 @@ class AlterLowLevel:
     @cached_property
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C, D)`` of the exact discrete model at T1 (input u in m/tick, output x_c in m)."""
+        # shared by equal low levels: a simulator builds the default one on every call
+        return _matrices(self)
+
+    def _build_matrices(self):
         m, eps, T1 = self.m, self.eps, self.T1
         N = self.n_states
         Phi_T, _ = self.arm_step(T1)
@@ -377,6 +381,11 @@ class AlterLowLevel:
         lift = self.lifted(n)
         _, _, C, D = self.matrices
         return control.ss(lift.A2, lift.B2.reshape(-1, 1), C.reshape(1, -1), D.reshape(1, 1), dt=n * self.T1)
+
+
+@lru_cache(maxsize=128)
+def _matrices(low_level: AlterLowLevel):
+    return low_level._build_matrices()
 
 
 @lru_cache(maxsize=128)
