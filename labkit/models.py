@@ -273,11 +273,8 @@ class AlterLowLevel:
         M = np.zeros((3, 3))
         M[:2, :2] = self.A_arm
         M[:2, 2] = self.B_arm
-        with np.errstate(all="ignore"):
-            E = np.array([expm(M * t) for t in taus])
-        if not np.isfinite(E).all():
-            raise ValueError(f"the arm's propagation over tau = {taus[~np.isfinite(E).all(axis=(1, 2))][0]!r} s is "
-                             f"not finite for tau1 = {self.tau1!r} s, tau2 = {self.tau2!r} s")
+        # (finite throughout the bounds: from 1 µs to 1000 s for every time and duration)
+        E = np.array([expm(M * t) for t in taus])
         Phi, Gamma = E[:, :2, :2], E[:, :2, 2]
         if np.ndim(tau) == 0:
             return ArmStep(Phi[0], Gamma[0])
@@ -495,12 +492,11 @@ def reduced_plant(
 
     Raises
     ------
-    TypeError
-        For an ``n`` that is not an integer, an ``exact`` or ``minimal`` that is not a
-        bool, or a ``low_level`` that is not an :class:`AlterLowLevel`.
-    ValueError
-        For an ``n`` outside 3…9, ``low_level`` or ``minimal`` without ``exact=True``,
-        or (``minimal``) a pulse response that does not settle within 64 T2 periods.
+    TypeError, ValueError
+        For an ``n`` that is not an integer in 3…9, an ``exact`` or ``minimal`` that is
+        not a bool, a ``low_level`` that is not an :class:`AlterLowLevel`, ``low_level``
+        or ``minimal`` without ``exact=True``, or (``minimal``) a pulse response that
+        does not settle within 64 T2 periods.
     """
     n = check_n(n)
     exact = _checks.flag("exact", exact)
@@ -533,10 +529,8 @@ def _integrator_fir(low_level: AlterLowLevel, n: int, tol: float = 1e-6) -> cont
             break
         x = lift.A2 @ x
     else:
-        raise ValueError(
-            f"minimal=True needs the pulse response to settle within {_FIR_PERIODS} T2 periods; with "
-            f"tau1 = {low_level.tau1:g} s, tau2 = {low_level.tau2:g} s and delay = {low_level.delay:g} s at "
-            f"T2 = {n * low_level.T1:g} s it has not: use the exact model (minimal=False)")
+        raise ValueError(f"minimal=True needs the pulse response to settle within {_FIR_PERIODS} T2 periods; it "
+                         f"has not for {low_level!r} at n = {n}: use the exact model (minimal=False)")
     g = np.diff(h, prepend=0.0)
     g[np.abs(g) < tol * n] = 0.0
     last = int(np.nonzero(g)[0][-1])
@@ -598,10 +592,8 @@ def design_plant(
         As :func:`reduced_plant`; also for a ``lens_gain_ratio`` that is not a real
         number, or not within ``1/MAX_LENS_GAIN_RATIO … MAX_LENS_GAIN_RATIO``.
     """
-    ratio = number("lens_gain_ratio K_l/K̂_l", lens_gain_ratio, minimum=0.0, strict=True)
-    if not 1 / MAX_LENS_GAIN_RATIO <= ratio <= MAX_LENS_GAIN_RATIO:
-        raise ValueError(f"lens_gain_ratio K_l/K̂_l must be {1 / MAX_LENS_GAIN_RATIO:g} to {MAX_LENS_GAIN_RATIO:g}, "
-                         f"got {lens_gain_ratio!r}")
+    ratio = number("lens_gain_ratio K_l/K̂_l", lens_gain_ratio, minimum=1 / MAX_LENS_GAIN_RATIO,
+                   maximum=MAX_LENS_GAIN_RATIO)
     G = reduced_plant(n, exact=exact, low_level=low_level, minimal=minimal)
     num = ratio * np.asarray(G.num[0][0], float)
     den = np.polymul(np.asarray(G.den[0][0], float), [1.0, 0.0])  # the vision delay z^-1
