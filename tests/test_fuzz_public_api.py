@@ -1,0 +1,394 @@
+"""Wrong and extreme arguments to labkit's public functions give only documented errors.
+
+Each public function is driven by hypothesis with arguments that mix valid values
+with strings, bools, ``None``, complex numbers, NaN, ±inf, zero, negatives, huge
+numbers (1e308, 10**400), empty, ragged and mismatched arrays and arrays of the wrong
+dtype. A call may return, or raise
+
+* :class:`TypeError` or :class:`ValueError` from a ``raise`` statement in labkit
+  (an error raised inside numpy, scipy, OpenCV or by Python itself, such as
+  ``float() argument must be ...`` or ``unhashable type``, is a failure, and so is
+  :class:`numpy.linalg.LinAlgError`, although it is a ValueError), or
+* a documented domain error (``DOMAIN_ERRORS``).
+
+Anything else fails the test: ``AssertionError``, ``IndexError``, ``ZeroDivisionError``,
+``OverflowError``, ``KeyError``, ``AttributeError``, ``MemoryError``, a RuntimeWarning
+(turned into an error here), a call that takes longer than ``SLOW`` seconds (work
+that should have been bounded), and a result (a number, an array, a model) that is not
+finite, unless the entry is in ``MAY_NOT_BE_FINITE``: a NaN model must be refused, not
+computed.
+
+The table ``ENTRIES`` lists ``(label, callable, {parameter: strategy of valid values})``;
+each parameter gets either a valid value or a nasty one. Required parameters are always
+passed, optional ones sometimes. To cover another module, append its entries.
+"""
+
+from __future__ import annotations
+
+import inspect
+import linecache
+import math
+import os
+import time
+import types
+import warnings
+
+import functools
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from hypothesis.extra import numpy as hnp  # noqa: E402
+
+import control  # noqa: E402
+
+from labkit import models, motion, params, plots, polynomials  # noqa: E402
+from labkit import vision  # noqa: E402
+from labkit.vision import moments  # noqa: E402
+from labkit.vision.grid import homography_residual, lattice, match_rotation  # noqa: E402
+
+#: Exceptions a call may raise besides labkit's own TypeError and ValueError.
+DOMAIN_ERRORS = (vision.GridNotFound, polynomials.CommonFactorError)
+#: Longest a single call may take, s: far above any valid call here (the slowest, a
+#: render of a small crop, takes tens of milliseconds).
+SLOW = 10.0
+#: Entries whose results may hold NaN or inf by design, as documented: no reference
+#: point known, no homography found, a window whose weights sum to zero.
+MAY_NOT_BE_FINITE = {"grid.match_rotation", "grid.homography_residual", "moments.moments_from_sums",
+                     "moments.centroids_from_sums", "moments.spot_shape"}
+#: Examples per entry: enough to reach every argument with each kind of nasty value
+#: while the whole file runs in well under a minute.
+EXAMPLES = int(os.environ.get("LABKIT_FUZZ_EXAMPLES", "60"))  # more for a deeper local run
+
+LABKIT = os.path.dirname(os.path.abspath(models.__file__))
+
+# --- nasty values ----------------------------------------------------------------------
+
+NASTY_SCALARS = [
+    math.nan, math.inf, -math.inf, 0, 0.0, -0.0, -1, -1.0, -1e-300, 1e-300, 5e-324, 1e308, -1e308,
+    10**30, -(10**30), 2**63, 2**64, 10**400, -(10**400), True, False, np.True_, None, 1j, 1 + 1j,
+    complex(math.nan, 0), "", "1", "1.5", "nan", "dark", b"1", np.float64(math.nan), np.int64(-1),
+    np.uint8(255), np.float32(1e38),
+]
+NASTY_CONTAINERS = [
+    [], (), [[]], [[1, 2], [3]], [1, [2, 3]], {}, {"a": 1}, {1, 2}, [None], ["a", "b"], [True, False],
+    [1j, 2], [math.nan, 1.0], [math.inf], [1e308, 1e308], [10**400], (1,), (1, 2, 3),
+    np.array([]), np.array(["a"]), np.array([1 + 1j]), np.array([True]), np.zeros((0, 2)),
+    np.zeros((0, 0)), np.zeros((3, 3, 3)), np.full(4, math.nan), np.array([1, 2], dtype=object),
+    np.zeros((2, 2), dtype=np.uint8), np.eye(4), np.eye(3), np.zeros((4, 4)), np.full((4, 4), math.inf),
+    np.ones((5, 2)) * 1e308, range(3), iter([1, 2]), object(), types.SimpleNamespace(),
+]
+
+NASTY = st.one_of(
+    st.sampled_from(NASTY_SCALARS),
+    st.sampled_from(NASTY_CONTAINERS),
+    st.floats(),
+    st.integers(),
+    st.text(max_size=3),
+    st.complex_numbers(),
+    st.lists(st.floats(), max_size=5),
+    st.lists(st.lists(st.floats(allow_nan=False, width=32), min_size=0, max_size=3), max_size=4),
+    hnp.arrays(
+        dtype=st.sampled_from([np.float64, np.float32, np.int64, np.uint8, np.bool_, np.complex128]),
+        shape=hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=5),
+    ),
+)
+
+
+def finite(lo, hi):
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+def float_arrays(shape, lo=-1.0, hi=1.0):
+    return hnp.arrays(np.float64, shape, elements=finite(lo, hi))
+
+
+# --- valid values ------------------------------------------------------------------------
+
+LOW_LEVELS = [models.AlterLowLevel(), models.AlterLowLevel(delay=0.2), models.AlterLowLevel(delay=0.0)]
+N = st.integers(3, 9)
+POLY = st.lists(finite(-10, 10), min_size=1, max_size=5)
+DEGREE = st.integers(0, 4)
+
+PAL = vision.Camera.pal()
+CAMERAS = [
+    PAL.crop(330, 240, 110, 100),
+    vision.Camera(300.0, 300.0, 59.5, 49.5, 120, 100, (-0.2, 0.05, 0.001, -0.001, 0.0)),
+]
+TARGETS = [vision.DotGrid(3, 3, 0.02, 0.01), vision.DotGrid.single_spot()]
+POSES = [vision.target_pose(1.5), vision.target_pose(1.5, 0.3, 0.2, 0.1, (0.002, -0.001))]
+GENERATORS = [np.random.default_rng(0)]
+TWIST = float_arrays(6, -0.2, 0.2)
+POSE_OF = st.sampled_from(POSES)
+
+_GRID_FRAME = vision.render(PAL, vision.DotGrid(), vision.target_pose(0.5, 0.2), rng=np.random.default_rng(1),
+                            noise=2.0, blur=0.8)
+IMAGES = [_GRID_FRAME.image, np.full((120, 160), 200, np.uint8)]
+IMAGE = st.sampled_from(IMAGES)
+GRID_POINTS = vision.detect_grid(_GRID_FRAME.image, (5, 5))
+SPOTS = vision.detect_spots(_GRID_FRAME.image)
+POINTS = st.sampled_from([GRID_POINTS, GRID_POINTS[::-1].copy(), GRID_POINTS[:20].copy()])
+SHAPE = st.sampled_from([(5, 5), (4, 6), (2, 2)])
+POLARITY = st.sampled_from(["dark", "bright"])
+
+_FIG, _AX = plt.subplots()
+
+
+@functools.wraps(plots.plot_multirate)
+def _plot_and_close(*args, **kwargs):
+    # Fresh axes and no figure left open: each example draws from scratch.
+    try:
+        return plots.plot_multirate(*args, **kwargs)
+    finally:
+        _AX.cla()
+        for number in plt.get_fignums():
+            if number != _FIG.number:
+                plt.close(number)
+
+_RUN = types.SimpleNamespace(
+    t=np.linspace(0, 1, 11), x_o=np.ones(11), x_c=np.linspace(0, 1, 11), t1=np.linspace(0, 1, 6),
+    x_c1=np.linspace(0, 1, 6), t2=np.linspace(0, 1, 3), x_c2=np.linspace(0, 1, 3), T1=0.028, n=5,
+)
+
+STEP = motion.Step(0.1, 0.2)
+SAMPLES = motion.Samples([0.0, 1.0, 2.0], [0.0, 1.0, 0.0])
+TRACKER = vision.GridTracker((5, 5))
+SMALL_RADIUS = st.integers(1, 12)
+CENTRES = st.sampled_from([np.array([[384, 288]]), np.array([[200, 150], [300, 250]])])
+SUMS = float_arrays((3, 9), -1e3, 1e3)
+WINDOWS = st.sampled_from([np.full((2, 9), 100, np.uint8)])
+
+ENTRIES = [
+    # models
+    ("models.G_arm", models.G_arm, dict(tau1=finite(1e-4, 1.0), tau2=finite(1e-4, 1.0))),
+    ("models.check_n", models.check_n, dict(n=N)),
+    ("models.AlterLowLevel", models.AlterLowLevel,
+     dict(T1=finite(0.005, 0.1), delay=finite(0.0, 0.2), tau1=finite(1e-4, 0.05), tau2=finite(1e-4, 0.05))),
+    ("AlterLowLevel.arm_step", models.AlterLowLevel().arm_step,
+     dict(tau=st.one_of(finite(0, 0.1), st.lists(finite(0, 0.1), min_size=1, max_size=4)))),
+    ("AlterLowLevel.lifted", models.AlterLowLevel().lifted, dict(n=N)),
+    ("AlterLowLevel.resampled", models.AlterLowLevel().resampled, dict(n=N)),
+    ("models.paper_reduced_plant", models.paper_reduced_plant, dict(n=N)),
+    ("models.reduced_plant", models.reduced_plant,
+     dict(n=N, exact=st.booleans(), low_level=st.sampled_from([None] + LOW_LEVELS), minimal=st.booleans())),
+    ("models.design_plant", models.design_plant,
+     dict(n=N, exact=st.booleans(), lens_gain_ratio=finite(0.1, 10), low_level=st.sampled_from([None] + LOW_LEVELS),
+          minimal=st.booleans())),
+    # motion
+    ("motion.Step", motion.Step, dict(amplitude=finite(-1, 1), t0=finite(-1, 1))),
+    ("motion.Ramp", motion.Ramp, dict(slope=finite(-1, 1), t0=finite(-1, 1))),
+    ("motion.Sinusoid", motion.Sinusoid, dict(amplitude=finite(-1, 1), frequency=finite(0, 10), t0=finite(-1, 1))),
+    ("motion.Samples", motion.Samples,
+     dict(t=st.sampled_from([[0.0, 1.0], [0, 1, 2]]), x=st.sampled_from([[0.0, 1.0], [1, 2, 3]]))),
+    ("motion.as_motion", motion.as_motion,
+     dict(x_o=st.one_of(finite(-1, 1), st.just(STEP), st.just(([0.0, 1.0], [0.0, 1.0]))))),
+    ("Step.__call__", STEP.__call__, dict(t=st.one_of(finite(-5, 5), st.lists(finite(-5, 5), max_size=4)))),
+    ("Ramp.__call__", motion.Ramp(0.1).__call__, dict(t=finite(-5, 5))),
+    ("Sinusoid.__call__", motion.Sinusoid().__call__, dict(t=finite(-5, 5))),
+    ("Samples.__call__", SAMPLES.__call__, dict(t=st.lists(finite(-5, 5), max_size=4))),
+    # polynomials
+    ("polynomials.as_poly", polynomials.as_poly, dict(p=POLY, name=st.just("p"))),
+    ("polynomials.poly_from_roots", polynomials.poly_from_roots,
+     dict(roots=st.lists(finite(-2, 2), max_size=4))),
+    ("polynomials.sylvester_matrix", polynomials.sylvester_matrix, dict(a=POLY, b=POLY, deg_x=DEGREE, deg_y=DEGREE)),
+    ("polynomials.loop_polynomial", polynomials.loop_polynomial,
+     dict(num_c=POLY, den_c=POLY, num_p=POLY, den_p=POLY, gain=finite(-10, 10))),
+    ("polynomials.spectral_radius", polynomials.spectral_radius, dict(poly=POLY)),
+    ("polynomials.common_roots", polynomials.common_roots, dict(a=POLY, b=POLY, rtol=finite(0, 1e-3))),
+    ("polynomials.solve_diophantine", polynomials.solve_diophantine,
+     dict(a=st.just([1.0, -1.0, 0.0, 0.0]), b=st.just([4.0, 1.0]), c=POLY, deg_x=DEGREE, deg_y=DEGREE)),
+    # params, plots
+    ("params.Constant", params.Constant,
+     dict(value=finite(-1, 1), unit=st.just("s"), source=st.just("§1"), description=st.just("a constant"))),
+    ("plots.plot_multirate", _plot_and_close,
+     dict(result=st.just(_RUN), ax=st.sampled_from([None, _AX]), title=st.sampled_from([None, "a title"]),
+          show_object=st.booleans())),
+    # vision: camera, target, poses
+    ("vision.Camera", vision.Camera,
+     dict(fx=finite(100, 2000), fy=finite(100, 2000), cx=finite(0, 700), cy=finite(0, 500),
+          width=st.integers(1, 2000), height=st.integers(1, 2000), dist=st.sampled_from([(0, 0, 0, 0), (0.1,) * 5]))),
+    ("Camera.pal", vision.Camera.pal, dict(focal_length=finite(1e-3, 0.1), dist=st.just((0.0,) * 5))),
+    ("Camera.from_opencv", vision.Camera.from_opencv,
+     dict(camera_matrix=st.just(PAL.K), dist_coeffs=st.just(np.zeros(5)), image_size=st.just((768, 576)))),
+    ("Camera.crop", PAL.crop,
+     dict(x0=st.integers(0, 700), y0=st.integers(0, 500), width=st.integers(1, 100), height=st.integers(1, 100))),
+    ("Camera.distort", CAMERAS[1].distort, dict(normalised=float_arrays((3, 2), -0.5, 0.5))),
+    ("Camera.project", CAMERAS[1].project, dict(points_camera=float_arrays((3, 3), 0.1, 1.0))),
+    ("Camera.project_object", PAL.project_object,
+     dict(points_object=float_arrays((3, 3), -0.05, 0.05), cam_H_obj=POSE_OF)),
+    ("Camera.world_to_screen", PAL.world_to_screen,
+     dict(points_world=float_arrays((3, 3), -0.05, 0.05), world_H_cam=POSE_OF)),
+    ("Camera.undistort_pixels", CAMERAS[1].undistort_pixels, dict(pixels=float_arrays((3, 2), 0, 100))),
+    ("Camera.lens_gain", PAL.lens_gain, dict(depth=finite(0.1, 10))),
+    ("vision.DotGrid", vision.DotGrid,
+     dict(rows=st.integers(1, 6), cols=st.integers(1, 6), spacing=finite(0.03, 0.05), diameter=finite(0.005, 0.02))),
+    ("DotGrid.single_spot", vision.DotGrid.single_spot, dict(diameter=finite(0.001, 0.05))),
+    ("DotGrid.boundaries", vision.DotGrid().boundaries, dict(samples=st.integers(3, 64))),
+    ("vision.target_pose", vision.target_pose,
+     dict(distance=finite(0.1, 2), tilt=finite(-1, 1), tilt_axis=finite(-3, 3), roll=finite(-3, 3),
+          offset=st.tuples(finite(-0.1, 0.1), finite(-0.1, 0.1)))),
+    ("vision.random_target_pose", vision.random_target_pose,
+     dict(rng=st.sampled_from(GENERATORS), distance=finite(0.1, 2), max_tilt=finite(0, 1), max_offset=finite(0, 0.1))),
+    ("vision.tilt_of", vision.tilt_of, dict(cam_H_obj=POSE_OF)),
+    ("vision.twist_motion", vision.twist_motion, dict(cam_H_obj=POSE_OF, velocity=TWIST, dt=finite(-0.1, 0.1))),
+    # vision: rendering, exposure, centre correction
+    ("vision.render", vision.render,
+     dict(camera=st.sampled_from(CAMERAS), target=st.sampled_from(TARGETS), pose=POSE_OF,
+          rng=st.sampled_from([None] + GENERATORS), noise=finite(0, 5), blur=finite(0, 2), white=finite(150, 255),
+          black=finite(0, 100), polarity=POLARITY, illumination=st.tuples(finite(-0.5, 0.5), finite(-0.5, 0.5)),
+          velocity=st.one_of(st.none(), TWIST), exposure=finite(0, 0.01), supersample=st.integers(1, 4))),
+    ("vision.spot_coverage", vision.spot_coverage,
+     dict(camera=st.sampled_from(CAMERAS), target=st.sampled_from(TARGETS), pose=POSE_OF,
+          supersample=st.integers(1, 4))),
+    ("vision.crop_to_target", vision.crop_to_target,
+     dict(camera=st.just(PAL), target=st.sampled_from(TARGETS), pose=POSE_OF, margin=st.integers(0, 30))),
+    ("vision.image_velocity", vision.image_velocity,
+     dict(camera=st.sampled_from(CAMERAS), target=st.sampled_from(TARGETS), cam_H_obj=POSE_OF, velocity=TWIST,
+          dt=finite(1e-5, 1e-3))),
+    ("vision.exposure_shift", vision.exposure_shift,
+     dict(camera=st.sampled_from(CAMERAS), target=st.sampled_from(TARGETS), cam_H_obj=POSE_OF, velocity=TWIST,
+          exposure=finite(0, 0.01), samples=st.integers(1, 16))),
+    ("vision.compensate_exposure", vision.compensate_exposure,
+     dict(centroids=float_arrays((3, 2), 0, 100), image_velocity=float_arrays(2, -10, 10),
+          exposure=finite(0, 0.01))),
+    ("vision.projected_spot_centroids", vision.projected_spot_centroids,
+     dict(camera=st.sampled_from(CAMERAS), target=st.sampled_from(TARGETS), cam_H_obj=POSE_OF)),
+    ("vision.projected_centre_bias", vision.projected_centre_bias,
+     dict(camera=st.sampled_from(CAMERAS), target=st.sampled_from(TARGETS), cam_H_obj=POSE_OF)),
+    ("vision.correct_centroids", vision.correct_centroids,
+     dict(centroids=float_arrays((9, 2), 0, 100), camera=st.sampled_from(CAMERAS), target=st.just(TARGETS[0]),
+          cam_H_obj=POSE_OF)),
+    # vision: detection, tracking, moments
+    ("vision.detect_spots", vision.detect_spots,
+     dict(image=IMAGE, polarity=POLARITY, downsample=st.sampled_from([1, 2, 4]), min_area=finite(0, 50),
+          max_area=st.one_of(st.none(), finite(100, 1e5)), min_roundness=finite(0, 1), margin=finite(0, 5))),
+    ("Spots.take", SPOTS.take,
+     dict(index=st.one_of(st.just(np.arange(3)), st.just(np.ones(len(SPOTS), bool))))),
+    ("vision.detect_grid", vision.detect_grid,
+     dict(image=IMAGE, shape=SHAPE, polarity=POLARITY, reference=st.one_of(st.none(), st.just(GRID_POINTS)),
+          downsample=st.sampled_from([2, 4]), margin=finite(0, 5))),
+    ("vision.grid_spots", vision.grid_spots,
+     dict(image=IMAGE, shape=SHAPE, polarity=POLARITY, reference=st.one_of(st.none(), st.just(GRID_POINTS)),
+          min_area=finite(0, 50), bogus_option=st.just(1))),
+    ("vision.order_grid", vision.order_grid,
+     dict(points=POINTS, shape=SHAPE, reference=st.one_of(st.none(), st.just(GRID_POINTS)))),
+    ("vision.grid_rotations", vision.grid_rotations, dict(shape=SHAPE)),
+    ("grid.match_rotation", match_rotation, dict(points=st.just(GRID_POINTS), reference=POINTS, shape=SHAPE)),
+    ("grid.homography_residual", homography_residual, dict(src=POINTS, dst=st.just(lattice(5, 5)))),
+    ("grid.lattice", lattice, dict(rows=st.integers(1, 6), cols=st.integers(1, 6))),
+    ("vision.GridTracker", vision.GridTracker,
+     dict(shape=SHAPE, polarity=POLARITY, margin=finite(0.5, 10), predict=st.booleans(),
+          downsample=st.sampled_from([2, 4]))),
+    ("GridTracker.update", TRACKER.update, dict(image=IMAGE)),
+    ("moments.half_size", moments.half_size, dict(radius=SMALL_RADIUS)),
+    ("moments.moment_matrix", moments.moment_matrix,
+     dict(radius=SMALL_RADIUS, dark=st.booleans(), step=st.integers(1, 3))),
+    ("moments.gather", moments.gather,
+     dict(image=st.just(_GRID_FRAME.image), centres=CENTRES, radius=SMALL_RADIUS, step=st.integers(1, 3))),
+    ("moments.window_moments", moments.window_moments,
+     dict(image=st.just(_GRID_FRAME.image), centres=CENTRES, radius=SMALL_RADIUS, dark=st.booleans())),
+    ("moments.ellipse_moments", moments.ellipse_moments,
+     dict(image=st.just(_GRID_FRAME.image), centre=st.just((384.2, 288.7)), semi_major=finite(3, 12),
+          semi_minor=finite(2, 3), angle=finite(-3, 3), dark=st.booleans())),
+    ("moments.moments_from_sums", moments.moments_from_sums,
+     dict(S=SUMS, centres=st.just(np.zeros((3, 2), np.intp)))),
+    ("moments.centroids_from_sums", moments.centroids_from_sums,
+     dict(S=SUMS, centres=st.just(np.zeros((3, 2), np.intp)))),
+    ("moments.spot_shape", moments.spot_shape, dict(cov=float_arrays((3, 3), 0.5, 5))),
+    ("moments.plateau_level", moments.plateau_level,
+     dict(background=float_arrays(3, 100, 200), contrast=float_arrays(3, 10, 100), dark=st.booleans())),
+    ("moments.clip_to_plateau", moments.clip_to_plateau,
+     dict(windows=WINDOWS, level=st.just(np.array([50, 150], np.uint8)), dark=st.booleans())),
+]
+
+
+def _parameters(func):
+    """Required and optional parameter names of ``func`` (keyword-passable ones)."""
+    required, optional = [], []
+    for p in inspect.signature(func).parameters.values():
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        (required if p.default is p.empty else optional).append(p.name)
+    return required, optional
+
+
+def _arguments(func, valid: dict):
+    required, _ = _parameters(func)
+    value = {k: st.one_of(v, NASTY) for k, v in valid.items()}
+    return st.fixed_dictionaries({k: value[k] for k in valid if k in required},
+                                 optional={k: value[k] for k in valid if k not in required})
+
+
+def _raised_by_labkit(exc: BaseException) -> bool:
+    """Whether ``exc`` comes from a ``raise`` statement in labkit's own source."""
+    tb = exc.__traceback__
+    if tb is None:
+        return False
+    while tb.tb_next is not None:
+        tb = tb.tb_next
+    path = os.path.abspath(tb.tb_frame.f_code.co_filename)
+    if not path.startswith(LABKIT + os.sep):
+        return False
+    return linecache.getline(path, tb.tb_lineno).lstrip().startswith("raise")
+
+
+def _not_finite(result) -> bool:
+    """Whether a returned number, array, tuple of them or model holds NaN or inf."""
+    if isinstance(result, models.AlterLowLevel):
+        return _not_finite(result.matrices)
+    if isinstance(result, control.TransferFunction):
+        return _not_finite((np.asarray(result.num[0][0]), np.asarray(result.den[0][0])))
+    if isinstance(result, control.StateSpace):
+        return _not_finite((result.A, result.B, result.C, result.D))
+    if isinstance(result, (tuple, list)):
+        return any(_not_finite(r) for r in result)
+    if isinstance(result, (float, np.floating)):
+        return not math.isfinite(result)
+    if isinstance(result, np.ndarray) and np.issubdtype(result.dtype, np.inexact):
+        return not np.isfinite(result).all()
+    return False
+
+
+def check_call(label, func, kwargs):
+    """Call ``func(**kwargs)``; fail unless it returns or raises a documented error."""
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        try:
+            result = func(**kwargs)
+            if label not in MAY_NOT_BE_FINITE:
+                assert not _not_finite(result), f"{label}({kwargs!r}) returned a result that is not finite"
+        except DOMAIN_ERRORS:
+            pass
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, np.linalg.LinAlgError) or not _raised_by_labkit(exc):
+                raise AssertionError(f"{label}({kwargs!r}) raised an internal {type(exc).__name__}: {exc}") from exc
+            assert str(exc), f"{label}: an empty message"
+    elapsed = time.perf_counter() - start
+    assert elapsed < SLOW, f"{label}({kwargs!r}) took {elapsed:.1f} s"
+
+
+@pytest.mark.parametrize("label, func, valid", ENTRIES, ids=[e[0] for e in ENTRIES])
+def test_only_documented_errors(label, func, valid):
+    @settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(_arguments(func, valid))
+    def run(kwargs):
+        check_call(label, func, kwargs)
+
+    run()
+
+
+def test_every_entry_names_real_parameters():
+    # A typo in the table would test nothing.
+    for label, func, valid in ENTRIES:
+        names = inspect.signature(func).parameters
+        takes_options = any(p.kind is p.VAR_KEYWORD for p in names.values())
+        unknown = set(valid) - set(names)
+        assert takes_options or not unknown, f"{label}: no parameters {sorted(unknown)}"
