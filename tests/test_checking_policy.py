@@ -1,0 +1,318 @@
+"""The argument-checking policy (:mod:`labkit._checks`), function by function.
+
+A value of the wrong *type* raises :class:`TypeError`, a value of the right type out of
+range :class:`ValueError`, and the message names the argument and, where it has one,
+its unit. ``CASES`` holds, for each public function and class of the modules below, at
+least one wrong-type and one wrong-value call with the message expected; limits on the
+work a call does are among the wrong values. ``test_every_public_callable_has_both_cases``
+keeps the table complete: a new public function needs its two cases.
+
+Not in the table: functions without parameters (``AlterLowLevel.tf``, ``params.table``,
+``GridTracker.reset``...), and records that labkit builds and callers only read (named
+tuples, dataclasses that check nothing, exceptions).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import sys
+import types
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from labkit import models, motion, params, plots, polynomials  # noqa: E402
+from labkit import vision  # noqa: E402
+from labkit.vision import grid, moments  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_docstrings import MODULES, OBJECTS, _is_record, _parameters  # noqa: E402
+
+nan, inf = math.nan, math.inf
+LL = models.AlterLowLevel()
+PAL = vision.Camera.pal()
+GRID = vision.DotGrid()
+POSE = vision.target_pose(0.5, 0.2)
+BEHIND = np.diag([1.0, 1.0, -1.0, 1.0]) @ vision.target_pose(0.5)  # the target behind the camera
+EDGE_ON = vision.target_pose(0.5, math.pi / 2)
+FRAME = vision.render(PAL, GRID, POSE, rng=np.random.default_rng(0), noise=2.0, blur=0.8)
+POINTS = vision.detect_grid(FRAME.image)
+SPOTS = vision.detect_spots(FRAME.image)
+TRACKER = vision.GridTracker()
+RUN = types.SimpleNamespace(t=np.arange(3.0), x_o=np.zeros(3), x_c=np.zeros(3), t1=np.arange(2.0), x_c1=np.zeros(2),
+                            t2=np.arange(1.0), x_c2=np.zeros(1), T1=0.028, n=5)
+RAGGED_RUN = types.SimpleNamespace(**{**vars(RUN), "x_c": np.zeros(4)})
+SLOW_ARM = models.AlterLowLevel(tau1=100.0, tau2=200.0)
+_, AX = plt.subplots()
+IMG = np.full((100, 100), 200, np.uint8)
+
+
+def case(func, *args, raises, match, **kwargs):
+    """One call of the table: ``func(*args, **kwargs)`` must raise ``raises`` matching ``match``."""
+    name = getattr(func, "__qualname__", repr(func))
+    return pytest.param(func, args, kwargs, raises, match, id=f"{name}-{raises.__name__}-{match[:30]}")
+
+
+T, V = TypeError, ValueError
+
+CASES = [
+    # labkit.models
+    case(models.check_n, "5", raises=T, match=r"n = T2/T1 must be an integer"),
+    case(models.check_n, 10, raises=V, match=r"n = T2/T1 must be in 3…9"),
+    case(models.G_arm, tau1="3e-3", raises=T, match=r"tau1 must be a number in s"),
+    case(models.G_arm, tau2=1e-300, raises=V, match=r"tau2 must be 1e-06 s to 1000 s"),
+    case(models.AlterLowLevel, T1=True, raises=T, match=r"T1 must be a number in s"),
+    case(models.AlterLowLevel, tau1=1e-300, raises=V, match=r"tau1 must be 1e-06 s to 1000 s"),
+    case(models.AlterLowLevel, T1=1e308, raises=V, match=r"T1 must be 1e-06 s to 1000 s"),
+    case(models.AlterLowLevel, delay=-0.01, raises=V, match=r"delay must be >= 0 s"),
+    case(models.AlterLowLevel, T1=1e-6, raises=V, match=r"delay / T1 asks for 37,500 whole periods.*limit is 32"),
+    case(LL.arm_step, 1j, raises=T, match=r"tau must hold real numbers \(a number in s\)"),
+    case(LL.arm_step, -1.0, raises=V, match=r"tau must be 0 s to 1000 s"),
+    case(LL.arm_step, np.zeros(10**5), raises=V, match=r"tau may hold at most 10,000 values"),
+    case(LL.lifted, 5.0, raises=T, match=r"n = T2/T1 must be an integer"),
+    case(LL.lifted, 2, raises=V, match=r"n = T2/T1 must be in 3…9"),
+    case(LL.resampled, "5", raises=T, match=r"n = T2/T1 must be an integer"),
+    case(LL.resampled, 10, raises=V, match=r"n = T2/T1 must be in 3…9"),
+    case(models.paper_reduced_plant, None, raises=T, match=r"n = T2/T1 must be an integer"),
+    case(models.paper_reduced_plant, 0, raises=V, match=r"n = T2/T1 must be in"),
+    case(models.reduced_plant, 5, exact="yes", raises=T, match=r"exact must be True or False"),
+    case(models.reduced_plant, 5, exact=True, low_level="ll", raises=T, match=r"low_level must be a labkit.models"),
+    case(models.reduced_plant, 5, minimal=True, raises=V, match=r"exact=True"),
+    case(models.reduced_plant, 3, exact=True, minimal=True, low_level=SLOW_ARM, raises=V,
+         match=r"minimal=True needs the pulse response to settle within 64 T2 periods"),
+    case(models.design_plant, 5, lens_gain_ratio="1", raises=T, match=r"lens_gain_ratio K_l/K̂_l must be a number"),
+    case(models.design_plant, 5, lens_gain_ratio=0.0, raises=V, match=r"lens_gain_ratio K_l/K̂_l must be >= 1e-06"),
+    case(models.design_plant, 5, lens_gain_ratio=1e9, raises=V, match=r"lens_gain_ratio K_l/K̂_l must be <= 1e\+06"),
+    # labkit.motion
+    case(motion.Step, "1", raises=T, match=r"amplitude must be a number in m"),
+    case(motion.Step, 1.0, t0=nan, raises=V, match=r"t0 must be finite \(a number in s\)"),
+    case(motion.Step, 1e308, raises=V, match=r"amplitude must be <= 1e\+06 m"),
+    case(motion.Ramp, None, raises=T, match=r"slope must be a number in m/s"),
+    case(motion.Ramp, 1e308, raises=V, match=r"slope must be <= 1e\+06 m/s"),
+    case(motion.Sinusoid, frequency="1", raises=T, match=r"frequency must be a number in Hz"),
+    case(motion.Sinusoid, frequency=-1.0, raises=V, match=r"frequency must be >= 0 Hz"),
+    case(motion.Samples, ["a", "b"], [0, 1], raises=T, match=r"t must hold real numbers \(a number in s\), got strings such as 'a'"),
+    case(motion.Samples, [0, 1], [True, False], raises=T, match=r"x must hold real numbers \(a number in m\), got bools"),
+    case(motion.Samples, [1, 0], [0, 1], raises=V, match=r"sample times must be strictly increasing"),
+    case(motion.Samples, range(10**12), range(10**12), raises=V, match=r"t may hold at most 10,000,000 values"),
+    case(motion.as_motion, "step", raises=T, match=r"x_o must be an object motion"),
+    case(motion.as_motion, 1e308, raises=V, match=r"x_o must be <= 1e\+06 m"),
+    case(motion.Step(), "1", raises=T, match=r"t must hold numbers \(a number in s\)"),
+    case(motion.Ramp(), [0.0, nan], raises=V, match=r"t must be finite \(a number in s\)"),
+    case(motion.Sinusoid(), 1e300, raises=V, match=r"t must be within ±1e\+09 s"),
+    # labkit.polynomials
+    case(polynomials.as_poly, ["a"], raises=T, match=r"polynomial must hold"),
+    case(polynomials.as_poly, [1j, 1], raises=T, match=r"polynomial must hold real numbers"),
+    case(polynomials.as_poly, [1.0], name=5, raises=T, match=r"name must be a string"),
+    case(polynomials.as_poly, [nan, 1.0], raises=V, match=r"polynomial has non-finite coefficients"),
+    case(polynomials.as_poly, [[1.0, 2.0]], raises=V, match=r"polynomial must be a non-empty 1-D sequence"),
+    case(polynomials.poly_from_roots, ["1"], raises=T, match=r"roots must hold numbers"),
+    case(polynomials.poly_from_roots, [0.2 + 0.1j], raises=V, match=r"no conjugate partner"),
+    case(polynomials.poly_from_roots, [1e200, 1e200], raises=V, match=r"not finite"),
+    case(polynomials.sylvester_matrix, [1, 0], [1], 1.0, 0, raises=T, match=r"deg_x must be an integer"),
+    case(polynomials.sylvester_matrix, [1, 0], [1], 0, -1, raises=V, match=r"deg_y must be >= 0"),
+    case(polynomials.loop_polynomial, [1], [1], [1], [1, 0], gain="2", raises=T, match=r"gain must be a number"),
+    case(polynomials.loop_polynomial, [1], [1], [1], [1, 0], gain=nan, raises=V, match=r"gain must be finite"),
+    case(polynomials.loop_polynomial, [1e200], [1e200], [1], [1e200], raises=V,
+         match=r"characteristic polynomial is not finite"),
+    case(polynomials.spectral_radius, [True, 1], raises=T, match=r"poly must hold numbers"),
+    case(polynomials.spectral_radius, [], raises=V, match=r"poly must be a non-empty"),
+    case(polynomials.common_roots, [1, -1], [1, 1], rtol="0", raises=T, match=r"rtol must be a number"),
+    case(polynomials.common_roots, [1, -1], [1, 1], rtol=-1.0, raises=V, match=r"rtol must be >= 0"),
+    case(polynomials.solve_diophantine, [1, -1], [1], [1], "0", 0, raises=T, match=r"deg_x must be an integer"),
+    case(polynomials.solve_diophantine, [1, 0, -1], [1, 0], [1, 0, 0, 0], 1, 2, raises=V,
+         match=r"deg y = deg a - 1"),
+    case(polynomials.solve_diophantine, [1e-204], [4, 1], [1], 0, 0, raises=V, match=r"too small for float64"),
+    # labkit.params, labkit.plots
+    case(params.Constant, "0.05", "s", "§1", "a period", raises=T, match=r"value must be a number in s"),
+    case(params.Constant, 0.05, 5, "§1", "a period", raises=T, match=r"unit must be a string"),
+    case(params.Constant, nan, "s", "§1", "a period", raises=V, match=r"value must be finite \(a number in s\)"),
+    case(plots.plot_multirate, object(), raises=T, match=r"result must be a multirate run"),
+    case(plots.plot_multirate, RUN, ax="axes", raises=T, match=r"ax must be matplotlib axes"),
+    case(plots.plot_multirate, RUN, AX, show_object=1, raises=T, match=r"show_object must be True or False"),
+    case(plots.plot_multirate, RAGGED_RUN, AX, raises=V, match=r"result.t and result.x_c must be 1-D of the same length"),
+    # labkit.vision.camera
+    case(vision.Camera, "a", 900.0, 0.0, 0.0, raises=T, match=r"fx must be a number in px"),
+    case(vision.Camera, 900.0, 900.0, 0.0, 0.0, 768.0, raises=T, match=r"width must be an integer in px"),
+    case(vision.Camera, 900.0, 900.0, 0.0, 0.0, dist="abcd", raises=T, match=r"dist must hold numbers"),
+    case(vision.Camera, -1.0, 900.0, 0.0, 0.0, raises=V, match=r"fx must be > 0 px"),
+    case(vision.Camera, 900.0, 900.0, 0.0, 0.0, 0, raises=V, match=r"width must be >= 1 px"),
+    case(vision.Camera, 900.0, 900.0, 0.0, 0.0, dist=(0.1,) * 12, raises=V, match=r"dist must hold 4, 5 or 8"),
+    case(vision.Camera.pal, "8mm", raises=T, match=r"focal_length must be a number in m"),
+    case(vision.Camera.pal, 100.0, raises=V, match=r"focal_length must be <= 10 m"),
+    case(vision.Camera.from_opencv, [["a"] * 3] * 3, np.zeros(5), (640, 480), raises=T, match=r"camera_matrix must hold"),
+    case(vision.Camera.from_opencv, PAL.K, np.zeros(5), 640, raises=T, match=r"image_size must be a pair"),
+    case(vision.Camera.from_opencv, PAL.K, np.zeros(5), (640.0, 480), raises=T,
+         match=r"image_size width must be an integer in px"),
+    case(vision.Camera.from_opencv, np.eye(2), np.zeros(5), (640, 480), raises=V, match=r"camera_matrix must be 3x3"),
+    case(PAL.crop, 1.5, 0, 10, 10, raises=T, match=r"x0 must be an integer in px"),
+    case(PAL.crop, 0, 0, 0, 10, raises=V, match=r"width must be >= 1 px"),
+    case(PAL.distort, "ab", raises=T, match=r"normalised must hold numbers"),
+    case(PAL.distort, [[nan, 0.0]], raises=V, match=r"normalised must be finite"),
+    case(PAL.project, [["a", 0, 1]], raises=T, match=r"points_camera must hold"),
+    case(PAL.project, [[0.0, 0.0, -1.0]], raises=V, match=r"not in front of the camera"),
+    case(PAL.project, [[0.0, 0.0]], raises=V, match=r"points_camera must have shape \(N, 3\)"),
+    case(PAL.project, [[0.0, 0.0, nan]], raises=V, match=r"points_camera must be finite \(a number in m\)"),
+    case(PAL.project_object, [[0.0, 0.0, 0.0]], "pose", raises=T, match=r"cam_H_obj must hold numbers"),
+    case(PAL.project_object, [[0.0, 0.0, 0.0]], np.eye(3), raises=V, match=r"cam_H_obj must be a 4x4"),
+    case(PAL.world_to_screen, [[0.0, 0.0, 1.0]], None, raises=T, match=r"world_H_cam must hold numbers"),
+    case(PAL.world_to_screen, [[0.0, 0.0, 1.0]], np.diag([0.0, 0.0, 0.0, 1.0]), raises=V,
+         match=r"world_H_cam is singular"),
+    case(PAL.undistort_pixels, [[True, 1]], raises=T, match=r"pixels must hold numbers"),
+    case(PAL.undistort_pixels, [[inf, 0.0]], raises=V, match=r"pixels must be finite \(a number in px\)"),
+    case(PAL.lens_gain, "x", raises=T, match=r"depth must be a number in m"),
+    case(PAL.lens_gain, 0.0, raises=V, match=r"depth must be > 0 m"),
+    case(PAL.lens_gain, 1e-320, raises=V, match=r"depth .* m is too small"),
+    # labkit.vision.target, poses
+    case(vision.DotGrid, 5.0, raises=T, match=r"rows must be an integer"),
+    case(vision.DotGrid, 0, raises=V, match=r"rows must be >= 1"),
+    case(vision.DotGrid, 5, 5, nan, 0.01, raises=V, match=r"spacing must be finite \(a number in m\)"),
+    case(vision.DotGrid, 1000, 1000, raises=V, match=r"DotGrid asks for 1,000,000 spots; the limit is 10,000"),
+    case(vision.DotGrid.single_spot, "1cm", raises=T, match=r"diameter must be a number in m"),
+    case(vision.DotGrid.single_spot, -1.0, raises=V, match=r"diameter must be >= 1e-06 m"),
+    case(GRID.boundaries, 2.5, raises=T, match=r"samples must be an integer"),
+    case(GRID.boundaries, 2, raises=V, match=r"samples must be >= 3"),
+    case(GRID.boundaries, 10**6, raises=V, match=r"boundaries asks for 25,000,000 edge points; the limit is 10,000,000"),
+    case(vision.target_pose, "1", raises=T, match=r"distance must be a number in m"),
+    case(vision.target_pose, 0.5, offset="ab", raises=T, match=r"offset must hold numbers"),
+    case(vision.target_pose, 0.0, raises=V, match=r"distance must be > 0 m"),
+    case(vision.target_pose, 0.5, tilt=nan, raises=V, match=r"tilt must be finite \(a number in rad\)"),
+    case(vision.target_pose, 0.5, offset=(1, 2, 3), raises=V, match=r"offset must be \(x, y\), m"),
+    case(vision.random_target_pose, 0, 0.5, 0.1, raises=T, match=r"rng must be a numpy.random.Generator"),
+    case(vision.random_target_pose, np.random.default_rng(0), 0.5, -1.0, raises=V, match=r"max_tilt must be >= 0 rad"),
+    case(vision.tilt_of, "x", raises=T, match=r"cam_H_obj must hold numbers"),
+    case(vision.tilt_of, np.full((4, 4), nan), raises=V, match=r"cam_H_obj must be finite"),
+    case(vision.twist_motion, POSE, ["a"] * 6, 0.1, raises=T, match=r"velocity must hold real numbers \(a number in m/s and rad/s\)"),
+    case(vision.twist_motion, POSE, np.zeros(5), 0.1, raises=V, match=r"velocity must be a 6-vector"),
+    case(vision.twist_motion, POSE, np.ones(6), 1e308, raises=V, match=r"motion over dt .* too large for float64"),
+    case(vision.twist_motion, POSE, np.zeros(6), "0", raises=T, match=r"dt must be a number in s"),
+    # labkit.vision.render
+    case(vision.render, "camera", GRID, POSE, raises=T, match=r"camera must be a labkit.vision.Camera"),
+    case(vision.render, PAL, GRID, POSE, rng=1, raises=T, match=r"rng must be a numpy.random.Generator"),
+    case(vision.render, PAL, GRID, POSE, supersample=2.7, raises=T, match=r"supersample must be an integer"),
+    case(vision.render, PAL, GRID, POSE, noise=-1.0, raises=V, match=r"noise must be >= 0 grey levels"),
+    case(vision.render, PAL, GRID, POSE, blur=1e6, raises=V, match=r"blur must be <= 100 px"),
+    case(vision.render, PAL, GRID, POSE, supersample=1000, raises=V, match=r"supersample must be <= 32"),
+    case(vision.render, vision.Camera(900.0, 900.0, 1.0, 1.0, 65536, 65536), GRID, POSE, raises=V,
+         match=r"camera asks for 4,294,967,296 pixels; the limit is 33,554,432"),
+    case(vision.render, vision.Camera(900.0, 900.0, 1.0, 1.0, 8192, 4096), GRID, POSE, velocity=[5, 0, 0, 0, 0, 0],
+         exposure=1.0, raises=V, match=r"render asks for .* pixel-instants .* the limit is 268,435,456"),
+    case(vision.spot_coverage, PAL, "grid", POSE, raises=T, match=r"target must be a labkit.vision.DotGrid"),
+    case(vision.spot_coverage, PAL, GRID, POSE, supersample=0, raises=V, match=r"supersample must be >= 1"),
+    case(vision.crop_to_target, PAL, GRID, POSE, margin=1.5, raises=T, match=r"margin must be an integer in px"),
+    case(vision.crop_to_target, PAL, GRID, POSE, margin=-1, raises=V, match=r"margin must be >= 0 px"),
+    case(vision.crop_to_target, PAL, GRID, BEHIND, raises=V, match=r"not wholly in front of the camera"),
+    # labkit.vision.exposure, centre_correction
+    case(vision.image_velocity, PAL, GRID, POSE, np.zeros(6), dt="x", raises=T, match=r"dt must be a number in s"),
+    case(vision.image_velocity, PAL, GRID, POSE, np.zeros(6), dt=0.0, raises=V, match=r"dt must be > 0 s"),
+    case(vision.exposure_shift, PAL, GRID, POSE, np.zeros(6), 0.01, 2.5, raises=T, match=r"samples must be an integer"),
+    case(vision.exposure_shift, PAL, GRID, POSE, np.zeros(6), 0.01, 0, raises=V, match=r"samples must be >= 1"),
+    case(vision.exposure_shift, PAL, GRID, POSE, np.zeros(6), -1.0, raises=V, match=r"exposure must be >= 0 s"),
+    case(vision.compensate_exposure, np.zeros((2, 2)), "fast", 0.01, raises=T,
+         match=r"image_velocity must hold numbers \(a number in px/s\)"),
+    case(vision.compensate_exposure, np.zeros((2, 2)), np.zeros(3), 0.01, raises=V,
+         match=r"image_velocity must have shape \(2,\) or \(2, 2\)"),
+    case(vision.projected_spot_centroids, None, GRID, POSE, raises=T, match=r"camera must be a labkit.vision.Camera"),
+    case(vision.projected_spot_centroids, PAL, GRID, EDGE_ON, raises=V, match=r"seen edge-on at cam_H_obj"),
+    case(vision.projected_centre_bias, PAL, GRID, [["a"] * 4] * 4, raises=T, match=r"cam_H_obj must hold real numbers"),
+    case(vision.projected_centre_bias, PAL, GRID, BEHIND, raises=V, match=r"not wholly in front of the camera"),
+    case(vision.correct_centroids, "x", PAL, GRID, POSE, raises=T, match=r"centroids must hold numbers"),
+    case(vision.correct_centroids, np.zeros((1, 2)), PAL, GRID, POSE, raises=V,
+         match=r"centroids has 1 rows, the target has 25 spots"),
+    # labkit.vision.spots, grid, tracking
+    case(vision.detect_spots, IMG.astype(float), raises=T, match=r"image must be 8-bit grey"),
+    case(vision.detect_spots, IMG, 1, raises=T, match=r"polarity must be a string"),
+    case(vision.detect_spots, IMG, downsample=4.0, raises=T, match=r"downsample must be an integer"),
+    case(vision.detect_spots, IMG, downsample=0, raises=V, match=r"downsample must be >= 1"),
+    case(vision.detect_spots, IMG, margin=1e3, raises=V, match=r"margin must be <= 100 px"),
+    case(vision.detect_spots, IMG, min_area=-1.0, raises=V, match=r"min_area must be >= 0 px²"),
+    case(SPOTS.take, ["a"], raises=T, match=r"index must be integers or a boolean mask"),
+    case(SPOTS.take, [99], raises=V, match=r"index must be from -25 to 24"),
+    case(vision.detect_grid, IMG, (2.5, 5), raises=T, match=r"shape rows must be an integer"),
+    case(vision.detect_grid, IMG, foo=1, raises=T, match=r"unknown spot option\(s\) 'foo'"),
+    case(vision.detect_grid, IMG, (1, 5), raises=V, match=r"at least 2 rows and 2 columns"),
+    case(vision.detect_grid, IMG, (1000, 1000), raises=V, match=r"shape asks for 1,000,000 spots; the limit is 10,000"),
+    case(vision.detect_grid, IMG, reference=np.zeros((3, 2)), raises=V, match=r"reference must have shape \(25, 2\)"),
+    case(vision.grid_spots, [[0]], (5, 5), raises=T, match=r"image must be a numpy array"),
+    case(vision.grid_spots, IMG, (5, 5), "grey", raises=V, match=r"polarity must be one of"),
+    case(vision.order_grid, [["a", "b"]], (5, 5), raises=T, match=r"points must hold real numbers \(a number in px\)"),
+    case(vision.order_grid, np.zeros((3, 3)), (5, 5), raises=V, match=r"points must have shape \(N, 2\)"),
+    case(vision.order_grid, np.zeros((10**5, 2)), (5, 5), raises=V, match=r"points may hold at most 10,000 points"),
+    case(vision.grid_rotations, 5, raises=T, match=r"shape must be a pair \(rows, cols\)"),
+    case(vision.grid_rotations, (1, 2), raises=V, match=r"at least 2 rows"),
+    case(grid.match_rotation, POINTS, "x", (5, 5), raises=T, match=r"reference must hold numbers"),
+    case(grid.match_rotation, POINTS[:3], POINTS, (5, 5), raises=V, match=r"points must have shape \(25, 2\)"),
+    case(grid.homography_residual, [[1j, 0]] * 4, grid.lattice(2, 2), raises=T, match=r"src must hold real numbers"),
+    case(grid.homography_residual, POINTS[:3], POINTS[:3], raises=V, match=r"a homography needs at least 4"),
+    case(grid.lattice, 2.0, 2, raises=T, match=r"rows must be an integer"),
+    case(grid.lattice, 0, 2, raises=V, match=r"rows must be >= 1"),
+    case(vision.GridTracker, predict=1, raises=T, match=r"predict must be True or False"),
+    case(vision.GridTracker, foo=1, raises=T, match=r"unknown spot option\(s\) 'foo'"),
+    case(vision.GridTracker, margin=0.0, raises=V, match=r"margin must be > 0 px"),
+    case(vision.GridTracker, downsample=0, raises=V, match=r"downsample must be >= 1"),
+    case(TRACKER.update, np.zeros((10, 10)), raises=T, match=r"image must be 8-bit grey \(dtype uint8\)"),
+    case(TRACKER.update, np.zeros((0, 10), np.uint8), raises=V, match=r"image is empty"),
+    # labkit.vision.moments
+    case(moments.half_size, 1.5, raises=T, match=r"radius must be an integer in px"),
+    case(moments.half_size, 0, raises=V, match=r"radius must be >= 1 px"),
+    case(moments.moment_matrix, 5, dark="yes", raises=T, match=r"dark must be True or False"),
+    case(moments.moment_matrix, 5, step=0, raises=V, match=r"step must be >= 1 px"),
+    case(moments.moment_matrix, 10**6, raises=V, match=r"radius must be <= 512 px"),
+    case(moments.gather, IMG, np.zeros((1, 2)), 5, raises=T, match=r"centres must be integer pixel positions"),
+    case(moments.gather, IMG, np.array([[2, 2]]), 5, raises=V, match=r"centres: the window .* reaches outside"),
+    case(moments.window_moments, IMG, np.array([[50, 50]]), "5", raises=T, match=r"radius must be an integer in px"),
+    case(moments.window_moments, IMG, np.array([50, 50]), 5, raises=V, match=r"centres must have shape \(N, 2\)"),
+    case(moments.ellipse_moments, IMG, (50, 50), 5.0, 3.0, "0", raises=T, match=r"angle must be a number in rad"),
+    case(moments.ellipse_moments, IMG, (50, 50), 5.0, 1e-300, 0.0, raises=V, match=r"semi_minor must be >= 0.5 px"),
+    case(moments.ellipse_moments, IMG, (50, 50, 1), 5.0, 3.0, 0.0, raises=V, match=r"centre must be \(u, v\), px"),
+    case(moments.moments_from_sums, [["a"] * 9], np.zeros((1, 2)), raises=T, match=r"S must hold real numbers"),
+    case(moments.moments_from_sums, np.zeros((3, 8)), np.zeros((3, 2)), raises=V, match=r"S must have shape \(N, 9\)"),
+    case(moments.centroids_from_sums, np.zeros((3, 9)), "c", raises=T, match=r"centres must hold numbers"),
+    case(moments.centroids_from_sums, np.zeros((3, 9)), np.zeros((2, 2)), raises=V,
+         match=r"centres must have shape \(3, 2\)"),
+    case(moments.spot_shape, "x", raises=T, match=r"cov must hold numbers \(a number in px²\)"),
+    case(moments.spot_shape, np.zeros((3, 2)), raises=V, match=r"cov must have shape \(N, 3\)"),
+    case(moments.plateau_level, [100.0], "x", raises=T, match=r"contrast must hold numbers \(a number in grey levels\)"),
+    case(moments.plateau_level, [nan], [10.0], raises=V, match=r"background must be finite \(a number in grey levels\)"),
+    case(moments.plateau_level, [100.0, 90.0], [10.0], raises=V, match=r"background and contrast must be 1-D of the same"),
+    case(moments.clip_to_plateau, [[1, 2]], [1], raises=T, match=r"windows must be a uint8 numpy array"),
+    case(moments.clip_to_plateau, np.zeros((2, 4), np.uint8), [300, 1], raises=V, match=r"level must be <= 255"),
+]
+
+
+@pytest.mark.parametrize("func, args, kwargs, raises, match", CASES)
+def test_wrong_arguments_are_refused_by_name(func, args, kwargs, raises, match):
+    with pytest.raises(raises, match=match) as info:
+        func(*args, **kwargs)
+    # exactly the class promised: a ValueError is not a TypeError's subclass, nor the reverse,
+    # but an internal error of the same class (LinAlgError is a ValueError) must not pass
+    assert type(info.value) in (TypeError, ValueError), type(info.value)
+
+
+def _underlying(func):
+    """The function object behind a bound method or class method (what the walk finds)."""
+    if isinstance(func, type):
+        return func
+    return getattr(func, "__func__", func)
+
+
+def test_every_public_callable_has_both_cases():
+    covered: dict = {}
+    for param in CASES:
+        func, _, _, raises, _ = param.values
+        covered.setdefault(_underlying(func), set()).add(raises)
+    missing = []
+    for name, obj in OBJECTS:
+        if not _parameters(obj) or (inspect.isclass(obj) and _is_record(obj)):
+            continue
+        kinds = covered.get(_underlying(obj), set())
+        if kinds != {TypeError, ValueError}:
+            missing.append(f"{name}: {sorted(k.__name__ for k in {TypeError, ValueError} - kinds)}")
+    assert not missing, f"public callables of {MODULES} without both cases: {missing}"
