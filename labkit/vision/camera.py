@@ -426,7 +426,9 @@ class Camera:
         error of a good fraction of a pixel near the corners of a strongly distorted
         image; here it iterates to convergence (1e-12 in normalised units).
         """
-        uv = _as_points(pixels, 2, "pixels")
+        return self._undistort(_as_points(pixels, 2, "pixels"))
+
+    def _undistort(self, uv: np.ndarray) -> np.ndarray:
         if not self.has_distortion:
             with np.errstate(all="ignore"):
                 xy = np.stack([(uv[:, 0] - self.cx) / self.fx, (uv[:, 1] - self.cy) / self.fy], axis=1)

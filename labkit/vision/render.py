@@ -104,7 +104,7 @@ def _spot_boxes(camera: Camera, target: DotGrid, pose: np.ndarray):
     if front.any():
         keep = np.repeat(front, 64)
         uv = np.full((P.shape[0], 2), np.nan)
-        uv[keep] = camera.project(P[keep])
+        uv[keep] = camera._project(P[keep])
         uv = uv.reshape(target.n, -1, 2)
         lo = np.floor(np.nanmin(uv, axis=1)).astype(int) - 1
         hi = np.ceil(np.nanmax(uv, axis=1)).astype(int) + 2
@@ -255,7 +255,7 @@ def _spot_coverage(camera: Camera, target: DotGrid, H: np.ndarray, s: int) -> np
 def _on_target(camera: Camera, R: np.ndarray, t: np.ndarray, u: np.ndarray, v: np.ndarray):
     """Where the rays through pixels ``(u, v)`` meet the target plane, in target
     coordinates (shape (n, 3), m), and their depth parameter (positive: in front)."""
-    xy = camera.undistort_pixels(np.stack([u, v], axis=1))
+    xy = camera._undistort(np.stack([u, v], axis=1))  # (finite pixel positions, made here)
     # Ray (x, y, 1)·lam meets the plane n·X = n·t, with n the target's z axis.
     n = R[:, 2]
     denom = xy[:, 0] * n[0] + xy[:, 1] * n[1] + n[2]
