@@ -325,6 +325,8 @@ def grid_shape(value) -> tuple[int, int]:
 def _no_bools(name: str, value, unit: str) -> None:
     # numpy turns a list such as [True, 2] into integers: look at the elements themselves.
     if isinstance(value, (list, tuple)):
+        if all(type(item) in (float, int) for item in value):
+            return  # the common case, a flat list of plain numbers
         try:
             items = np.asarray(value, dtype=object).ravel()
         except (TypeError, ValueError):
@@ -379,6 +381,27 @@ def real_values(name: str, value, *, unit: str = "", allow_nan: bool = False, al
         If the nesting is ragged, an element is NaN or infinite (unless allowed) or too
         large for a float, or there are more than ``max_size`` elements.
     """
+    if type(value) is np.ndarray and value.dtype.kind in "fiu":
+        arr = value  # the common case, an array of numbers: straight to the size and finiteness
+    else:
+        arr = _convert(name, value, unit, max_size)
+    if max_size is not None and arr.size > max_size:
+        raise ValueError(f"{name} may hold at most {max_size:,} values, got {arr.size:,}")
+    arr = arr.astype(float) if arr.size else np.zeros(arr.shape)  # (an empty array of any dtype)
+    if not (allow_nan and allow_inf) and not np.isfinite(arr).all():
+        bad = ~np.isfinite(arr)
+        if allow_nan:
+            bad &= ~np.isnan(arr)
+        if allow_inf:
+            bad &= ~np.isinf(arr)
+        if bad.any():
+            allowed = " (NaN allowed)" if allow_nan else " (inf allowed)" if allow_inf else ""
+            raise ValueError(f"{name} must be finite{allowed} ({_kind(unit)}), got {float(arr[bad].flat[0])!r}")
+    return arr
+
+
+def _convert(name: str, value, unit: str, max_size: int | None) -> np.ndarray:
+    """``value`` as an array of numbers (any dtype), for :func:`real_values`, or raise."""
     if isinstance(value, (str, bytes)) or value is None:
         raise TypeError(f"{name} must hold numbers ({_kind(unit)}), got {_got(value)}")
     if max_size is not None and not isinstance(value, np.ndarray) and hasattr(value, "__len__"):
@@ -398,22 +421,9 @@ def real_values(name: str, value, *, unit: str = "", allow_nan: bool = False, al
             arr = arr.astype(float)
         except OverflowError:
             raise ValueError(f"{name} holds a number too large for a float ({_kind(unit)})") from None
-    if arr.size and (arr.dtype == bool or not (np.issubdtype(arr.dtype, np.integer)
-                                                or np.issubdtype(arr.dtype, np.floating))):
+    if arr.size and arr.dtype.kind not in "fiu":
         raise TypeError(f"{name} must hold real numbers ({_kind(unit)}), got {_elements(arr)}")
     _no_bools(name, value, unit)
-    if max_size is not None and arr.size > max_size:
-        raise ValueError(f"{name} may hold at most {max_size:,} values, got {arr.size:,}")
-    arr = arr.astype(float) if arr.size else np.zeros(arr.shape)  # (an empty array of any dtype)
-    if not (allow_nan and allow_inf):
-        bad = ~np.isfinite(arr)
-        if allow_nan:
-            bad &= ~np.isnan(arr)
-        if allow_inf:
-            bad &= ~np.isinf(arr)
-        if bad.any():
-            allowed = " (NaN allowed)" if allow_nan else " (inf allowed)" if allow_inf else ""
-            raise ValueError(f"{name} must be finite{allowed} ({_kind(unit)}), got {float(arr[bad].flat[0])!r}")
     return arr
 
 
