@@ -145,8 +145,18 @@ def radius_is_stable(rho):
     Returns
     -------
     bool or ndarray of bool
+
+    Raises
+    ------
+    TypeError
+        If ``rho`` is not a number or an array of numbers.
+    ValueError
+        If it is NaN, negative, or a ragged sequence.
     """
-    out = np.asarray(rho) < 1 - STABILITY_MARGIN
+    rho = _checks.real_values("rho", rho, allow_inf=True)
+    if np.any(rho < 0):
+        raise ValueError(f"rho is a pole modulus and must be >= 0, got {rho.min()!r}")
+    out = rho < 1 - STABILITY_MARGIN
     return bool(out) if out.ndim == 0 else out
 
 

@@ -48,7 +48,8 @@ from hypothesis.extra import numpy as hnp  # noqa: E402
 
 import control  # noqa: E402
 
-from labkit import models, motion, params, plots, polynomials  # noqa: E402
+from labkit import analysis, batch, controllers, design, metrics, models, motion, params, plots, polynomials  # noqa: E402
+from labkit import report, sim  # noqa: E402
 from labkit import vision  # noqa: E402
 from labkit.vision import moments  # noqa: E402
 from labkit.vision.grid import homography_residual, lattice, match_rotation  # noqa: E402
@@ -61,7 +62,9 @@ SLOW = 10.0
 #: Entries whose results may hold NaN or inf by design, as documented: no reference
 #: point known, no homography found, a window whose weights sum to zero.
 MAY_NOT_BE_FINITE = {"grid.match_rotation", "grid.homography_residual", "moments.moments_from_sums",
-                     "moments.centroids_from_sums", "moments.spot_shape"}
+                     "moments.centroids_from_sums", "moments.spot_shape",
+                     # inf is a documented answer: stable up to k_max, or a step that never settles
+                     "analysis.ultimate_gain", "metrics.loop_ramp_metrics"}
 #: Examples per entry: enough to reach every argument with each kind of nasty value
 #: while the whole file runs in well under a minute.
 EXAMPLES = int(os.environ.get("LABKIT_FUZZ_EXAMPLES", "60"))  # more for a deeper local run
@@ -305,6 +308,83 @@ ENTRIES = [
      dict(background=float_arrays(3, 100, 200), contrast=float_arrays(3, 10, 100), dark=st.booleans())),
     ("moments.clip_to_plateau", moments.clip_to_plateau,
      dict(windows=WINDOWS, level=st.just(np.array([50, 150], np.uint8)), dark=st.booleans())),
+]
+
+# --- the loop: controllers, analysis, design, simulators, metrics, report ----------------
+
+_P = models.design_plant(5)
+_G = models.reduced_plant(5)
+_T = control.tf([0.5], [1, -0.5], 0.14)
+PLANTS = st.sampled_from([_P, _G, _T])
+CONTROLLERS = st.sampled_from([
+    0.05, controllers.proportional(0.05), controllers.DifferenceEquation([0.12, -0.06], [0.4], 0.14),
+    controllers.PID(0.1, 0.01, 0.005, 0.14), controllers.SmithPredictor(0.1, _G, 1), _T,
+])
+LINEAR = st.sampled_from([0.05, controllers.proportional(0.08), controllers.PID(0.1, 0.01, 0.0, 0.14)])
+GAINS = st.lists(finite(0.0, 0.3), min_size=1, max_size=4)
+_BATCH = batch.simulate_batch(0.05, [0.05, 0.08], duration=1.0)
+_SWEEP = design.sweep_proportional(_P, gains=[0.03, 0.05, 0.07])
+
+ENTRIES += [
+    ("controllers.DifferenceEquation", controllers.DifferenceEquation,
+     dict(b=st.lists(finite(-1, 1), min_size=1, max_size=4), a=st.lists(finite(-1, 1), max_size=3),
+          dt=finite(0.01, 1))),
+    ("DifferenceEquation.from_tf", controllers.DifferenceEquation.from_tf, dict(tf=PLANTS)),
+    ("DifferenceEquation.step", controllers.DifferenceEquation([0.1, 0.05], [0.5]).step, dict(error=finite(-1, 1))),
+    ("controllers.proportional", controllers.proportional, dict(K=finite(-1, 1), dt=finite(0.01, 1))),
+    ("controllers.as_controller", controllers.as_controller, dict(controller=CONTROLLERS, dt=st.just(0.14))),
+    ("controllers.retimed", controllers.retimed, dict(controller=LINEAR, dt=finite(0.01, 1))),
+    ("controllers.SmithPredictor", controllers.SmithPredictor,
+     dict(primary=LINEAR, model=st.just(_G), delay=st.integers(1, 5))),
+    ("SmithPredictor.step", controllers.SmithPredictor(0.1, _G, 1).step, dict(error=finite(-1, 1))),
+    ("controllers.PID", controllers.PID,
+     dict(Kp=finite(-1, 1), Ki=finite(-1, 1), Kd=finite(-1, 1), dt=finite(0.01, 1), Tf=finite(0, 1),
+          u_min=st.one_of(st.none(), finite(-1, -0.1)), u_max=st.one_of(st.none(), finite(0.1, 1)))),
+    ("PID.step", controllers.PID(0.1, 0.1, 0.01, u_max=0.5).step, dict(error=finite(-1, 1))),
+    ("analysis.closed_loop", analysis.closed_loop, dict(controller=CONTROLLERS, plant=PLANTS)),
+    ("analysis.characteristic_polynomial", analysis.characteristic_polynomial,
+     dict(controller=CONTROLLERS, plant=PLANTS)),
+    ("analysis.ultimate_gain", analysis.ultimate_gain, dict(plant=PLANTS, k_max=finite(0.01, 1e6))),
+    ("analysis.is_stable", analysis.is_stable, dict(T=PLANTS)),
+    ("analysis.radius_is_stable", analysis.radius_is_stable, dict(rho=finite(0, 2))),
+    ("design.sweep_proportional", design.sweep_proportional,
+     dict(plant=PLANTS, gains=st.one_of(st.none(), GAINS), max_overshoot=finite(0, 10))),
+    ("design.best_proportional_gain", design.best_proportional_gain,
+     dict(plant=PLANTS, criterion=st.sampled_from(sorted(design.CRITERIA)), gains=st.one_of(st.none(), GAINS),
+          max_overshoot=finite(0, 10))),
+    ("GainSweep.best", _SWEEP.best,
+     dict(criterion=st.sampled_from(sorted(design.CRITERIA)), max_overshoot=finite(0, 50))),
+    ("design.pole_placement", design.pole_placement,
+     dict(plant=PLANTS, poles=st.lists(finite(-0.9, 0.9), min_size=1, max_size=7), integral=st.booleans())),
+    ("design.tune_pid", design.tune_pid,
+     dict(plant=st.just(_G), Kp=st.lists(finite(0.05, 0.3), min_size=1, max_size=3),
+          Ki=st.lists(finite(0, 0.05), min_size=1, max_size=2), Kd=st.lists(finite(0, 0.02), min_size=1, max_size=2),
+          Tf=finite(0, 0.1), max_overshoot=finite(0, 10))),
+    ("sim.simulate", sim.simulate,
+     dict(x_o=st.one_of(finite(-0.1, 0.1), st.just(STEP)), controller=CONTROLLERS, n=st.just(5),
+          duration=finite(0.1, 3), lens_gain=finite(100, 5000), lens_gain_estimate=finite(100, 5000),
+          desired=finite(-0.1, 0.1), speed_limit=st.one_of(st.none(), finite(0.01, 1)),
+          noise_px=st.just(0.0), points_per_tick=st.integers(1, 50), divergence_bound=finite(1, 1e6))),
+    ("sim.open_loop", sim.open_loop,
+     dict(increment=finite(-0.01, 0.01), n=N, duration=finite(0.1, 3), points_per_tick=st.integers(1, 50))),
+    ("batch.simulate_batch", batch.simulate_batch,
+     dict(x_o=finite(-0.1, 0.1), controllers=st.one_of(GAINS, st.just([controllers.proportional(0.05)])),
+          n=st.just(5), duration=finite(0.1, 3), lens_gain=finite(100, 5000), delay=finite(0, 0.1),
+          speed_limit=st.one_of(st.none(), finite(0.01, 1)), divergence_bound=finite(1, 1e6))),
+    ("batch.controller_coefficients", batch.controller_coefficients,
+     dict(controllers=st.one_of(GAINS, st.just([controllers.proportional(0.05)])), size=st.integers(1, 4))),
+    ("BatchResult.camera", _BATCH.camera, dict(i=st.integers(0, 1))),
+    ("BatchResult.final_error", _BATCH.final_error, dict(reference=finite(-1, 1))),
+    ("metrics.step_metrics", metrics.step_metrics,
+     dict(t=st.just(np.arange(5.0)), y=st.just(np.array([0, 0.5, 0.9, 1.0, 1.0])), amplitude=finite(0.1, 2),
+          tail=finite(0.05, 0.9))),
+    ("metrics.ramp_metrics", metrics.ramp_metrics,
+     dict(t=st.just(np.arange(5.0)), y=st.just(np.arange(5.0) * 0.9), slope=finite(-1, 1), tail=finite(0.05, 0.9))),
+    ("metrics.loop_step_metrics", metrics.loop_step_metrics,
+     dict(T=st.just(_T), amplitude=finite(-1, 1), duration=st.one_of(st.none(), finite(1, 10)))),
+    ("metrics.loop_ramp_metrics", metrics.loop_ramp_metrics,
+     dict(T=st.just(_T), slope=finite(-1, 1), duration=st.one_of(st.none(), finite(1, 10)))),
+    ("report.check_figures_directory", report.check_figures_directory, dict(directory=st.just("figures"))),
 ]
 
 
