@@ -10,6 +10,8 @@ import numpy as np
 
 from labkit._checks import _got, integer
 
+__all__ = ["DEFAULT_SEED", "notebook_setup", "data_folder", "datasets_folder", "data_path"]
+
 #: Seed of the generator :func:`notebook_setup` returns when none is given. Any fixed
 #: value makes the notebooks reproducible; this one has no other meaning.
 DEFAULT_SEED = 1999

@@ -17,7 +17,8 @@ import numpy as np
 
 from labkit import _checks
 from labkit._checks import number
-from labkit.controllers import DifferenceEquation, _num_den, as_controller
+from labkit.controllers import DifferenceEquation, as_controller
+from labkit.controllers._base import _num_den
 from labkit.polynomials import as_poly, loop_polynomial, spectral_radius
 
 __all__ = [

@@ -294,6 +294,13 @@ class BatchResult:
         -------
         ndarray, shape (B,)
             The final errors, m.
+
+        Raises
+        ------
+        TypeError
+            If ``reference`` is not a real number.
+        ValueError
+            If it is not finite.
         """
         reference = number("reference", reference, unit="m")
         out = np.empty(self.size)

@@ -259,6 +259,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m labkit`` (its commands, options and exit statuses)."""
     parser = _Parser(
         prog=PROG, description="labkit command line", epilog=_EXIT_STATUS,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -309,7 +310,18 @@ def _stdout_failed(command: str | None, failed: _StdoutFailed) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one command; returns the exit status (see the module docstring)."""
+    """Run one command and return its exit status (see the module docstring).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``python -m labkit`` (default: the process's own).
+
+    Returns
+    -------
+    int
+        The exit status; every failure is reported as one line on stderr.
+    """
     parser = build_parser()
     try:
         try:

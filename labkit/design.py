@@ -21,7 +21,8 @@ from labkit import _checks
 from labkit import metrics as _metrics
 from labkit._checks import number
 from labkit.analysis import ultimate_gain
-from labkit.controllers import PID, PolePlacement, _num_den
+from labkit.controllers import PID, PolePlacement
+from labkit.controllers._base import _num_den
 from labkit.polynomials import (
     CommonFactorError,
     common_roots,
@@ -160,6 +161,13 @@ class GainSweep:
         -------
         ndarray, shape (k, 2)
             Primary and tie-breaking keys, compared lexicographically.
+
+        Raises
+        ------
+        TypeError
+            If ``criterion`` is not a string or ``max_overshoot`` not a number.
+        ValueError
+            If ``criterion`` is unknown or ``max_overshoot`` negative.
         """
         score = CRITERIA[_checks.choice("criterion", criterion, CRITERIA)]
         mo = self._max_overshoot if max_overshoot is None else number(
@@ -342,6 +350,14 @@ def best_proportional_gain(
     -------
     float
         The gain, (m/tick)/m.
+
+    Raises
+    ------
+    TypeError
+        If ``plant`` is not a python-control system or ``criterion`` not a string.
+    ValueError
+        If ``criterion`` is unknown, the sweep's arguments are bad (see
+        :func:`sweep_proportional`) or no swept gain satisfies the criterion.
     """
     _checks.choice("criterion", criterion, CRITERIA)
     sweep = sweep_proportional(plant, gains=gains, resolution=resolution, max_overshoot=max_overshoot)
@@ -361,17 +377,8 @@ CONDITION_WARNING = 1e3
 
 def _poles(poles) -> np.ndarray:
     """The requested closed-loop poles as a complex array, or raise."""
-    if isinstance(poles, (str, bytes)):
-        raise TypeError(f"poles must be numbers, got {poles!r}")
-    arr = np.atleast_1d(np.asarray(poles))
-    if arr.size and (arr.dtype == bool or not np.issubdtype(arr.dtype, np.number)):
-        raise TypeError(f"poles must be real or complex numbers, got {arr.dtype} values such as {arr.flat[0]!r}")
-    if arr.ndim != 1 or arr.size == 0:
-        raise ValueError(f"poles must be a non-empty 1-D sequence, got shape {arr.shape}")
+    arr = _checks.complex_array("poles", poles, nonempty=True)
     _checks.work("poles", arr.size, MAX_POLES, "closed-loop poles")
-    arr = arr.astype(complex)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError("poles must be finite")
     return arr
 
 

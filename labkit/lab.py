@@ -66,7 +66,25 @@ def command(extra: list[str] | None = None) -> list[str]:
 
 
 def main(extra: list[str] | None = None) -> int:
-    """Replace this process with JupyterLab on the notebooks (options in ``extra`` pass on)."""
+    """Replace this process with JupyterLab on the notebooks.
+
+    Parameters
+    ----------
+    extra : list of str, optional
+        Options passed on to JupyterLab (for example ``["--no-browser"]``).
+
+    Returns
+    -------
+    int
+        Never returns when JupyterLab starts (the process becomes JupyterLab).
+
+    Raises
+    ------
+    TypeError
+        If ``extra`` is not a list of strings.
+    FileNotFoundError
+        If labkit is not installed editable from the project folder.
+    """
     argv = command(extra)
     print(f"labkit: JupyterLab on {notebooks_dir()} (no robot configured: simulator only)")
     # What a newcomer needs while JupyterLab's log fills the terminal.

@@ -248,6 +248,14 @@ def step_metrics(t, y, amplitude: float = 1.0, tail: float = 0.1) -> StepMetrics
     -------
     StepMetrics
         ``stable`` is ``None``: a finite record cannot prove stability.
+
+    Raises
+    ------
+    TypeError
+        If ``t`` or ``y`` does not hold real numbers, or ``amplitude`` or ``tail`` is not a number.
+    ValueError
+        If the shapes differ, ``t`` is not finite and strictly increasing, there are
+        fewer than two samples, or ``amplitude`` or ``tail`` is out of range.
     """
     t, y = _record(t, y)
     amplitude = number("amplitude", amplitude)
@@ -281,6 +289,14 @@ def ramp_metrics(t, y, slope: float, tail: float = 0.1) -> RampMetrics:
     Returns
     -------
     RampMetrics
+
+    Raises
+    ------
+    TypeError
+        If ``t`` or ``y`` does not hold real numbers, or ``slope`` or ``tail`` is not a number.
+    ValueError
+        If the shapes differ, ``t`` is not finite and strictly increasing, there are
+        fewer than two samples, or ``slope`` or ``tail`` is out of range.
     """
     t, y = _record(t, y)
     slope = number("slope", slope)
@@ -331,6 +347,14 @@ def loop_step_metrics(T, amplitude: float = 1.0, duration: float | None = None) 
     -------
     StepMetrics
         ``StepMetrics.unstable()`` if a pole lies on or outside the unit circle.
+
+    Raises
+    ------
+    TypeError
+        If ``T`` is not a python-control system or a number argument is not a number.
+    ValueError
+        If ``T`` is not a discrete SISO proper system with finite coefficients, or
+        ``duration`` covers fewer than two samples or more than :data:`MAX_RECORD`.
     """
     return _loop_step(T, amplitude, duration)[2]
 
@@ -381,6 +405,14 @@ def loop_ramp_metrics(T, slope: float = 1.0, duration: float | None = None) -> R
     Returns
     -------
     RampMetrics
+
+    Raises
+    ------
+    TypeError
+        If ``T`` is not a python-control system or a number argument is not a number.
+    ValueError
+        If ``T`` is not a discrete SISO proper system with finite coefficients, or
+        ``duration`` covers fewer than two samples or more than :data:`MAX_RECORD`.
     """
     T = _check_loop(T)
     slope = number("slope", slope)

@@ -20,6 +20,11 @@ from labkit.reproduce import Reproduction
 __all__ = ["format_text", "as_json", "check_figures_directory", "write_figures"]
 
 
+def _check_reproduction(rep) -> None:
+    if not isinstance(rep, Reproduction):
+        raise TypeError(f"rep must be a labkit.reproduce.Reproduction, got {type(rep).__name__}")
+
+
 def _coeffs(tf):
     return (np.asarray(tf.num[0][0], float).tolist(), np.asarray(tf.den[0][0], float).tolist())
 
@@ -57,7 +62,13 @@ def format_text(rep: Reproduction) -> str:
     Returns
     -------
     str
+
+    Raises
+    ------
+    TypeError
+        If ``rep`` is not a :class:`~labkit.reproduce.Reproduction`.
     """
+    _check_reproduction(rep)
     L = []
     L.append(f"Reproduction of §4 (T2 = {rep.n}·T1 = {rep.T2:g} s)")
     L.append("")
@@ -134,7 +145,13 @@ def as_json(rep: Reproduction) -> dict:
     Returns
     -------
     dict
+
+    Raises
+    ------
+    TypeError
+        If ``rep`` is not a :class:`~labkit.reproduce.Reproduction`.
     """
+    _check_reproduction(rep)
     return {
         "n": rep.n,
         "T2_s": rep.T2,
@@ -240,8 +257,7 @@ def write_figures(rep: Reproduction, directory) -> list[Path]:
     import matplotlib.style
     from matplotlib.figure import Figure
 
-    if not isinstance(rep, Reproduction):
-        raise TypeError(f"rep must be a labkit.reproduce.Reproduction, got {type(rep).__name__}")
+    _check_reproduction(rep)
     out = check_figures_directory(directory)
     out.mkdir(parents=True, exist_ok=True)
     style = resources.files("labkit") / "styles" / "labkit.mplstyle"

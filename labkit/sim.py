@@ -142,6 +142,11 @@ class SimResult:
         Returns
         -------
         matplotlib.axes.Axes
+
+        Raises
+        ------
+        TypeError, ValueError
+            For a bad ``ax``, ``title`` or option (see :func:`labkit.plots.plot_multirate`).
         """
         from labkit.plots import plot_multirate
 

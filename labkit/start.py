@@ -78,6 +78,11 @@ def venv_python(venv: str | os.PathLike) -> Path:
     -------
     pathlib.Path
         ``venv/bin/python``, or ``venv\\Scripts\\python.exe`` on Windows.
+
+    Raises
+    ------
+    TypeError
+        If ``venv`` is not a path.
     """
     venv = _as_path(venv, "venv")
     return venv / "Scripts" / "python.exe" if os.name == "nt" else venv / "bin" / "python"

@@ -28,6 +28,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+import control  # noqa: E402
+
+import labkit  # noqa: E402
+from labkit import analysis, batch, bench, cli, controllers, design, lab, metrics, report, reproduce, sim, start  # noqa: E402
 from labkit import models, motion, params, plots, polynomials  # noqa: E402
 from labkit import vision  # noqa: E402
 from labkit.vision import grid, moments  # noqa: E402
@@ -286,6 +290,126 @@ CASES = [
     case(moments.clip_to_plateau, np.zeros((2, 4), np.uint8), [300, 1], raises=V, match=r"level must be <= 255"),
 ]
 
+# --- the loop, the command line and the set-up ---------------------------------------------
+
+_P = labkit.design_plant(5)
+_G = labkit.reduced_plant(5)
+_STABLE = control.tf([0.5], [1, -0.5], 0.14)
+_BATCH = labkit.simulate_batch(0.05, [0.05, 0.08], duration=1.0)
+_SWEEP = design.sweep_proportional(_P, gains=[0.03, 0.05])
+_REP = types.SimpleNamespace()  # not a Reproduction
+bench.available()  # the benchmarks registered, as the command line has them
+
+CASES += [
+    case(controllers.DifferenceEquation, ["0.1"], raises=T, match=r"b must hold real numbers"),
+    case(controllers.DifferenceEquation, [0.1], dt=-1.0, raises=V, match=r"dt must be > 0 s"),
+    case(controllers.DifferenceEquation.from_tf, "1/z", raises=T, match=r"tf must be a python-control"),
+    case(controllers.DifferenceEquation.from_tf, control.tf([1, 0, 0], [1, 0.5], 0.14), raises=V, match=r"improper"),
+    case(controllers.proportional(0.1).step, "1", raises=T, match=r"error must be a number in m"),
+    case(controllers.proportional(0.1).step, nan, raises=V, match=r"error must be finite \(a number in m\)"),
+    case(controllers.proportional, 0.05 + 1j, raises=T, match=r"K must be a number in \(m/tick\)/m"),
+    case(controllers.proportional, inf, raises=V, match=r"K must be finite"),
+    case(controllers.as_controller, "0.05", raises=T, match=r"controller must be a gain"),
+    case(controllers.as_controller, 0.05, dt=0.0, raises=V, match=r"dt must be > 0 s"),
+    case(controllers.retimed, object(), 0.1, raises=T, match=r"controller must be a gain"),
+    case(controllers.retimed, controllers.PID(1.0, u_max=1.0), 0.1, raises=V, match=r"only a linear controller"),
+    case(controllers.PolePlacement, ["1"], [1.0], 0.14, [0.1], _P, 1.0, raises=T, match=r"b must hold real numbers"),
+    case(controllers.PolePlacement, [1.0], [1.0], 0.0, [0.1], _P, 1.0, raises=V, match=r"dt must be > 0 s"),
+    case(controllers.SmithPredictor, 0.1, _G, 1.0, raises=T, match=r"delay must be an integer in samples"),
+    case(controllers.SmithPredictor, 0.1, _G, 10**9, raises=V, match=r"delay must be <= 200 samples"),
+    case(controllers.SmithPredictor(0.1, _G, 1).step, None, raises=T, match=r"error must be a number in m"),
+    case(controllers.SmithPredictor(0.1, _G, 1).step, -inf, raises=V, match=r"error must be finite"),
+    case(controllers.PID, "x", raises=T, match=r"Kp must be a number in \(m/tick\)/m"),
+    case(controllers.PID, 1.0, Tf=-1.0, raises=V, match=r"Tf must be >= 0 s"),
+    case(controllers.PID(0.1).step, [0.1], raises=T, match=r"error must be a number in m"),
+    case(controllers.PID(0.1).step, nan, raises=V, match=r"error must be finite"),
+    case(analysis.closed_loop, 0.05, "P", raises=T, match=r"plant must be a python-control"),
+    case(analysis.closed_loop, controllers.proportional(0.05, dt=0.1), _P, raises=V, match=r"dt = 0.1 s"),
+    case(analysis.characteristic_polynomial, [0.05], _P, raises=T, match=r"controller must be a gain"),
+    case(analysis.characteristic_polynomial, controllers.proportional(0.05, dt=0.1), _P, raises=V, match=r"0.1 s"),
+    case(analysis.ultimate_gain, _P, k_max="1", raises=T, match=r"k_max must be a number"),
+    case(analysis.ultimate_gain, _P, k_max=-1.0, raises=V, match=r"k_max must be > 0"),
+    case(analysis.is_stable, 0.5, raises=T, match=r"the closed loop must be a python-control"),
+    case(analysis.is_stable, control.tf([nan], [1, -0.5], 0.14), raises=V, match=r"finite real coefficients"),
+    case(analysis.radius_is_stable, "0.5", raises=T, match=r"rho must"),
+    case(analysis.radius_is_stable, -0.5, raises=V, match=r"rho is a pole modulus and must be >= 0"),
+    case(design.sweep_proportional, _P, gains=["0.05"], raises=T, match=r"gains must hold real numbers"),
+    case(design.sweep_proportional, _P, resolution=1e-7, raises=V, match=r"resolution asks for .* gains; the limit"),
+    case(design.best_proportional_gain, _P, 3, raises=T, match=r"criterion must be a string"),
+    case(design.best_proportional_gain, _P, "fast", raises=V, match=r"criterion must be one of"),
+    case(_SWEEP.score, None, raises=T, match=r"criterion must be a string"),
+    case(_SWEEP.score, "iae", max_overshoot=-1.0, raises=V, match=r"max_overshoot must be >= 0 %"),
+    case(_SWEEP.best, "iae", max_overshoot="1", raises=T, match=r"max_overshoot must be a number in %"),
+    case(_SWEEP.best, "fastest", raises=V, match=r"criterion must be one of"),
+    case(design.pole_placement, _P, ["0.1"] * 5, raises=T, match=r"poles must hold numbers"),
+    case(design.pole_placement, _P, [0.1] * 100, raises=V, match=r"poles asks for 100 closed-loop poles"),
+    case(design.tune_pid, _G, [0.1], Tf="0", raises=T, match=r"Tf must be a number in s"),
+    case(design.tune_pid, _G, np.ones(1000), Ki=np.ones(100), raises=V, match=r"the PID grid asks for"),
+    case(sim.simulate, 1.0, 0.05, n=5.0, raises=T, match=r"n = T2/T1 must be an integer"),
+    case(sim.simulate, 1.0, 0.05, duration=1e7, raises=V, match=r"duration asks for .* ticks of T1"),
+    case(sim.open_loop, "0.001", raises=T, match=r"increment must be a number in m/tick"),
+    case(sim.open_loop, 0.001, duration=-1.0, raises=V, match=r"duration must be > 0 s"),
+    case(sim.simulate(0.01, 0.05, duration=0.5).plot, title=3, raises=T, match=r"title"),
+    case(sim.simulate(0.01, 0.05, duration=0.5).plot, ax="left", raises=T, match=r"ax"),
+    case(batch.simulate_batch, 1.0, [0.05], delay="0.03", raises=T, match=r"delay must hold numbers \(a number in s\)"),
+    case(batch.simulate_batch, 1.0, [0.05], duration=1e8, raises=V, match=r"duration asks for"),
+    case(batch.controller_coefficients, [object()], raises=T, match=r"controller must be a gain"),
+    case(batch.controller_coefficients, [controllers.PID(0.1, u_max=1.0)], raises=V, match=r"linear controllers only"),
+    case(_BATCH.camera, 1.0, raises=T, match=r"i must be an integer"),
+    case(_BATCH.camera, 2, raises=V, match=r"i must be <= 1"),
+    case(_BATCH.final_error, "1", raises=T, match=r"reference must be a number in m"),
+    case(_BATCH.final_error, nan, raises=V, match=r"reference must be finite"),
+    case(metrics.step_metrics, ["0", "1"], [0, 1], raises=T, match=r"t must hold real numbers \(a number in s\)"),
+    case(metrics.step_metrics, [0, 1], [0, 1], tail=2.0, raises=V, match=r"tail must be a fraction in \(0, 1\)"),
+    case(metrics.ramp_metrics, [0, 1], [0, 1], "1", raises=T, match=r"slope must be a number"),
+    case(metrics.ramp_metrics, [0, 1, 1], [0, 1, 2], 1.0, raises=V, match=r"t must be strictly increasing"),
+    case(metrics.loop_step_metrics, _STABLE, amplitude="1", raises=T, match=r"amplitude must be a number"),
+    case(metrics.loop_step_metrics, _STABLE, duration=1e8, raises=V, match=r"duration asks for .* samples"),
+    case(metrics.loop_ramp_metrics, _STABLE, slope=1j, raises=T, match=r"slope must be a number"),
+    case(metrics.loop_ramp_metrics, _STABLE, duration=-1.0, raises=V, match=r"duration must be > 0 s"),
+    case(reproduce.reproduce, 5.0, raises=T, match=r"n = T2/T1 must be an integer"),
+    case(reproduce.reproduce, 2, raises=V, match=r"n = T2/T1 must be in 3…9"),
+    case(report.format_text, _REP, raises=T, match=r"rep must be a labkit.reproduce.Reproduction"),
+    case(report.as_json, None, raises=T, match=r"rep must be a labkit.reproduce.Reproduction"),
+    case(report.check_figures_directory, 3, raises=T, match=r"directory must be a path"),
+    case(report.write_figures, _REP, "figures", raises=T, match=r"rep must be a labkit.reproduce.Reproduction"),
+    case(cli.figures_directory, 3, raises=T, match=r"--figures must be a directory name"),
+    case(cli.figures_directory, "", raises=V, match=r"empty"),
+    case(lab.command, "--no-browser", raises=T, match=r"extra"),
+    case(labkit.data_path, 3, raises=T, match=r"data_path part"),
+    case(labkit.data_path, "..", raises=V, match=r"data_path part"),
+    case(labkit.notebook_setup, 1.5, raises=T, match=r"seed must be an integer"),
+    case(labkit.notebook_setup, -1, raises=V, match=r"seed must be >= 0"),
+    case(start.venv_python, 3, raises=T, match=r"venv must be a path"),
+    case(start.fingerprint, 3, raises=T, match=r"project must be a path"),
+    case(start.fingerprint, "/nonexistent-labkit-project", raises=V, match=r"project: .* has no environment.txt"),
+    case(start.ensure_environment, 3, raises=T, match=r"project must be a path"),
+    case(start.ensure_environment, "/nonexistent-labkit-project", raises=V, match=r"no environment.txt"),
+    case(bench.Measurement.note, 3, raises=T, match=r"text must be a string"),
+    case(bench.benchmark("sim"), lambda: None, raises=V, match=r"registered twice"),
+    case(bench.benchmark, 3, raises=T, match=r"name must be a string"),
+    case(bench.best_time, lambda: None, repeat=1.5, raises=T, match=r"repeat must be an integer"),
+    case(bench.best_time, lambda: None, number=0, raises=V, match=r"number must be >= 1"),
+    case(bench.run, "sim", raises=T, match=r"names must be a list of benchmark names"),
+    case(bench.run, ["no-such-benchmark"], raises=V, match=r"unknown benchmark"),
+]
+
+#: Callables that take arguments but can only be wrong in one way, with why.
+ONE_KIND = {
+    "labkit.cli.main": "reports every failure as an exit status, never raises",
+    "labkit.start.main": "likewise: status 2 for a usage error, 1 for a failed set-up",
+    "labkit.lab.main": "replaces the process with JupyterLab; its arguments are lab.command's",
+    "labkit.lab.command": "takes a list of options, any strings: only their type can be wrong",
+    "labkit.report.format_text": "takes a Reproduction, which has no bad values",
+    "labkit.report.as_json": "likewise",
+    "labkit.report.check_figures_directory": "a path that cannot hold figures is a NotADirectoryError",
+    "labkit.report.write_figures": "likewise, and its Reproduction has no bad values",
+    "labkit.sim.SimResult.plot": "its options are axes, a title and matplotlib's own",
+    "labkit.start.venv_python": "any path names a folder, existing or not",
+    "labkit.bench.Measurement.note": "any text is a note",
+    "labkit.bench.benchmark": "a decorator: its name is any string (registered twice: the decorator raises)",
+}
+
 
 @pytest.mark.parametrize("func, args, kwargs, raises, match", CASES)
 def test_wrong_arguments_are_refused_by_name(func, args, kwargs, raises, match):
@@ -313,6 +437,8 @@ def test_every_public_callable_has_both_cases():
         if not _parameters(obj) or (inspect.isclass(obj) and _is_record(obj)):
             continue
         kinds = covered.get(_underlying(obj), set())
+        if name in ONE_KIND:
+            continue
         if kinds != {TypeError, ValueError}:
             missing.append(f"{name}: {sorted(k.__name__ for k in {TypeError, ValueError} - kinds)}")
     assert not missing, f"public callables of {MODULES} without both cases: {missing}"

@@ -29,6 +29,20 @@ except ImportError:  # numpydoc is not a dependency; scipy ships the same parser
     from scipy._lib._docscrape import NumpyDocString
 
 MODULES = [
+    "labkit",
+    "labkit.analysis",
+    "labkit.batch",
+    "labkit.cli",
+    "labkit.controllers",
+    "labkit.design",
+    "labkit.lab",
+    "labkit.metrics",
+    "labkit.report",
+    "labkit.reproduce",
+    "labkit.sim",
+    "labkit.start",
+    "labkit._setup",
+    "labkit.bench",
     "labkit.models",
     "labkit.motion",
     "labkit.polynomials",
@@ -71,6 +85,8 @@ def _objects():
                 continue
             if not getattr(obj, "__module__", "").startswith("labkit"):
                 continue
+            if getattr(obj, "_is_protocol", False):
+                continue  # a Protocol describes what others implement; it is never called
             seen.add(obj)
             yield f"{module_name}.{name}", obj
             if inspect.isclass(obj):
@@ -120,7 +136,10 @@ def test_every_parameter_is_documented(name, obj):
 
 
 #: Public functions that take arguments yet cannot raise (their names as in the ids).
-RAISES_NOTHING: set[str] = set()
+RAISES_NOTHING: set[str] = {
+    "labkit.cli.main",  # every failure is an exit status and one line on stderr
+    "labkit.start.main",  # likewise: a usage error is status 2, a failed set-up status 1
+}
 
 
 @pytest.mark.parametrize("name, obj", OBJECTS, ids=[n for n, _ in OBJECTS])

@@ -1,8 +1,9 @@
-"""The checking policy on the loop modules: controllers, analysis, design, sim, batch, metrics.
+"""The loop modules' contracts: controllers, analysis, design, sim, batch, reproduce.
 
-A wrong type raises TypeError, a right type with a bad value ValueError, each naming the
-argument; the cases that once gave a silent wrong answer, unbounded work or an internal
-error are listed one by one.
+The argument-by-argument policy is in test_checking_policy.py; here are the cases that
+need more than one call: a controller of another period refused alike everywhere, a
+nonlinear controller refused by the batch, a scaled plant's ultimate gain, the criteria,
+and reproduce simulating each design once.
 """
 
 import math
@@ -18,71 +19,6 @@ P = models.design_plant(5)
 G = models.reduced_plant(5)
 DT = float(P.dt)
 STABLE = control.tf([0.5], [1, -0.5], DT)
-
-# (callable, wrong-type call, argument named, wrong-value call, argument named)
-CASES = [
-    ("DifferenceEquation", lambda: controllers.DifferenceEquation(["0.1"]), "b",
-     lambda: controllers.DifferenceEquation([0.1], dt=-1), "dt"),
-    ("DifferenceEquation.step", lambda: controllers.proportional(0.1).step("1"), "error",
-     lambda: controllers.proportional(0.1).step(math.nan), "error"),
-    ("proportional", lambda: controllers.proportional(0.05 + 1j), "K",
-     lambda: controllers.proportional(math.inf), "K"),
-    ("as_controller", lambda: controllers.as_controller("0.05"), "controller",
-     lambda: controllers.as_controller(0.05, dt=0.0), "dt"),
-    ("retimed", lambda: controllers.retimed(object(), 0.1), "controller",
-     lambda: controllers.retimed(controllers.PID(1.0, u_max=1.0), 0.1), "linear"),
-    ("SmithPredictor", lambda: controllers.SmithPredictor(0.1, G, 1.0), "delay",
-     lambda: controllers.SmithPredictor(0.1, G, 10**9), "delay"),
-    ("PID", lambda: controllers.PID("x"), "Kp",
-     lambda: controllers.PID(1.0, Tf=-1.0), "Tf"),
-    ("PID limits", lambda: controllers.PID(1.0, u_max="1"), "u_max",
-     lambda: controllers.PID(1.0, u_min=1.0, u_max=0.0), "u_min"),
-    ("closed_loop", lambda: analysis.closed_loop(0.05, "P"), "plant",
-     lambda: analysis.closed_loop(controllers.proportional(0.05, dt=0.1), P), "dt"),
-    ("characteristic_polynomial", lambda: analysis.characteristic_polynomial([0.05], P), "controller",
-     lambda: analysis.characteristic_polynomial(controllers.proportional(0.05, dt=0.1), P), "dt"),
-    ("ultimate_gain", lambda: analysis.ultimate_gain(P, k_max="1"), "k_max",
-     lambda: analysis.ultimate_gain(P, k_max=-1.0), "k_max"),
-    ("is_stable", lambda: analysis.is_stable(0.5), "closed loop",
-     lambda: analysis.is_stable(control.tf([math.nan], [1, -0.5], DT)), "finite"),
-    ("sweep_proportional", lambda: design.sweep_proportional(P, gains=["0.05"]), "gains",
-     lambda: design.sweep_proportional(P, resolution=1e-7), "resolution"),
-    ("best_proportional_gain", lambda: design.best_proportional_gain(P, 3), "criterion",
-     lambda: design.best_proportional_gain(P, "fast"), "criterion"),
-    ("pole_placement", lambda: design.pole_placement(P, ["0.1"] * 5), "poles",
-     lambda: design.pole_placement(P, [0.1] * 100), "poles"),
-    ("pole_placement integral", lambda: design.pole_placement(P, [0.1] * 6, integral=1), "integral",
-     lambda: design.pole_placement(P, [0.1, 0.1, 0.1, 0.1, math.nan]), "poles"),
-    ("tune_pid", lambda: design.tune_pid(G, Kp=[0.1], Tf="0"), "Tf",
-     lambda: design.tune_pid(G, Kp=np.ones(1000), Ki=np.ones(100)), "PID grid"),
-    ("simulate", lambda: sim.simulate(1.0, 0.05, n=5.0), "n",
-     lambda: sim.simulate(1.0, 0.05, duration=1e7), "duration"),
-    ("simulate points", lambda: sim.simulate(1.0, 0.05, points_per_tick=2.0), "points_per_tick",
-     lambda: sim.simulate(1.0, 0.05, points_per_tick=10**7), "points_per_tick"),
-    ("open_loop", lambda: sim.open_loop("0.001"), "increment",
-     lambda: sim.open_loop(0.001, duration=-1.0), "duration"),
-    ("simulate_batch", lambda: batch.simulate_batch(1.0, [0.05], delay="0.03"), "delay",
-     lambda: batch.simulate_batch(1.0, [0.05], duration=1e8), "duration"),
-    ("simulate_batch sets", lambda: batch.simulate_batch(1.0, [0.05], lens_gain=[1j]), "lens_gain",
-     lambda: batch.simulate_batch(1.0, np.full(10**7, 0.05)), "gains"),
-    ("step_metrics", lambda: metrics.step_metrics(["0", "1"], [0, 1]), "t",
-     lambda: metrics.step_metrics([0, 1], [0, 1], tail=2.0), "tail"),
-    ("loop_step_metrics", lambda: metrics.loop_step_metrics(STABLE, amplitude="1"), "amplitude",
-     lambda: metrics.loop_step_metrics(STABLE, duration=1e8), "duration"),
-    ("loop_ramp_metrics", lambda: metrics.loop_ramp_metrics(STABLE, slope=1j), "slope",
-     lambda: metrics.loop_ramp_metrics(STABLE, duration=-1.0), "duration"),
-    ("reproduce", lambda: reproduce.reproduce(5.0), "n",
-     lambda: reproduce.reproduce(2), "n"),
-]
-
-
-@pytest.mark.parametrize("name, wrong_type, type_arg, wrong_value, value_arg", CASES, ids=[c[0] for c in CASES])
-def test_wrong_type_is_a_type_error_and_wrong_value_a_value_error(name, wrong_type, type_arg, wrong_value, value_arg):
-    with pytest.raises(TypeError, match=type_arg):
-        wrong_type()
-    with pytest.raises(ValueError, match=value_arg):
-        wrong_value()
-
 
 def test_a_controller_is_anything_of_the_protocol():
     for c in (controllers.proportional(0.05), design.pole_placement(P, [0.1] * 5),

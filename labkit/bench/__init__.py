@@ -53,10 +53,28 @@ class Measurement:
 
     @classmethod
     def note(cls, text: str) -> "Measurement":
-        """A line of text without a number (e.g. a peer that is not installed)."""
+        """A line of text without a number (e.g. a peer that is not installed).
+
+        Parameters
+        ----------
+        text : str
+            The line.
+
+        Returns
+        -------
+        Measurement
+
+        Raises
+        ------
+        TypeError
+            If ``text`` is not a string.
+        """
+        if not isinstance(text, str):
+            raise TypeError(f"text must be a string, got {type(text).__name__}")
         return cls(text, float("nan"), "")
 
     def line(self) -> str:
+        """The measurement as one printed line: name, value, unit, target and verdict."""
         if self.value != self.value:  # a note
             return f"  {self.name}"
         verdict = {True: "met", False: "NOT met", None: ""}[self.met]
@@ -65,7 +83,27 @@ class Measurement:
 
 
 def benchmark(name: str):
-    """Register a benchmark function under ``name`` (a decorator)."""
+    """Register a benchmark function under ``name`` (a decorator).
+
+    Parameters
+    ----------
+    name : str
+        What ``python -m labkit bench NAME`` calls it.
+
+    Returns
+    -------
+    callable
+        The decorator.
+
+    Raises
+    ------
+    TypeError
+        If ``name`` is not a string.
+    ValueError
+        If a benchmark of that name is registered twice.
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"name must be a string, got {type(name).__name__}")
 
     def register(func):
         if name in _REGISTRY:
@@ -77,7 +115,31 @@ def benchmark(name: str):
 
 
 def best_time(func: Callable[[], object], repeat: int = 5, number: int = 1) -> float:
-    """Best wall-clock time of ``number`` calls of ``func``, over ``repeat`` tries, in s per call."""
+    """Best wall-clock time of ``number`` calls of ``func``, over ``repeat`` tries, in s per call.
+
+    Parameters
+    ----------
+    func : callable
+        Called with no arguments.
+    repeat : int
+        Tries; the best is kept (the least disturbed by the rest of the machine).
+    number : int
+        Calls per try.
+
+    Returns
+    -------
+    float
+        s per call.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``repeat`` or ``number`` is not a positive integer.
+    """
+    from labkit import _checks
+
+    repeat = _checks.integer("repeat", repeat, minimum=1)
+    number = _checks.integer("number", number, minimum=1)
     best = float("inf")
     for _ in range(repeat):
         start = time.perf_counter()
@@ -97,16 +159,31 @@ def available() -> list[str]:
 def run(names: list[str] | None = None, out=print) -> list[Measurement]:
     """Run the named benchmarks (all when ``names`` is empty) and print their lines.
 
+    Parameters
+    ----------
+    names : list of str, optional
+        Benchmarks to run (default: all).
+    out : callable
+        Where each line goes (default :func:`print`).
+
+    Returns
+    -------
+    list of Measurement
+
     Raises
     ------
-    KeyError
+    TypeError
+        If ``names`` is not a list of strings.
+    ValueError
         If a name is not a registered benchmark.
     """
+    if names is not None and (not isinstance(names, (list, tuple)) or not all(isinstance(n, str) for n in names)):
+        raise TypeError(f"names must be a list of benchmark names (strings), got {names!r}")
     known = available()
     names = names or known
     unknown = [n for n in names if n not in known]
     if unknown:
-        raise KeyError(f"unknown benchmark(s) {unknown}; available: {known}")
+        raise ValueError(f"unknown benchmark(s) {unknown}; available: {known}")
     results = []
     for name in names:
         out(f"{name}:")
