@@ -46,7 +46,7 @@ from labkit import params
 from labkit import _checks
 from labkit._checks import number
 
-__all__ = ["G_arm", "AlterLowLevel", "ArmStep", "Lifted", "check_n", "reduced_plant", "paper_reduced_plant",
+__all__ = ["G_arm", "AlterLowLevel", "ArmStep", "Lifted", "check_n", "reduced_plant",
            "design_plant", "MIN_TIME", "MAX_TIME", "MAX_DELAY_TICKS", "MAX_ARM_STEPS", "MAX_LENS_GAIN_RATIO"]
 
 #: Shortest period, delay or time constant accepted, in s. The paper's are milliseconds;
@@ -403,7 +403,7 @@ def _z_tf(num, den, dt) -> control.TransferFunction:
     return control.tf(np.asarray(num, float), np.asarray(den, float), dt)
 
 
-def paper_reduced_plant(n: int = params.N_EXPERIMENT) -> control.TransferFunction:
+def _paper_reduced_plant(n: int = params.N_EXPERIMENT) -> control.TransferFunction:
     """The paper's rounded reduced model at ``T2 = n·T1`` (§4.1).
 
     Parameters
@@ -505,7 +505,7 @@ def reduced_plant(
     if not exact:
         if low_level is not None or minimal:
             raise ValueError("low_level and minimal are used only with exact=True; the paper's form is fixed")
-        return paper_reduced_plant(n)
+        return _paper_reduced_plant(n)
     low_level = low_level or AlterLowLevel()
     if minimal:
         return _integrator_fir(low_level, n)

@@ -19,7 +19,7 @@ import numpy as np
 from labkit import _checks
 from labkit._checks import is_number, number
 
-__all__ = ["ObjectMotion", "Step", "Ramp", "Sinusoid", "Samples", "step", "ramp", "sinusoid", "samples", "as_motion",
+__all__ = ["ObjectMotion", "Step", "Ramp", "Sinusoid", "Samples", "as_motion",
            "MAX_POSITION", "MAX_SPEED", "MAX_FREQUENCY", "MAX_TIME", "MAX_SAMPLES", "MAX_EVALUATIONS"]
 
 #: Largest amplitude or sampled position, m: a thousand kilometres. With the other
@@ -219,10 +219,6 @@ class Samples(ObjectMotion):
         return f"Samples({self.t.size} samples over {self.t[0]:g}…{self.t[-1]:g} s)"
 
 
-step = Step
-ramp = Ramp
-sinusoid = Sinusoid
-samples = Samples
 
 
 def as_motion(x_o) -> ObjectMotion:
@@ -253,6 +249,6 @@ def as_motion(x_o) -> ObjectMotion:
     if isinstance(x_o, tuple) and len(x_o) == 2:
         return Samples(*x_o)
     raise TypeError(
-        "x_o must be an object motion (labkit.motion.step/ramp/sinusoid/samples), a number "
+        "x_o must be an object motion (labkit.motion.Step/ramp/sinusoid/samples), a number "
         f"(a step) or a (t, x) pair of arrays; got {type(x_o).__name__}"
     )

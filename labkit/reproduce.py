@@ -324,7 +324,7 @@ def _designs(P, G, K: float, T2: float) -> list:
 
 def _step_run(controller, P, n: int):
     """The multirate run of a step and the reduced model's response at its T2 instants."""
-    r = sim.simulate(motion.step(STEP_AMPLITUDE), controller, n=n, duration=DURATION)
+    r = sim.simulate(motion.Step(STEP_AMPLITUDE), controller, n=n, duration=DURATION)
     y = STEP_AMPLITUDE * control.step_response(analysis.closed_loop(controller, P), timepts=r.t2).outputs
     return r, np.asarray(y, float)
 

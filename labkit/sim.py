@@ -174,7 +174,7 @@ def simulate(
     Parameters
     ----------
     x_o : ObjectMotion, float or (t, x)
-        Object position ``x_o(t)`` in m: :func:`labkit.motion.step`, ``ramp``,
+        Object position ``x_o(t)`` in m: :func:`labkit.motion.Step`, ``ramp``,
         ``sinusoid``, ``samples``; a number is a step of that size at t = 0.
     controller : Controller or float
         The visual-level controller at T2, anything

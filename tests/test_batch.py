@@ -12,12 +12,12 @@ def test_each_set_equals_a_single_run():
     n = [5, 5, 5, 3, 9]
     ratio = [1.0, 1.2, 0.8, 1.0, 1.0]
     delay = [0.0375, 0.0375, 0.0425, 0.0325, 0.0375]
-    r = batch.simulate_batch(motion.ramp(0.05), gains, n=n, duration=400 * 0.028, lens_gain=1000.0,
+    r = batch.simulate_batch(motion.Ramp(0.05), gains, n=n, duration=400 * 0.028, lens_gain=1000.0,
                              lens_gain_estimate=[1000.0 / q for q in ratio], delay=delay)
     assert r.size == 5 and r.source == "simulation"
     for i in range(5):
         single = sim.simulate(
-            motion.ramp(0.05), gains[i], n=n[i], duration=400 * 0.028,
+            motion.Ramp(0.05), gains[i], n=n[i], duration=400 * 0.028,
             lens_gain=1000.0, lens_gain_estimate=1000.0 / ratio[i],
             low_level=AlterLowLevel(delay=delay[i]),
         )

@@ -84,8 +84,6 @@ CASES = [
     case(LL.lifted, 2, raises=V, match=r"n = T2/T1 must be in 3…9"),
     case(LL.resampled, "5", raises=T, match=r"n = T2/T1 must be an integer"),
     case(LL.resampled, 10, raises=V, match=r"n = T2/T1 must be in 3…9"),
-    case(models.paper_reduced_plant, None, raises=T, match=r"n = T2/T1 must be an integer"),
-    case(models.paper_reduced_plant, 0, raises=V, match=r"n = T2/T1 must be in"),
     case(models.reduced_plant, 5, exact="yes", raises=T, match=r"exact must be True or False"),
     case(models.reduced_plant, 5, exact=True, low_level="ll", raises=T, match=r"low_level must be a labkit.models"),
     case(models.reduced_plant, 5, minimal=True, raises=V, match=r"exact=True"),

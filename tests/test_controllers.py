@@ -210,7 +210,7 @@ def test_one_stability_threshold_everywhere():
     Pe = models.design_plant(5, exact=True)
     K_u = A.ultimate_gain(Pe)
     for K, expected in ((K_u, False), (K_u * (1 - 1e-6), True)):
-        res = batch.simulate_batch(motion.step(0.01), [K], n=5, duration=50 * 0.028)
+        res = batch.simulate_batch(motion.Step(0.01), [K], n=5, duration=50 * 0.028)
         assert res.stable.tolist() == [expected]
         assert A.is_stable(A.closed_loop(K, Pe)) is expected
         assert A.radius_is_stable(res.spectral_radius()[0]) is expected

@@ -69,7 +69,7 @@ def test_smith_in_the_multirate_simulator_with_the_exact_model():
     # the simulator's T2 samples follow the exact reduced model, so a Smith predictor
     # built on that model reproduces the delay-free loop one T2 later
     G = models.reduced_plant(5, exact=True)
-    res = sim.simulate(motion.step(0.01), C.SmithPredictor(C.proportional(0.12), G, 1), n=5, duration=6.0)
+    res = sim.simulate(motion.Step(0.01), C.SmithPredictor(C.proportional(0.12), G, 1), n=5, duration=6.0)
     T0 = control.feedback(0.12 * G, 1)
     ref = 0.01 * control.step_response(T0, timepts=res.t2).outputs
     np.testing.assert_allclose(res.x_c2[1:], ref[:-1], atol=1e-9)

@@ -177,7 +177,6 @@ ENTRIES = [
      dict(tau=st.one_of(finite(0, 0.1), st.lists(finite(0, 0.1), min_size=1, max_size=4)))),
     ("AlterLowLevel.lifted", models.AlterLowLevel().lifted, dict(n=N)),
     ("AlterLowLevel.resampled", models.AlterLowLevel().resampled, dict(n=N)),
-    ("models.paper_reduced_plant", models.paper_reduced_plant, dict(n=N)),
     ("models.reduced_plant", models.reduced_plant,
      dict(n=N, exact=st.booleans(), low_level=st.sampled_from([None] + LOW_LEVELS), minimal=st.booleans())),
     ("models.design_plant", models.design_plant,

@@ -25,13 +25,13 @@ def closed_loop_T2(n, K, x_o_samples, ratio=1.0):
 
 @pytest.mark.parametrize("n", range(3, 10))
 def test_T2_samples_equal_the_exact_reduced_model_in_closed_loop(n):
-    r = sim.simulate(motion.step(0.1), 0.05, n=n, duration=10.0)
+    r = sim.simulate(motion.Step(0.1), 0.05, n=n, duration=10.0)
     expected = closed_loop_T2(n, 0.05, np.full(r.t2.size, 0.1))
     assert np.max(np.abs(r.x_c2 - expected)) < 1e-9
 
 
 def test_T2_samples_with_lens_gain_error_and_a_sinusoid():
-    m = motion.sinusoid(0.05, 0.3)
+    m = motion.Sinusoid(0.05, 0.3)
     r = sim.simulate(m, 0.08, n=5, duration=15.0, lens_gain=2000, lens_gain_estimate=1600)
     expected = closed_loop_T2(5, 0.08, m(r.t2), ratio=2000 / 1600)
     assert np.max(np.abs(r.x_c2 - expected)) < 1e-9
@@ -149,11 +149,11 @@ def test_bad_duration(duration, exc):
 
 def test_nan_in_signals_is_refused():
     with pytest.raises(ValueError, match="NaN|finite"):
-        sim.simulate(motion.samples([0, 1, 2], [0, math.nan, 1]), 0.05)
+        sim.simulate(motion.Samples([0, 1, 2], [0, math.nan, 1]), 0.05)
     with pytest.raises(ValueError, match="finite"):
         sim.simulate(math.nan, 0.05)
     with pytest.raises(ValueError, match="NaN|finite"):
-        motion.step(1.0)(np.array([0.0, math.nan]))
+        motion.Step(1.0)(np.array([0.0, math.nan]))
 
 
 def test_non_callable_controller_is_refused():
