@@ -21,7 +21,7 @@ from labkit._checks import is_number, number
 from labkit.controllers import DifferenceEquation, as_controller
 from labkit.models import AlterLowLevel, check_n
 from labkit.motion import as_motion
-from labkit.sim import DEFAULT_LENS_GAIN, MAX_TICKS
+from labkit.sim import DEFAULT_LENS_GAIN, MAX_TICKS, _low_level
 
 #: Most parameter sets in one batch.
 MAX_SETS = 10**6
@@ -435,14 +435,6 @@ def simulate_batch(
         size=B, ticks=int(ticks), n=n_arr, delay=d_arr, lens_gain=K_l, lens_gain_estimate=K_hat,
         groups=groups, b=b, a=a, diverged=diverged, low_level=base,
     )
-
-
-def _low_level(low_level) -> AlterLowLevel:
-    if low_level is None:
-        return AlterLowLevel()
-    if not isinstance(low_level, AlterLowLevel):
-        raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
-    return low_level
 
 
 def _check_periods(periods: np.ndarray, T2: np.ndarray) -> None:

@@ -323,6 +323,7 @@ def open_loop(increment: float, n: int = params.N_EXPERIMENT, duration: float = 
 
 
 def _low_level(low_level) -> AlterLowLevel:
+    """The ALTER chain a simulator runs: the paper's by default, else the one given."""
     if low_level is None:
         return AlterLowLevel()
     if not isinstance(low_level, AlterLowLevel):
