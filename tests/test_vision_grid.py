@@ -51,7 +51,7 @@ def _view(rng, camera, target, max_tilt, distance=(0.4, 0.7), margin=12):
 
 
 def test_centroid_accuracy_without_and_with_the_projected_centre_correction():
-    # The conditions: 768×576, noise σ = 2 grey levels, blur σ = 0.8 px,
+    # The accuracy conditions: 768×576, noise σ = 2 grey levels, blur σ = 0.8 px,
     # spots of about 19 px, tilts up to 45°.
     rng = np.random.default_rng(2026)
     obj = GRID.centres()
