@@ -400,17 +400,22 @@ def real_values(name: str, value, *, unit: str = "", allow_nan: bool = False, al
     return arr
 
 
-def _convert(name: str, value, unit: str, max_size: int | None) -> np.ndarray:
-    """``value`` as an array of numbers (any dtype), for :func:`real_values`, or raise."""
-    if isinstance(value, (str, bytes)) or value is None:
-        raise TypeError(f"{name} must hold numbers ({_kind(unit)}), got {_got(value)}")
-    if max_size is not None and not isinstance(value, np.ndarray) and hasattr(value, "__len__"):
+def _length_at_most(name: str, value, limit: int | None, what: str) -> None:
+    """Refuse a sequence longer than ``limit`` before converting it (a huge one quickly)."""
+    if limit is not None and not isinstance(value, np.ndarray) and hasattr(value, "__len__"):
         try:
             length = len(value)
         except TypeError:
             length = 0
-        if length > max_size:
-            raise ValueError(f"{name} may hold at most {max_size:,} values, got {length:,}")
+        if length > limit:
+            raise ValueError(f"{name} may hold at most {limit:,} {what}, got {length:,}")
+
+
+def _convert(name: str, value, unit: str, max_size: int | None) -> np.ndarray:
+    """``value`` as an array of numbers (any dtype), for :func:`real_values`, or raise."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise TypeError(f"{name} must hold numbers ({_kind(unit)}), got {_got(value)}")
+    _length_at_most(name, value, max_size, "values")
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting and the like
@@ -460,13 +465,7 @@ def points(name: str, value, *, dim: int = 2, count: int | None = None, unit: st
         If the shape is wrong, or a coordinate is not finite (the message names the
         first rows that are not).
     """
-    if max_count is not None and not isinstance(value, np.ndarray) and hasattr(value, "__len__"):
-        try:
-            length = len(value)
-        except TypeError:
-            length = 0
-        if length > max_count:
-            raise ValueError(f"{name} may hold at most {max_count:,} points, got {length:,}")
+    _length_at_most(name, value, max_count, "points")
     arr = real_values(name, value, unit=unit, allow_nan=True, allow_inf=True)
     if max_count is not None and arr.ndim == 2 and arr.shape[0] > max_count:
         raise ValueError(f"{name} may hold at most {max_count:,} points, got {arr.shape[0]:,}")
@@ -512,9 +511,7 @@ def complex_array(name: str, value, *, unit: str = "", nonempty: bool = False,
     """
     if isinstance(value, (str, bytes)) or value is None:
         raise TypeError(f"{name} must hold numbers ({_kind(unit)}), got {_got(value)}")
-    if max_size is not None and not isinstance(value, np.ndarray) and hasattr(value, "__len__"):
-        if len(value) > max_size:
-            raise ValueError(f"{name} may hold at most {max_size:,} values, got {len(value):,}")
+    _length_at_most(name, value, max_size, "values")
     try:
         arr = np.atleast_1d(np.asarray(value))
     except (TypeError, ValueError, OverflowError) as exc:
