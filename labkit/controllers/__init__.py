@@ -10,7 +10,8 @@ and :mod:`labkit.analysis` all take controllers through it.
 
 Here: :class:`DifferenceEquation` (§3.3's form), :func:`proportional`, :class:`PolePlacement`
 (eq. 2, from :func:`labkit.design.pole_placement`), :class:`SmithPredictor` and :class:`PID`
-(python-control has neither); designing is :mod:`labkit.design`, checking :mod:`labkit.analysis`.
+(python-control has no Smith predictor and no PID with anti-windup, so those two are
+written here). Designing is :mod:`labkit.design`; checking a loop, :mod:`labkit.analysis`.
 
 Sign convention: negative feedback, ``u = C(z)·e`` with ``e = r - y``; a closed loop
 with plant ``P`` is ``control.feedback(C.to_tf() * P, 1)``.
