@@ -392,6 +392,31 @@ CASES += [
     case(bench.run, ["no-such-benchmark"], raises=V, match=r"unknown benchmark"),
 ]
 
+from labkit.alter import protocol  # noqa: E402
+
+CASES += [
+    case(protocol.crc16, [1, 2], raises=T, match=r"data must be bytes"),
+    case(protocol.Frame, "STOP", 0, raises=T, match=r"type must be an integer"),
+    case(protocol.Frame, 99, 0, raises=V, match=r"type must be one of"),
+    case(protocol.encode, b"\x81", raises=T, match=r"frame must be a labkit.alter.protocol.Frame"),
+    case(protocol.Parser().feed, "text", raises=T, match=r"data must be bytes"),
+    case(protocol.Start, "0.028", raises=T, match=r"period must be a number in s"),
+    case(protocol.Start, -0.028, raises=V, match=r"period must be > 0 s"),
+    case(protocol.Correction, ["0"] * 6, raises=T, match=r"delta must hold"),
+    case(protocol.Correction, [0.0] * 5, raises=V, match=r"delta must hold six values"),
+    case(protocol.Ack, 1.0, [0.0] * 6, raises=T, match=r"acked must be an integer"),
+    case(protocol.Ack, 256, [0.0] * 6, raises=V, match=r"acked must be <= 255"),
+    case(protocol.Nak, "1", raises=T, match=r"refused must be an integer"),
+    case(protocol.Nak, 1, 300, raises=V, match=r"reason must be <= 255"),
+    case(protocol.Status, None, raises=T, match=r"state must be an integer"),
+    case(protocol.Status, 0, -1, raises=V, match=r"flags must be >= 0"),
+    case(protocol.Fault, 1, 3, raises=T, match=r"text must be a string"),
+    case(protocol.Fault, 1, "x" * 300, raises=V, match=r"at most 255 bytes"),
+    case(protocol.pack, "STOP", 0, raises=T, match=r"message must be one of"),
+    case(protocol.pack, protocol.Stop(), 256, raises=V, match=r"seq must be <= 255"),
+    case(protocol.unpack, b"\x81", raises=T, match=r"frame must be a labkit.alter.protocol.Frame"),
+]
+
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
     "labkit.cli.main": "reports every failure as an exit status, never raises",
@@ -405,6 +430,10 @@ ONE_KIND = {
     "labkit.sim.SimResult.plot": "its options are axes, a title and matplotlib's own",
     "labkit.start.venv_python": "any path names a folder, existing or not",
     "labkit.bench.Measurement.note": "any text is a note",
+    "labkit.alter.protocol.crc16": "any bytes have a CRC",
+    "labkit.alter.protocol.encode": "a Frame is checked when it is made",
+    "labkit.alter.protocol.Parser.feed": "any bytes are fed: garbage is skipped, never refused",
+    "labkit.alter.protocol.unpack": "a payload that does not fit its type is a ProtocolError (a ValueError)",
     "labkit.bench.benchmark": "a decorator: its name is any string (registered twice: the decorator raises)",
 }
 

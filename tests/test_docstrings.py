@@ -17,6 +17,7 @@ here once its docstrings are in order.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import importlib
 import inspect
 import warnings
@@ -30,6 +31,7 @@ except ImportError:  # numpydoc is not a dependency; scipy ships the same parser
 
 MODULES = [
     "labkit",
+    "labkit.alter.protocol",
     "labkit.analysis",
     "labkit.batch",
     "labkit.cli",
@@ -68,8 +70,8 @@ def _public_names(module):
 
 
 def _is_record(cls) -> bool:
-    """A named tuple, a dataclass without checks, or an exception: its fields are its doc."""
-    if issubclass(cls, BaseException) or (issubclass(cls, tuple) and hasattr(cls, "_fields")):
+    """A named tuple, a dataclass without checks, an enumeration or an exception: its fields are its doc."""
+    if issubclass(cls, (BaseException, enum.Enum)) or (issubclass(cls, tuple) and hasattr(cls, "_fields")):
         return True
     return dataclasses.is_dataclass(cls) and "__post_init__" not in vars(cls)
 
@@ -85,8 +87,8 @@ def _objects():
                 continue
             if not getattr(obj, "__module__", "").startswith("labkit"):
                 continue
-            if getattr(obj, "_is_protocol", False):
-                continue  # a Protocol describes what others implement; it is never called
+            if getattr(obj, "_is_protocol", False) or (inspect.isclass(obj) and issubclass(obj, enum.Enum)):
+                continue  # a Protocol or an enumeration is described by its members, not called
             seen.add(obj)
             yield f"{module_name}.{name}", obj
             if inspect.isclass(obj):

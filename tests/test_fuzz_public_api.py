@@ -50,12 +50,13 @@ import control  # noqa: E402
 
 from labkit import analysis, batch, controllers, design, metrics, models, motion, params, plots, polynomials  # noqa: E402
 from labkit import report, sim  # noqa: E402
+from labkit.alter import protocol  # noqa: E402
 from labkit import vision  # noqa: E402
 from labkit.vision import moments  # noqa: E402
 from labkit.vision.grid import homography_residual, lattice, match_rotation  # noqa: E402
 
 #: Exceptions a call may raise besides labkit's own TypeError and ValueError.
-DOMAIN_ERRORS = (vision.GridNotFound, polynomials.CommonFactorError)
+DOMAIN_ERRORS = (vision.GridNotFound, polynomials.CommonFactorError, protocol.ProtocolError)
 #: Longest a single call may take, s: far above any valid call here (the slowest, a
 #: render of a small crop, takes tens of milliseconds).
 SLOW = 10.0
@@ -384,6 +385,28 @@ ENTRIES += [
     ("metrics.loop_ramp_metrics", metrics.loop_ramp_metrics,
      dict(T=st.just(_T), slope=finite(-1, 1), duration=st.one_of(st.none(), finite(1, 10)))),
     ("report.check_figures_directory", report.check_figures_directory, dict(directory=st.just("figures"))),
+]
+
+
+# --- the ALTER link's wire protocol -----------------------------------------------------
+
+_FRAMES = st.builds(protocol.Frame, st.sampled_from(list(protocol.MessageType)), st.integers(0, 255),
+                    st.binary(max_size=60))
+ENTRIES += [
+    ("protocol.crc16", protocol.crc16, dict(data=st.binary(max_size=64))),
+    ("protocol.Frame", protocol.Frame,
+     dict(type=st.sampled_from(list(protocol.MessageType)), seq=st.integers(0, 255), payload=st.binary(max_size=64))),
+    ("protocol.encode", protocol.encode, dict(frame=_FRAMES)),
+    ("Parser.feed", protocol.Parser().feed, dict(data=st.binary(max_size=200))),
+    ("protocol.unpack", protocol.unpack, dict(frame=_FRAMES)),
+    ("protocol.pack", protocol.pack,
+     dict(message=st.sampled_from([protocol.Stop(), protocol.Nak(1, 2), protocol.Correction([0.0] * 6)]),
+          seq=st.integers(0, 255))),
+    ("protocol.Correction", protocol.Correction, dict(delta=st.lists(finite(-1, 1), min_size=6, max_size=6))),
+    ("protocol.Ack", protocol.Ack,
+     dict(acked=st.integers(0, 255), position=st.lists(finite(-1, 1), min_size=6, max_size=6))),
+    ("protocol.Start", protocol.Start, dict(period=finite(1e-3, 1))),
+    ("protocol.Fault", protocol.Fault, dict(code=st.integers(0, 255), text=st.text(max_size=20))),
 ]
 
 

@@ -1,0 +1,6 @@
+"""The link to the PUMA's VAL-II controller in ALTER mode (§3.1, §5).
+
+:mod:`labkit.alter.protocol` is the wire format: framed messages with sequence numbers
+and CRC-16, in the style of VAL-II's DDCMP supervisor link, kept in one module so that
+a lab with the real controller replaces only it.
+"""
