@@ -417,6 +417,16 @@ CASES += [
     case(protocol.unpack, b"\x81", raises=T, match=r"frame must be a labkit.alter.protocol.Frame"),
 ]
 
+from labkit import recording  # noqa: E402
+
+_REC_UNITS = {"t": "s"}
+CASES += [
+    case(recording.RecordingWriter, 3, ["t"], _REC_UNITS, "emulator", raises=T, match=r"path must be a path"),
+    case(recording.RecordingWriter, "/nonexistent-labkit/x.txt", ["t"], _REC_UNITS, "robot data", raises=V,
+         match=r"source must be one of"),
+    case(recording.load, 3, raises=T, match=r"path must be a path"),
+]
+
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
     "labkit.cli.main": "reports every failure as an exit status, never raises",
@@ -430,6 +440,9 @@ ONE_KIND = {
     "labkit.sim.SimResult.plot": "its options are axes, a title and matplotlib's own",
     "labkit.start.venv_python": "any path names a folder, existing or not",
     "labkit.bench.Measurement.note": "any text is a note",
+    "labkit.recording.Recording": "made by load, which has checked what it holds",
+    "labkit.recording.load": "a bad file is a RecordingError (a ValueError), case by case in test_recording.py",
+    "labkit.recording.RecordingWriter.append": "tested in test_recording.py: it needs an open writer",
     "labkit.alter.protocol.crc16": "any bytes have a CRC",
     "labkit.alter.protocol.encode": "a Frame is checked when it is made",
     "labkit.alter.protocol.Parser.feed": "any bytes are fed: garbage is skipped, never refused",

@@ -40,6 +40,7 @@ MODULES = [
     "labkit.lab",
     "labkit.metrics",
     "labkit.report",
+    "labkit.recording",
     "labkit.reproduce",
     "labkit.sim",
     "labkit.start",
@@ -141,6 +142,7 @@ def test_every_parameter_is_documented(name, obj):
 RAISES_NOTHING: set[str] = {
     "labkit.cli.main",  # every failure is an exit status and one line on stderr
     "labkit.start.main",  # likewise: a usage error is status 2, a failed set-up status 1
+    "labkit.recording.Recording",  # made by load, which checks what it holds
 }
 
 
