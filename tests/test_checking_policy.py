@@ -418,6 +418,14 @@ CASES += [
 ]
 
 from labkit import recording  # noqa: E402
+from labkit.alter import emulator  # noqa: E402
+
+CASES += [
+    case(emulator.Faults, drop="0.1", raises=T, match=r"drop must be a number"),
+    case(emulator.Faults, corrupt=2.0, raises=V, match=r"corrupt must be <= 1"),
+    case(emulator.Emulator, "paper", raises=T, match=r"low_level must be"),
+    case(emulator.Emulator, speed_limit=0.0, raises=V, match=r"speed_limit must be > 0 m/s"),
+]
 
 _REC_UNITS = {"t": "s"}
 CASES += [
@@ -440,6 +448,7 @@ ONE_KIND = {
     "labkit.sim.SimResult.plot": "its options are axes, a title and matplotlib's own",
     "labkit.start.venv_python": "any path names a folder, existing or not",
     "labkit.bench.Measurement.note": "any text is a note",
+    "labkit.alter.emulator.Emulator.exchange": "any bytes are taken: garbage is skipped, never refused",
     "labkit.recording.Recording": "made by load, which has checked what it holds",
     "labkit.recording.load": "a bad file is a RecordingError (a ValueError), case by case in test_recording.py",
     "labkit.recording.RecordingWriter.append": "tested in test_recording.py: it needs an open writer",

@@ -2,5 +2,7 @@
 
 :mod:`labkit.alter.protocol` is the wire format: framed messages with sequence numbers
 and CRC-16, in the style of VAL-II's DDCMP supervisor link, kept in one module so that
-a lab with the real controller replaces only it.
+a lab with the real controller replaces only it. :mod:`labkit.alter.emulator` is the
+controller's side, emulated on a virtual clock: six cartesian axes through the exact
+low-level model, with seeded faults.
 """

@@ -1,0 +1,257 @@
+"""The VAL-II side of the ALTER link, emulated: six cartesian axes through the low level of §3.1.
+
+Every T1 cycle the emulator takes the latest correction received, checks it against its
+own (controller-side) speed limit, adds it to the destination of each axis and moves the
+arm through the exact low-level model of :class:`labkit.models.AlterLowLevel` (the
+transport delay, ``G_arm``, the integrator); it answers with an ACK that echoes the
+correction's sequence number and reports the position reached. It speaks only bytes of
+:mod:`labkit.alter.protocol`, so a driver cannot tell it from the robot but by its data,
+which say ``source = "emulator"`` wherever they are recorded.
+
+This module runs it in-process on a virtual clock: :meth:`Emulator.exchange` hands it
+the bytes the PC sent during one T1 cycle and returns what it sends back, as fast as the
+computer goes. What a real controller adds to the paper's model is configurable and
+seeded: other "true" parameters (a ``low_level`` of its own), an encoder quantum,
+position noise, and faults on its answers (dropped, duplicated, corrupted or delayed
+frames).
+
+States and answers
+------------------
+=========================  ==============================================================
+received                   answer
+=========================  ==============================================================
+START with period T1       STATUS(ALTER); the axes start from where they are
+START with another period  NAK(BAD_PERIOD)
+CORRECTION in ALTER        applied at this cycle if it is the newest; ACK(seq, position)
+a correction seen before   ACK again, not applied again (a retransmission)
+an older correction        NAK(OUT_OF_ORDER), not applied
+CORRECTION outside ALTER   NAK(NOT_IN_ALTER)
+STOP                       STATUS(IDLE)
+=========================  ==============================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from labkit import _checks
+from labkit.alter import protocol as p
+from labkit.models import AlterLowLevel
+
+__all__ = ["IDLE", "ALTER", "BAD_PERIOD", "NOT_IN_ALTER", "OUT_OF_ORDER", "BAD_FRAME", "SUPERSEDED", "Faults",
+           "Emulator"]
+
+#: STATUS states.
+IDLE, ALTER = 0, 1
+#: NAK reasons: a START for another period, a correction outside ALTER, one older than
+#: the newest seen, a frame whose payload does not fit its type, one replaced by a newer
+#: correction within the same cycle.
+BAD_PERIOD, NOT_IN_ALTER, OUT_OF_ORDER, BAD_FRAME, SUPERSEDED = 1, 2, 3, 4, 5
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Rates of the faults the emulator injects into each frame it sends, each 0…1.
+
+    Parameters
+    ----------
+    drop : float
+        The frame is not sent.
+    duplicate : float
+        It is sent twice.
+    corrupt : float
+        One of its bytes is changed (its CRC then fails at the PC).
+    delay : float
+        It is sent one cycle late, after that cycle's own answers (so out of order).
+
+    Raises
+    ------
+    TypeError, ValueError
+        If a rate is not a number in 0…1.
+    """
+
+    drop: float = 0.0
+    duplicate: float = 0.0
+    corrupt: float = 0.0
+    delay: float = 0.0
+
+    def __post_init__(self):
+        for name in ("drop", "duplicate", "corrupt", "delay"):
+            object.__setattr__(self, name, _checks.number(name, getattr(self, name), minimum=0.0, maximum=1.0))
+
+    @property
+    def any(self) -> bool:
+        """Whether any fault is injected."""
+        return any((self.drop, self.duplicate, self.corrupt, self.delay))
+
+
+class Emulator:
+    """The robot controller in ALTER mode, on a virtual clock (see the module docstring).
+
+    Parameters
+    ----------
+    low_level : AlterLowLevel, optional
+        The "true" low level of every axis (default: the paper's; give another to
+        emulate a robot whose delay or time constants differ from the nominal ones).
+    speed_limit : float, optional
+        The controller's own limit on a correction, per axis, in m/s (rad/s for the
+        rotations): a larger one is clipped. ``None``: no limit.
+    quantum : float
+        Encoder resolution of the reported position, m (0: exact).
+    noise : float
+        Standard deviation of the reported position's noise, m (needs ``rng``).
+    faults : Faults, optional
+        Faults injected into the answers (needs ``rng`` when any is non-zero).
+    rng : numpy.random.Generator, optional
+        The source of the noise and the faults.
+
+    Attributes
+    ----------
+    T1 : float
+        The period, s.
+    state : int
+        :data:`IDLE` or :data:`ALTER`.
+    applied : list of int
+        Sequence numbers of the corrections applied, in order.
+    destination : ndarray, shape (6,)
+        Sum of the corrections applied (after the speed limit), per axis.
+
+    Raises
+    ------
+    TypeError
+        If an argument has the wrong type (``rng`` not a Generator when one is needed).
+    ValueError
+        If a number is out of range.
+    """
+
+    def __init__(self, low_level=None, *, speed_limit=None, quantum=0.0, noise=0.0, faults=None, rng=None):
+        if low_level is None:
+            low_level = AlterLowLevel()
+        if not isinstance(low_level, AlterLowLevel):
+            raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
+        self.low_level = low_level
+        self.T1 = low_level.T1
+        v = _checks.number("speed_limit", speed_limit, minimum=0.0, strict=True, unit="m/s", allow_none=True)
+        self._u_max = None if v is None else v * self.T1
+        self.quantum = _checks.number("quantum", quantum, minimum=0.0, unit="m")
+        self.noise = _checks.number("noise", noise, minimum=0.0, unit="m")
+        faults = Faults() if faults is None else faults
+        if not isinstance(faults, Faults):
+            raise TypeError(f"faults must be a labkit.alter.emulator.Faults, got {type(faults).__name__}")
+        self.faults = faults
+        if (faults.any or self.noise > 0) and not isinstance(rng, np.random.Generator):
+            raise TypeError(f"noise and faults need rng, a numpy.random.Generator; got {type(rng).__name__}")
+        self._rng = rng
+        A, B, C, _ = low_level.matrices
+        self._A, self._B, self._C = A, B, C
+        self._X = np.zeros((A.shape[0], 6))  # one column of states per axis
+        self._parser = p.Parser()
+        self._held: list[bytes] = []  # answers delayed to the next cycle
+        self._seq = 0
+        self._last = None  # sequence number of the newest correction applied
+        self.state = IDLE
+        self.applied: list[int] = []
+        self.destination = np.zeros(6)
+
+    @property
+    def position(self) -> np.ndarray:
+        """The arm's true position on the six axes now, m and rad (no quantum, no noise)."""
+        return self._C @ self._X
+
+    def exchange(self, data: bytes = b"") -> bytes:
+        """One T1 cycle: take what the PC sent during it, move the arm, return the answers.
+
+        Parameters
+        ----------
+        data : bytes
+            The bytes that arrived from the PC during this cycle (any cut of the stream).
+
+        Returns
+        -------
+        bytes
+            What the controller sends back during this cycle.
+
+        Raises
+        ------
+        TypeError
+            If ``data`` is not bytes.
+        """
+        answers: list = []
+        newest = None
+        for frame in self._parser.feed(data):
+            try:
+                message = p.unpack(frame)
+            except p.ProtocolError:
+                answers.append(p.Nak(frame.seq, BAD_FRAME))
+                continue
+            newest = self._handle(frame.seq, message, answers, newest)
+        u = np.zeros(6)
+        if newest is not None:
+            seq, delta = newest
+            u = np.asarray(delta, float)
+            if self._u_max is not None:
+                u = np.clip(u, -self._u_max, self._u_max)
+            self._last = seq
+            self.applied.append(seq)
+            self.destination += u
+        self._X = self._A @ self._X + np.outer(self._B, u)
+        if newest is not None:
+            answers.append(p.Ack(newest[0], self._reported()))
+        return self._send(answers)
+
+    def _handle(self, seq, message, answers, newest):
+        """Answer one message; return the newest correction of the cycle, ``(seq, delta)``."""
+        if isinstance(message, p.Start):
+            if abs(message.period - self.T1) > 1e-9:
+                answers.append(p.Nak(seq, BAD_PERIOD))
+            else:
+                self.state = ALTER
+                self._last = None
+                answers.append(p.Status(ALTER))
+        elif isinstance(message, p.Stop):
+            self.state = IDLE
+            answers.append(p.Status(IDLE))
+        elif isinstance(message, p.Correction):
+            ref = self._last if newest is None else newest[0]
+            if self.state != ALTER:
+                answers.append(p.Nak(seq, NOT_IN_ALTER))
+            elif seq == self._last or (newest is not None and seq == newest[0]):
+                answers.append(p.Ack(seq, self._reported()))  # a retransmission: acknowledged again only
+            elif ref is not None and (seq - ref) % 256 >= 128:
+                answers.append(p.Nak(seq, OUT_OF_ORDER))
+            else:
+                if newest is not None:
+                    answers.append(p.Nak(newest[0], SUPERSEDED))
+                return seq, message.delta
+        return newest
+
+    def _reported(self) -> tuple:
+        x = self.position
+        if self.noise > 0:
+            x = x + self._rng.normal(0.0, self.noise, 6)
+        if self.quantum > 0:
+            x = np.round(x / self.quantum) * self.quantum
+        return tuple(float(v) for v in x)
+
+    def _send(self, answers) -> bytes:
+        """The answers' bytes, with the faults injected, and the frames held back last cycle after them."""
+        late, self._held = self._held, []
+        out = []
+        f, rng = self.faults, self._rng
+        for message in answers:
+            raw = p.pack(message, self._seq)
+            self._seq = (self._seq + 1) % 256
+            if not f.any:
+                out.append(raw)
+                continue
+            if rng.random() < f.drop:
+                continue
+            if rng.random() < f.corrupt:
+                b = bytearray(raw)
+                b[int(rng.integers(len(b)))] ^= int(rng.integers(1, 256))
+                raw = bytes(b)
+            copies = [raw] * (2 if rng.random() < f.duplicate else 1)
+            (self._held if rng.random() < f.delay else out).extend(copies)
+        return b"".join(out + late)

@@ -1,0 +1,132 @@
+"""labkit.alter.emulator: the VAL-II side answers in the protocol, moves as the low-level model says,
+never applies a correction twice or out of order, and injects its faults seeded."""
+
+import control
+import numpy as np
+import pytest
+
+from labkit.alter import emulator as em
+from labkit.alter import protocol as p
+from labkit.models import AlterLowLevel
+
+T1 = 0.028
+
+
+def answers(raw: bytes):
+    return [(f.seq, p.unpack(f)) for f in p.Parser().feed(raw)]
+
+
+def started(**kwargs):
+    e = em.Emulator(**kwargs)
+    assert [m for _, m in answers(e.exchange(p.pack(p.Start(T1), 0)))] == [p.Status(em.ALTER)]
+    return e
+
+
+def test_start_stop_and_refusals():
+    e = em.Emulator()
+    (_, nak), = answers(e.exchange(p.pack(p.Correction([0.001] + [0.0] * 5), 1)))
+    assert nak == p.Nak(1, em.NOT_IN_ALTER) and e.applied == []
+    (_, nak), = answers(e.exchange(p.pack(p.Start(0.04), 2)))
+    assert nak == p.Nak(2, em.BAD_PERIOD) and e.state == em.IDLE
+    e = started()
+    (_, status), = answers(e.exchange(p.pack(p.Stop(), 9)))
+    assert status == p.Status(em.IDLE) and e.state == em.IDLE
+
+
+def test_the_acknowledged_positions_are_the_low_level_model_s_response():
+    # the independent reference: python-control's response of the same discrete model
+    rng = np.random.default_rng(4)
+    u = rng.normal(0, 1e-3, 120)
+    e = started()
+    reported = []
+    for k, uk in enumerate(u):
+        (_, ack), = answers(e.exchange(p.pack(p.Correction([uk, 0, 0, 0, 0, -uk]), (k + 1) % 256)))
+        assert ack.acked == (k + 1) % 256
+        reported.append(ack.position)
+    reported = np.array(reported)
+    sys = AlterLowLevel().discrete()
+    y = control.forced_response(sys, T=np.arange(len(u) + 1) * T1, U=np.append(u, 0.0)).outputs
+    assert np.max(np.abs(reported[:, 0] - y[1:])) < 1e-15
+    assert np.allclose(reported[:, 5], -reported[:, 0], atol=1e-16) and not reported[:, 1:5].any()
+    assert np.isclose(e.destination[0], u.sum())
+
+
+def test_a_retransmission_is_acknowledged_but_not_applied_again_and_an_old_one_is_refused():
+    e = started()
+    c = p.pack(p.Correction([0.002] + [0.0] * 5), 10)
+    e.exchange(c)
+    (_, again), = answers(e.exchange(c))
+    assert again.acked == 10 and e.applied == [10] and e.destination[0] == 0.002
+    (_, old), = answers(e.exchange(p.pack(p.Correction([0.5] + [0.0] * 5), 9)))
+    assert old == p.Nak(9, em.OUT_OF_ORDER) and e.destination[0] == 0.002
+    # two new ones in one cycle: the newest is applied, the other is said to be replaced
+    got = answers(e.exchange(p.pack(p.Correction([0.1] + [0.0] * 5), 11) + p.pack(p.Correction([0.2] + [0.0] * 5), 12)))
+    assert [m for _, m in got][0] == p.Nak(11, em.SUPERSEDED) and got[-1][1].acked == 12
+    assert e.applied == [10, 12] and e.destination[0] == pytest.approx(0.202)
+    # sequence numbers wrap: 255 then 0 is forward
+    e = started()
+    e.exchange(p.pack(p.Correction([0.001] + [0.0] * 5), 255))
+    e.exchange(p.pack(p.Correction([0.001] + [0.0] * 5), 0))
+    assert e.applied == [255, 0]
+
+
+def test_the_controller_s_speed_limit_clips_a_correction():
+    e = started(speed_limit=0.1)  # 0.1 m/s = 2.8 mm per tick
+    e.exchange(p.pack(p.Correction([0.01, -0.01, 0.001, 0, 0, 0]), 1))
+    assert np.allclose(e.destination[:3], [0.0028, -0.0028, 0.001])
+
+
+def test_the_encoder_quantum_and_noise_are_in_the_reported_position_only():
+    e = started(quantum=1e-5, noise=2e-6, rng=np.random.default_rng(0))
+    for k in range(30):
+        (_, ack), = answers(e.exchange(p.pack(p.Correction([1e-4] + [0.0] * 5), k + 1)))
+        q = np.asarray(ack.position) / 1e-5
+        assert np.allclose(q, np.round(q), atol=1e-6)
+    assert not np.allclose(e.position[0] / 1e-5, np.round(e.position[0] / 1e-5))  # the truth is not quantised
+
+
+def test_with_every_fault_at_20_percent_nothing_is_applied_twice_or_out_of_order():
+    rng = np.random.default_rng(3)
+    e = started(faults=em.Faults(drop=0.2, duplicate=0.2, corrupt=0.2, delay=0.2), rng=np.random.default_rng(7))
+    parser, acked, sent = p.Parser(), [], {}
+    for k in range(1, 2001):
+        seq = k % 256
+        delta = [float(rng.normal(0, 1e-4))] + [0.0] * 5
+        sent[k] = delta[0]
+        frames = p.pack(p.Correction(delta), seq)
+        if rng.random() < 0.2:
+            frames += p.pack(p.Correction(delta), seq)  # the PC retransmits too
+        for f in parser.feed(e.exchange(frames)):
+            m = p.unpack(f)
+            if isinstance(m, p.Ack):
+                acked.append(m.acked)
+    # every correction applied once, in order; the sum is what was applied
+    assert e.applied == [k % 256 for k in range(1, 2001)]
+    assert e.destination[0] == pytest.approx(sum(sent.values()), abs=1e-12)
+    for _ in range(60):
+        e.exchange()
+    assert e.position[0] == pytest.approx(e.destination[0], abs=1e-12)
+    # the faults happened: some acks lost or corrupted, some twice, some late
+    assert parser.bad_frames > 0 and len(acked) != 2000
+
+
+def test_the_faults_are_seeded():
+    def run(seed):
+        e = started(faults=em.Faults(drop=0.3, corrupt=0.3), rng=np.random.default_rng(seed))
+        return b"".join(e.exchange(p.pack(p.Correction([1e-4] + [0.0] * 5), k)) for k in range(1, 50))
+    assert run(5) == run(5) != run(6)
+
+
+@pytest.mark.parametrize("make, exc, match", [
+    (lambda: em.Emulator("paper"), TypeError, "low_level must be"),
+    (lambda: em.Emulator(speed_limit=-1.0), ValueError, "speed_limit must be > 0 m/s"),
+    (lambda: em.Emulator(quantum="1e-5"), TypeError, "quantum must be a number in m"),
+    (lambda: em.Emulator(noise=1e-6), TypeError, "need rng"),
+    (lambda: em.Emulator(faults=em.Faults(drop=0.1)), TypeError, "need rng"),
+    (lambda: em.Emulator(faults=0.1), TypeError, "faults must be"),
+    (lambda: em.Faults(drop=1.5), ValueError, "drop must be <= 1"),
+    (lambda: em.Emulator().exchange("text"), TypeError, "data must be bytes"),
+])
+def test_bad_arguments(make, exc, match):
+    with pytest.raises(exc, match=match):
+        make()
