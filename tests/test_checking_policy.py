@@ -419,6 +419,16 @@ CASES += [
 
 from labkit import recording  # noqa: E402
 from labkit.alter import emulator  # noqa: E402
+from labkit.alter import limits as alter_limits  # noqa: E402
+
+CASES += [
+    case(alter_limits.Limits, max_accel="1", raises=T, match=r"max_accel must hold"),
+    case(alter_limits.Limits, max_speed=0.0, raises=V, match=r"max_speed must be > 0"),
+    case(alter_limits.Limiter, "limits", 0.028, raises=T, match=r"limits must be"),
+    case(alter_limits.Limiter, alter_limits.Limits(), 0.0, raises=V, match=r"T1 must be > 0 s"),
+    case(alter_limits.Limiter(alter_limits.Limits(), 0.028).limit, [0.0] * 6, "0", raises=T, match=r"vision_age"),
+    case(alter_limits.Limiter(alter_limits.Limits(), 0.028).limit, [0.0] * 6, -1.0, raises=V, match=r"vision_age"),
+]
 
 CASES += [
     case(emulator.Faults, drop="0.1", raises=T, match=r"drop must be a number"),

@@ -32,6 +32,7 @@ except ImportError:  # numpydoc is not a dependency; scipy ships the same parser
 MODULES = [
     "labkit",
     "labkit.alter.emulator",
+    "labkit.alter.limits",
     "labkit.alter.protocol",
     "labkit.analysis",
     "labkit.batch",

@@ -4,5 +4,7 @@
 and CRC-16, in the style of VAL-II's DDCMP supervisor link, kept in one module so that
 a lab with the real controller replaces only it. :mod:`labkit.alter.emulator` is the
 controller's side, emulated on a virtual clock: six cartesian axes through the exact
-low-level model, with seeded faults.
+low-level model, with seeded faults. :mod:`labkit.alter.limits` is the PC side's safety:
+what a controller asks for, limited (speed, acceleration, workspace box, vision
+watchdog) before anything is sent.
 """
