@@ -19,7 +19,7 @@ import numpy as np
 from labkit import _checks, params
 from labkit._checks import is_number, number
 from labkit.controllers import DifferenceEquation, as_controller
-from labkit.models import AlterLowLevel, check_n
+from labkit.models import AlterLowLevel
 from labkit.motion import as_motion
 from labkit.sim import DEFAULT_LENS_GAIN, MAX_TICKS, _low_level
 

@@ -11,7 +11,7 @@ from scipy.signal import lfilter
 from labkit import analysis as A
 from labkit import controllers as C
 from labkit import design as D
-from labkit import metrics, models, params
+from labkit import models, params
 
 
 def test_step_returns_python_float_and_matches_its_transfer_function():

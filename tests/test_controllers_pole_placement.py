@@ -10,7 +10,6 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from labkit import analysis as A
-from labkit import controllers as C
 from labkit import design as D
 from labkit import metrics, models
 from labkit.polynomials import CommonFactorError, poly_from_roots, solve_diophantine, sylvester_matrix

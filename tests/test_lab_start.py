@@ -1,6 +1,5 @@
 """Starting the lab: the README's lab command offline, the starter's stamp, the lazy package."""
 
-import hashlib
 import os
 import re
 import shlex

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit import analysis, batch, controllers, design, metrics, models, motion, reproduce, sim
+from labkit import analysis, batch, controllers, design, metrics, models, reproduce, sim
 
 P = models.design_plant(5)
 G = models.reduced_plant(5)
