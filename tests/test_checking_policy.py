@@ -420,6 +420,14 @@ CASES += [
 from labkit import recording  # noqa: E402
 from labkit.alter import emulator  # noqa: E402
 from labkit.alter import limits as alter_limits  # noqa: E402
+from labkit.alter import driver as alter_driver  # noqa: E402
+
+CASES += [
+    case(alter_driver.InProcessLink, "emulator", raises=T, match=r"emulator must be"),
+    case(alter_driver.AlterDriver, object(), raises=T, match=r"link must have"),
+    case(alter_driver.AlterDriver, alter_driver.InProcessLink(emulator.Emulator()), max_missed=0, raises=V,
+         match=r"max_missed must be >= 1"),
+]
 
 CASES += [
     case(alter_limits.Limits, max_accel="1", raises=T, match=r"max_accel must hold"),
@@ -458,6 +466,9 @@ ONE_KIND = {
     "labkit.sim.SimResult.plot": "its options are axes, a title and matplotlib's own",
     "labkit.start.venv_python": "any path names a folder, existing or not",
     "labkit.bench.Measurement.note": "any text is a note",
+    "labkit.alter.driver.InProcessLink": "takes an emulator: only its type can be wrong",
+    "labkit.alter.driver.InProcessLink.write": "any bytes go to the controller",
+    "labkit.alter.driver.AlterDriver.step": "a bad command is rejected and flagged, never an error (test_alter_driver.py)",
     "labkit.alter.emulator.Emulator.exchange": "any bytes are taken: garbage is skipped, never refused",
     "labkit.recording.Recording": "made by load, which has checked what it holds",
     "labkit.recording.load": "a bad file is a RecordingError (a ValueError), case by case in test_recording.py",

@@ -31,6 +31,7 @@ except ImportError:  # numpydoc is not a dependency; scipy ships the same parser
 
 MODULES = [
     "labkit",
+    "labkit.alter.driver",
     "labkit.alter.emulator",
     "labkit.alter.limits",
     "labkit.alter.protocol",

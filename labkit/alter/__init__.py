@@ -6,5 +6,8 @@ a lab with the real controller replaces only it. :mod:`labkit.alter.emulator` is
 controller's side, emulated on a virtual clock: six cartesian axes through the exact
 low-level model, with seeded faults. :mod:`labkit.alter.limits` is the PC side's safety:
 what a controller asks for, limited (speed, acceleration, workspace box, vision
-watchdog) before anything is sent.
+watchdog) before anything is sent. :mod:`labkit.alter.driver` is the PC side's T1
+cycle: :class:`~labkit.alter.driver.AlterDriver` over a link (the emulator in-process on
+a virtual clock, :class:`~labkit.alter.driver.InProcessLink`), counting what the link
+does wrong and leaving ALTER on every way out.
 """

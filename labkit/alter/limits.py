@@ -208,6 +208,10 @@ class Limiter:
         end = self.destination + v + np.sign(v) * braking
         return bool(np.all(end >= self.limits.lower) and np.all(end <= self.limits.upper))
 
+    def halted(self) -> None:
+        """Note that nothing is being sent any more (a link that failed): the correction in force is zero."""
+        self._previous = np.zeros(6)
+
     def rearm(self) -> None:
         """Clear a workspace latch or a controlled stop, once the arm is at rest.
 
