@@ -28,7 +28,7 @@ import numpy as np
 from labkit import _checks, params
 from labkit.alter import emulator as _em
 from labkit.alter import protocol as p
-from labkit.alter.limits import Limiter, Limits
+from labkit.alter.limits import Limiter, Limits, _requested
 
 __all__ = ["AlterFault", "Cycle", "InProcessLink", "AlterDriver", "MISSED"]
 
@@ -286,7 +286,8 @@ class AlterDriver:
             self._in_a_row += 1
             if self._in_a_row >= self.max_missed:
                 self.limiter.stopping = True  # a controlled stop: only the ramp to zero is sent
-        requested = np.asarray(correction, float) if _six_numbers(correction) else np.full(6, np.nan)
+        requested = _requested(correction)
+        requested = np.full(6, np.nan) if requested is None else requested
         return Cycle(seq, requested, limited.correction, flags, self._position.copy())
 
     def _count_ack(self, ack: p.Ack, seq: int) -> bool:
@@ -327,10 +328,3 @@ class AlterDriver:
         self.counters["bad_frames"] += self._parser.bad_frames - bad
         return out
 
-
-def _six_numbers(value) -> bool:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        return False
-    return arr.shape == (6,)
