@@ -44,8 +44,9 @@ def test_an_exception_in_the_block_still_ramps_to_zero_and_leaves_alter():
                 d.step([STEP] + [0.0] * 5)
             1 / 0
     assert e.state == em.IDLE and not d.running
-    # the ramp: from a full step to zero within the acceleration limit, then nothing
-    assert len(e.applied) == 20 + math.ceil(STEP / DSTEP)
+    # the ramp: from a full step down within the acceleration limit; the last step to
+    # zero is not sent, because a tick without a correction adds nothing
+    assert len(e.applied) == 20 + math.ceil(STEP / DSTEP) - 1
     for _ in range(20):
         e.exchange()
     assert e.position[0] == pytest.approx(e.destination[0], abs=1e-12)
@@ -87,7 +88,8 @@ def test_with_faults_at_20_percent_every_correction_is_applied_once_in_order():
             seqs.append(c.seq)
             total += c.sent[0]
     # each once, in the order sent (the faults are on the answers; the stop's ramp follows)
-    assert e.applied[:2000] == seqs and len(e.applied) == d.counters["sent"]
+    assert e.applied[:2000] == [s % 256 for s in seqs] and len(e.applied) == d.counters["sent"]
+    assert np.all(np.diff(seqs) == 1)  # the cycle numbers rise by one, past the wire's 255
     assert e.destination[0] == pytest.approx(total, abs=1e-12)
     c = d.counters
     assert c["missing"] > 0 and c["duplicate"] > 0 and c["late"] > 0 and c["bad_frames"] > 0

@@ -18,7 +18,7 @@ def answers(raw: bytes):
 
 def started(**kwargs):
     e = em.Emulator(**kwargs)
-    assert [m for _, m in answers(e.exchange(p.pack(p.Start(T1), 0)))] == [p.Status(em.ALTER)]
+    assert [m for _, m in answers(e.exchange(p.pack(p.Start(T1), 0)))] == [p.Status(em.ALTER, em.EMULATED)]
     return e
 
 
@@ -30,7 +30,7 @@ def test_start_stop_and_refusals():
     assert nak == p.Nak(2, em.BAD_PERIOD) and e.state == em.IDLE
     e = started()
     (_, status), = answers(e.exchange(p.pack(p.Stop(), 9)))
-    assert status == p.Status(em.IDLE) and e.state == em.IDLE
+    assert status == p.Status(em.IDLE, em.EMULATED) and e.state == em.IDLE
 
 
 def test_the_acknowledged_positions_are_the_low_level_model_s_response():

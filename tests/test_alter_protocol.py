@@ -23,7 +23,7 @@ def reference_crc16(data: bytes) -> int:
 
 MESSAGES = [
     p.Start(0.028), p.Stop(), p.Correction([0.001, -0.002, 0.0, 1e-4, 0.0, -1e-4]),
-    p.Ack(255, [0.5, 0.1, -0.2, 0.0, 0.01, 3.1]), p.Nak(3, 2), p.Status(1, 0xBEEF), p.Fault(9, "speed limit: 0.8 m/s"),
+    p.Ack(255, [0.5, 0.1, -0.2, 0.0, 0.01, 3.1]), p.Nak(3, 2), p.Status(1, 0xBEEF, [0.1, 0.2, 0.3, -0.1, 0.0, 1.5]), p.Fault(9, "speed limit: 0.8 m/s"),
 ]
 
 messages = st.one_of(
@@ -32,7 +32,8 @@ messages = st.one_of(
     st.builds(p.Correction, st.lists(st.floats(-1, 1), min_size=6, max_size=6)),
     st.builds(p.Ack, st.integers(0, 255), st.lists(st.floats(-10, 10), min_size=6, max_size=6)),
     st.builds(p.Nak, st.integers(0, 255), st.integers(0, 255)),
-    st.builds(p.Status, st.integers(0, 255), st.integers(0, 0xFFFF)),
+    st.builds(p.Status, st.integers(0, 255), st.integers(0, 0xFFFF),
+              st.lists(st.floats(-10, 10), min_size=6, max_size=6)),
     st.builds(p.Fault, st.integers(0, 255), st.text(max_size=40)),
 )
 

@@ -12,21 +12,23 @@ This module runs it in-process on a virtual clock: :meth:`Emulator.exchange` han
 the bytes the PC sent during one T1 cycle and returns what it sends back, as fast as the
 computer goes. What a real controller adds to the paper's model is configurable and
 seeded: other "true" parameters (a ``low_level`` of its own), an encoder quantum,
-position noise, and faults on its answers (dropped, duplicated, corrupted or delayed
-frames).
+position noise, faults on its answers (dropped, duplicated, corrupted or delayed
+frames), stalls and restarts. :mod:`labkit.alter.server` runs the same emulator in real
+time on a pty or a TCP port.
 
 States and answers
 ------------------
 =========================  ==============================================================
 received                   answer
 =========================  ==============================================================
-START with period T1       STATUS(ALTER); the axes start from where they are
+START with period T1       STATUS(ALTER, position); the axes start from where they are
 START with another period  NAK(BAD_PERIOD)
 CORRECTION in ALTER        applied at this cycle if it is the newest; ACK(seq, position)
 a correction seen before   ACK again, not applied again (a retransmission)
 an older correction        NAK(OUT_OF_ORDER), not applied
 CORRECTION outside ALTER   NAK(NOT_IN_ALTER)
-STOP                       STATUS(IDLE)
+STOP                       STATUS(IDLE, position)
+(a restart)                STATUS(IDLE, position), sent unasked
 =========================  ==============================================================
 """
 
@@ -40,11 +42,14 @@ from labkit import _checks
 from labkit.alter import protocol as p
 from labkit.models import AlterLowLevel
 
-__all__ = ["IDLE", "ALTER", "BAD_PERIOD", "NOT_IN_ALTER", "OUT_OF_ORDER", "BAD_FRAME", "SUPERSEDED", "Faults",
+__all__ = ["IDLE", "ALTER", "EMULATED", "BAD_PERIOD", "NOT_IN_ALTER", "OUT_OF_ORDER", "BAD_FRAME", "SUPERSEDED", "Faults",
            "Emulator"]
 
 #: STATUS states.
 IDLE, ALTER = 0, 1
+#: STATUS flag: the controller is this emulator (a robot never sets it), so that data
+#: recorded through a link say where they come from.
+EMULATED = 0x8000
 #: NAK reasons: a START for another period, a correction outside ALTER, one older than
 #: the newest seen, a frame whose payload does not fit its type, one replaced by a newer
 #: correction within the same cycle.
@@ -53,37 +58,57 @@ BAD_PERIOD, NOT_IN_ALTER, OUT_OF_ORDER, BAD_FRAME, SUPERSEDED = 1, 2, 3, 4, 5
 
 @dataclass(frozen=True)
 class Faults:
-    """Rates of the faults the emulator injects into each frame it sends, each 0…1.
+    """The faults the emulator injects: rates per frame it sends, and per cycle, each 0…1.
 
     Parameters
     ----------
     drop : float
-        The frame is not sent.
+        A frame is not sent.
     duplicate : float
         It is sent twice.
     corrupt : float
         One of its bytes is changed (its CRC then fails at the PC).
     delay : float
         It is sent one cycle late, after that cycle's own answers (so out of order).
+    stall : float
+        Per cycle: the controller's ALTER task stalls for ``stall_cycles`` cycles. It
+        reads and answers nothing meanwhile (the servos hold the destination), then
+        takes everything that arrived: the newest correction applied, the older ones
+        refused as superseded.
+    stall_cycles : int
+        Length of a stall, cycles.
+    restart : float
+        Per cycle: the controller restarts. It forgets the link's state, leaves ALTER
+        and announces STATUS(IDLE); what arrived in that cycle is lost.
 
     Raises
     ------
     TypeError, ValueError
-        If a rate is not a number in 0…1.
+        If a rate is not a number in 0…1, or ``stall_cycles`` not a positive integer.
     """
 
     drop: float = 0.0
     duplicate: float = 0.0
     corrupt: float = 0.0
     delay: float = 0.0
+    stall: float = 0.0
+    stall_cycles: int = 10
+    restart: float = 0.0
 
     def __post_init__(self):
-        for name in ("drop", "duplicate", "corrupt", "delay"):
+        for name in ("drop", "duplicate", "corrupt", "delay", "stall", "restart"):
             object.__setattr__(self, name, _checks.number(name, getattr(self, name), minimum=0.0, maximum=1.0))
+        object.__setattr__(self, "stall_cycles", _checks.integer("stall_cycles", self.stall_cycles, minimum=1,
+                                                                 maximum=10_000))
 
     @property
     def any(self) -> bool:
         """Whether any fault is injected."""
+        return any((self.drop, self.duplicate, self.corrupt, self.delay, self.stall, self.restart))
+
+    @property
+    def on_frames(self) -> bool:
+        """Whether a fault is injected into the frames sent."""
         return any((self.drop, self.duplicate, self.corrupt, self.delay))
 
 
@@ -151,9 +176,12 @@ class Emulator:
         self._held: list[bytes] = []  # answers delayed to the next cycle
         self._seq = 0
         self._last = None  # sequence number of the newest correction applied
+        self._stalled = 0  # cycles of a stall still to come
+        self._stalled_in = bytearray()
         self.state = IDLE
         self.applied: list[int] = []
         self.destination = np.zeros(6)
+        self.restarts = 0
 
     @property
     def position(self) -> np.ndarray:
@@ -178,7 +206,22 @@ class Emulator:
         TypeError
             If ``data`` is not bytes.
         """
+        if not isinstance(data, (bytes, bytearray)):
+            raise TypeError(f"data must be bytes, got {type(data).__name__}")
         answers: list = []
+        f, rng = self.faults, self._rng
+        if f.restart and rng.random() < f.restart:
+            self.restart()
+            answers.append(p.Status(IDLE, EMULATED, self._reported()))
+            data = b""
+        if f.stall and not self._stalled and rng.random() < f.stall:
+            self._stalled = f.stall_cycles
+        if self._stalled:
+            self._stalled -= 1
+            self._stalled_in += data
+            self._X = self._A @ self._X
+            return self._send(answers)
+        data, self._stalled_in = bytes(self._stalled_in) + bytes(data), bytearray()
         newest = None
         for frame in self._parser.feed(data):
             try:
@@ -209,10 +252,10 @@ class Emulator:
             else:
                 self.state = ALTER
                 self._last = None
-                answers.append(p.Status(ALTER))
+                answers.append(p.Status(ALTER, EMULATED, self._reported()))
         elif isinstance(message, p.Stop):
             self.state = IDLE
-            answers.append(p.Status(IDLE))
+            answers.append(p.Status(IDLE, EMULATED, self._reported()))
         elif isinstance(message, p.Correction):
             ref = self._last if newest is None else newest[0]
             if self.state != ALTER:
@@ -226,6 +269,15 @@ class Emulator:
                     answers.append(p.Nak(newest[0], SUPERSEDED))
                 return seq, message.delta
         return newest
+
+    def restart(self) -> None:
+        """Restart the controller: out of ALTER, the link's state forgotten, the arm where it is."""
+        self.state = IDLE
+        self._parser.reset()
+        self._held.clear()
+        self._stalled, self._stalled_in = 0, bytearray()
+        self._last = None
+        self.restarts += 1
 
     def _reported(self) -> tuple:
         x = self.position
@@ -243,7 +295,7 @@ class Emulator:
         for message in answers:
             raw = p.pack(message, self._seq)
             self._seq = (self._seq + 1) % 256
-            if not f.any:
+            if not f.on_frames:
                 out.append(raw)
                 continue
             if rng.random() < f.drop:

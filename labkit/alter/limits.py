@@ -56,7 +56,10 @@ class Limits:
     lower, upper : sequence of six
         The workspace box of the destination, m and rad.
     stale_after : float
-        Age of the vision measurement past which the correction is zero, s.
+        Age of the vision measurement past which the correction is zero, s. The
+        default, 0.6 s, lets through the oldest age of a healthy loop, ``2·T2 - T1``
+        (476 ms at n = 9): an image is processed for one T2 and its correction used
+        for the next.
     stop_after : float
         Age past which the arm is brought to a controlled stop, s (>= ``stale_after``).
 
@@ -72,8 +75,8 @@ class Limits:
     max_accel: object = 5.0
     lower: object = (-0.5, -0.5, -0.5, -1.0, -1.0, -1.0)
     upper: object = (0.5, 0.5, 0.5, 1.0, 1.0, 1.0)
-    stale_after: float = 0.3
-    stop_after: float = 1.0
+    stale_after: float = 0.6
+    stop_after: float = 1.5
 
     def __post_init__(self):
         object.__setattr__(self, "max_speed", _six("max_speed", self.max_speed, "m/s"))
@@ -207,6 +210,10 @@ class Limiter:
         braking = k * speed - self._dstep * k * (k + 1) / 2  # the ticks after this one
         end = self.destination + v + np.sign(v) * braking
         return bool(np.all(end >= self.limits.lower) and np.all(end <= self.limits.upper))
+
+    def at_rest(self) -> bool:
+        """Whether sending nothing more is within the acceleration limit (the last correction is that small)."""
+        return bool(np.all(np.abs(self._previous) <= self._dstep))
 
     def halted(self) -> None:
         """Note that nothing is being sent any more (a link that failed): the correction in force is zero."""

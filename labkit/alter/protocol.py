@@ -34,7 +34,8 @@ STOP           —                                       PC → robot: leave ALT
 CORRECTION     six float64                             PC → robot: this tick's increment
 ACK            acknowledged seq (uint8), six float64  robot → PC: applied; position now
 NAK            refused seq (uint8), reason (uint8)     robot → PC: not applied, and why
-STATUS         state (uint8), flags (uint16)           robot → PC: where the controller is
+STATUS         state (uint8), flags (uint16), six      robot → PC: the controller's state
+               float64                                 and the arm's position
 FAULT          code (uint8), text (UTF-8)              robot → PC: ALTER left on a fault
 =============  =====================================  ==================================
 """
@@ -407,7 +408,7 @@ class Nak:
 
 @dataclass(frozen=True)
 class Status:
-    """Robot → PC: the controller's state and flags (codes of the controller).
+    """Robot → PC: the controller's state and flags (codes of the controller), and where the arm is.
 
     Parameters
     ----------
@@ -415,19 +416,24 @@ class Status:
         0…255.
     flags : int
         0…65535.
+    position : sequence of six float
+        The arm's position, m and rad (x, y, z, rx, ry, rz).
 
     Raises
     ------
     TypeError, ValueError
-        If either is not an integer in its range.
+        If ``state`` or ``flags`` is not an integer in its range, or ``position`` not
+        six finite numbers.
     """
 
     state: int
     flags: int = 0
+    position: tuple = (0.0,) * 6
 
     def __post_init__(self):
         object.__setattr__(self, "state", _checks.integer("state", self.state, minimum=0, maximum=255))
         object.__setattr__(self, "flags", _checks.integer("flags", self.flags, minimum=0, maximum=0xFFFF))
+        object.__setattr__(self, "position", _six("position", self.position))
 
 
 @dataclass(frozen=True)
@@ -474,7 +480,7 @@ def _payload(message) -> tuple[MessageType, bytes]:
     if isinstance(message, Nak):
         return MessageType.NAK, struct.pack("<BB", message.refused, message.reason)
     if isinstance(message, Status):
-        return MessageType.STATUS, struct.pack("<BH", message.state, message.flags)
+        return MessageType.STATUS, struct.pack("<BH", message.state, message.flags) + _SIX.pack(*message.position)
     return MessageType.FAULT, struct.pack("<B", message.code) + message.text.encode("utf-8")
 
 
@@ -557,7 +563,9 @@ def unpack(frame: Frame):
     if kind == MessageType.NAK:
         return Nak(*struct.unpack("<BB", _exact(frame, 2)))
     if kind == MessageType.STATUS:
-        return Status(*struct.unpack("<BH", _exact(frame, 3)))
+        data = _exact(frame, 51)
+        state, flags = struct.unpack("<BH", data[:3])
+        return Status(state, flags, _finite(frame, _SIX.unpack(data[3:])))
     if len(frame.payload) < 1:
         raise ProtocolError(f"a FAULT frame carries at least its code (seq {frame.seq})")
     try:

@@ -1,0 +1,341 @@
+"""One interface to the arm for experiment code: the model, the emulator and the robot answer the same calls.
+
+As TCLab's ``TCLab`` and ``TCLabModel`` share ``T1``, ``Q1()`` and ``close()``, every
+arm here has ``T1``, ``source``, ``limiter``, ``counters``, ``start_position``,
+``start()``, ``step(correction, vision_age) -> Cycle``, ``stop()``, ``rearm()`` and
+``close()``, and is a context manager whose every way out ramps the corrections to
+zero within the limits and stops (``close()`` also releases the port). Three kinds:
+
+- :class:`ModelArm`: the low-level model of :mod:`labkit.models` on six axes, no link
+  (``source = "simulation"``);
+- :class:`~labkit.alter.driver.AlterDriver` over
+  :class:`~labkit.alter.driver.InProcessLink`: the emulated controller, bytes and all
+  (``"emulator"``);
+- :class:`~labkit.alter.driver.AlterDriver` over
+  :class:`~labkit.alter.serial_link.SerialLink`: the robot (``"robot"``), or the
+  emulator in real time (``"emulator"``: the emulator says so in its answer to START).
+
+:func:`open_arm` makes any of them from one argument, so an experiment switches to the
+robot by changing one constructor. What they share is written once, in :class:`ArmBase`.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from labkit import _checks, params
+from labkit.alter.limits import Limiter, Limits, _requested
+from labkit.models import AlterLowLevel
+
+__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "MISSED", "OVERRUN", "MAX_STOP_TICKS",
+           "PORT_VARIABLE"]
+
+#: Flag of a :class:`Cycle` whose correction was not acknowledged within its tick (the
+#: limiter's flags use the lower bits).
+MISSED = 64
+#: Flag of a :class:`Cycle` whose tick began late (the computer was busy).
+OVERRUN = 128
+
+#: Ticks a controlled stop may take: enough to ramp any correction the limits allow.
+MAX_STOP_TICKS = 10_000
+
+#: The environment variable naming the robot's port for :func:`open_arm`.
+PORT_VARIABLE = "LABKIT_PORT"
+
+
+class AlterFault(RuntimeError):
+    """The link or the controller failed: the arm stopped sending and needs :meth:`ArmBase.rearm`."""
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """One T1 cycle of an arm.
+
+    Attributes
+    ----------
+    seq : int
+        The cycle's number, rising by one from the start (a driver sends it mod 256).
+    t : float
+        When the correction was sent, s, on the arm's clock.
+    requested : ndarray, shape (6,)
+        What the controller asked for (NaN where it was not a number).
+    sent : ndarray, shape (6,)
+        What was sent, after the limits, m (rad) per tick.
+    flags : int
+        The limiter's flags, :data:`MISSED` and :data:`OVERRUN`.
+    position : ndarray, shape (6,)
+        The position last acknowledged (at the start, before the first
+        acknowledgement), m and rad.
+    """
+
+    seq: int
+    t: float
+    requested: np.ndarray
+    sent: np.ndarray
+    flags: int
+    position: np.ndarray
+
+
+class ArmBase:
+    """What every arm shares; a kind implements ``_enter``, ``_leave``, ``_cycle`` and ``now``.
+
+    Parameters
+    ----------
+    limits : Limits, optional
+        What may be sent (default :class:`~labkit.alter.limits.Limits`).
+    T1 : float
+        The cycle, s.
+
+    Attributes
+    ----------
+    limiter : Limiter
+        Applies the limits to every correction before it is sent.
+    counters : dict
+        What went wrong, by kind (all zero for a model).
+    fault : str or None
+        Why the arm stopped, when it did.
+    running : bool
+        Started and not stopped.
+    observers : list of callable
+        Each is called with every :class:`Cycle` the arm runs, the stop's ramp
+        included (a recorder, a live plot).
+    start_position : ndarray, shape (6,)
+        Where the arm was at the start, m and rad (NaN before).
+
+    Raises
+    ------
+    TypeError, ValueError
+        For bad limits or ``T1``.
+    """
+
+    source = "simulation"
+
+    def __init__(self, limits=None, T1: float = params.T1):
+        self.T1 = _checks.number("T1", T1, minimum=0.0, strict=True, unit="s")
+        self.limiter = Limiter(Limits() if limits is None else limits, self.T1)
+        self.counters: dict = {}
+        self.fault: str | None = None
+        self.running = False
+        self.start_position = np.full(6, np.nan)
+        self._position = np.full(6, np.nan)
+        self._count = 0
+        self.observers: list = []  # called with every Cycle, the stop's ramp included
+
+    @property
+    def limits(self) -> Limits:
+        """What may be sent."""
+        return self.limiter.limits
+
+    def start(self) -> None:
+        """Start taking corrections.
+
+        Raises
+        ------
+        AlterFault
+            If the arm is in a fault, or the controller does not answer.
+        """
+        if self.fault is not None:
+            raise AlterFault(f"the arm is in a fault ({self.fault}); rearm() first")
+        self._enter()
+        self.start_position = self._position.copy()
+        self.running = True
+
+    def stop(self) -> None:
+        """Ramp the corrections to zero within the limits, then stop (a second call does nothing).
+
+        A correction is an increment per tick, and a tick without one adds nothing: the
+        ramp ends once the last correction sent is within one step of the acceleration
+        limit of zero, and the zero itself is not sent.
+        """
+        if not self.running:
+            return
+        self.limiter.stopping = True
+        try:
+            for _ in range(MAX_STOP_TICKS):
+                if self.fault is not None or self.limiter.at_rest():
+                    break
+                self.step(np.zeros(6), 0.0)
+        except AlterFault:
+            pass  # the link failed while ramping: nothing more can be sent
+        finally:
+            self.limiter.halted()
+            try:
+                self._leave()
+            finally:
+                self.running = False
+
+    def rearm(self) -> None:
+        """Clear a fault or a controlled stop once the arm is at rest; :meth:`start` again after it.
+
+        Raises
+        ------
+        ValueError
+            If the last correction sent was not zero and no fault has stopped the sending.
+        """
+        if self.fault is not None:
+            self.limiter.halted()  # nothing has been sent since the fault
+        self.fault = None
+        self.limiter.rearm()
+
+    def close(self) -> None:
+        """Stop, and release what the arm holds."""
+        self.stop()
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()  # what the arm holds stays open: it may be started again
+
+    def step(self, correction, vision_age: float = 0.0) -> Cycle:
+        """One T1 cycle: limit ``correction``, send it, let the tick pass, take the answer.
+
+        Parameters
+        ----------
+        correction : sequence of six float
+            What the controller asks for this tick, m (rad) per tick; anything that is
+            not six finite numbers is rejected and a zero correction sent instead.
+        vision_age : float
+            Age of the measurement it was computed from, s (see the watchdog of
+            :class:`~labkit.alter.limits.Limits`).
+
+        Returns
+        -------
+        Cycle
+
+        Raises
+        ------
+        AlterFault
+            If the arm is not running or in a fault (nothing is sent then).
+        TypeError, ValueError
+            For a bad ``vision_age``.
+        """
+        if self.fault is not None:
+            raise AlterFault(f"the arm is in a fault ({self.fault}); rearm() and start() first")
+        if not self.running:
+            raise AlterFault("the arm is not running: start() first (or use it as a context manager)")
+        limited = self.limiter.limit(correction, vision_age)
+        t = self.now()
+        count, flags = self._cycle(limited.correction)
+        requested = _requested(correction)
+        requested = np.full(6, np.nan) if requested is None else requested
+        cycle = Cycle(count, t, requested, limited.correction, limited.flags | flags, self._position.copy())
+        for observer in self.observers:
+            observer(cycle)
+        return cycle
+
+    def now(self) -> float:  # pragma: no cover - every kind has its own clock
+        """The arm's clock, s."""
+        raise NotImplementedError
+
+    def _enter(self) -> None:  # pragma: no cover
+        raise NotImplementedError
+
+    def _leave(self) -> None:  # pragma: no cover
+        raise NotImplementedError
+
+    def _cycle(self, u: np.ndarray) -> tuple[int, int]:  # pragma: no cover
+        """Send ``u`` for one tick; return the cycle's number and its flags."""
+        raise NotImplementedError
+
+
+class ModelArm(ArmBase):
+    """The low-level model on six axes, behind the arm interface (no link, no faults).
+
+    Each tick adds the limited correction to the destination and moves every axis
+    through the exact model of :class:`labkit.models.AlterLowLevel`; the position it
+    reports is the one the emulator would acknowledge without noise or quantum.
+
+    Parameters
+    ----------
+    low_level : AlterLowLevel, optional
+        The chain of every axis (default: the paper's).
+    limits : Limits, optional
+        What may be sent.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a bad ``low_level`` or bad limits.
+    """
+
+    def __init__(self, low_level=None, *, limits=None):
+        low_level = AlterLowLevel() if low_level is None else low_level
+        if not isinstance(low_level, AlterLowLevel):
+            raise TypeError(f"low_level must be a labkit.models.AlterLowLevel, got {type(low_level).__name__}")
+        super().__init__(limits, low_level.T1)
+        self.low_level = low_level
+        self._A, self._B, self._C, _ = low_level.matrices
+        self._X = np.zeros((self._A.shape[0], 6))
+        self._position = self._C @ self._X
+        self.counters = dict(sent=0)
+
+    def now(self) -> float:
+        """The virtual clock, s: ticks so far times T1."""
+        return self._count * self.T1
+
+    def _enter(self) -> None:
+        self._position = self._C @ self._X
+
+    def _leave(self) -> None:
+        pass
+
+    def _cycle(self, u):
+        self._X = self._A @ self._X + np.outer(self._B, u)
+        self._position = self._C @ self._X
+        self._count += 1
+        self.counters["sent"] += 1
+        return self._count, 0
+
+
+def open_arm(port: str | None = None, *, model: bool = False, emulator=None, limits=None, T1: float = params.T1):
+    """The arm an experiment runs on, from one argument.
+
+    Parameters
+    ----------
+    port : str, optional
+        A pyserial URL or device path of the robot's controller (or of ``python -m
+        labkit emulate``). Default: the environment variable :data:`PORT_VARIABLE`
+        when it is set, else the emulator in-process.
+    model : bool
+        The low-level model itself (:class:`ModelArm`), no link at all.
+    emulator : labkit.alter.emulator.Emulator, optional
+        The in-process emulator to use (default: one with the paper's parameters).
+    limits : Limits, optional
+        What may be sent.
+    T1 : float
+        The cycle, s (a real port only; the emulator and the model have their own).
+
+    Returns
+    -------
+    ArmBase
+        Not started: use it in a ``with`` block.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For arguments of the wrong type or value, or ``model`` with a port.
+    OSError
+        If the port cannot be opened.
+    """
+    from labkit.alter.driver import AlterDriver, InProcessLink
+    from labkit.alter.emulator import Emulator
+
+    model = _checks.flag("model", model)
+    if port is None and not model and emulator is None:
+        port = os.environ.get(PORT_VARIABLE) or None
+    if model:
+        if port is not None or emulator is not None:
+            raise ValueError("model=True runs the model itself: give no port and no emulator")
+        return ModelArm(limits=limits)
+    if port is None:
+        return AlterDriver(InProcessLink(Emulator() if emulator is None else emulator), limits=limits)
+    if emulator is not None:
+        raise ValueError("give either a port or an in-process emulator, not both")
+    from labkit.alter.serial_link import SerialLink
+
+    return AlterDriver(SerialLink(port, T1), limits=limits, T1=T1)

@@ -1,0 +1,275 @@
+"""The 1-DOF visual loop of Fig. 3, run tick by tick on an arm: the model, the emulator or the robot.
+
+:func:`visual_loop` is one experiment function for every kind of arm of
+:mod:`labkit.alter.arm`. Every T2 = n·T1 the vision measures the object's position
+relative to the camera on one axis; the measurement reaches the controller one T2
+later (the processing time of §3.2); the controller's correction is sent every tick
+of the next T2 through the arm, which limits it before anything moves. Each cycle is
+recorded as it happens when a file is given.
+
+Here the vision is emulated from the acknowledged position, as the multirate
+simulator does it: ``K_l·(x_o - x_c)`` pixels, plus noise, divided by ``K̂_l``. On the
+model arm and without limits that bind, the positions are those of
+:func:`labkit.sim.simulate` at the ticks.
+"""
+
+from __future__ import annotations
+
+import datetime
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from labkit import _checks, params
+from labkit.alter.arm import ArmBase, Cycle
+from labkit.alter.protocol import AXES
+from labkit.controllers import as_controller
+from labkit.models import check_n
+from labkit.motion import as_motion
+from labkit.sim import DEFAULT_LENS_GAIN, MAX_TICKS
+
+__all__ = ["COLUMNS", "UNITS", "LoopRun", "visual_loop", "cycle_row"]
+
+#: The columns of a recording of an arm's cycles: time, cycle number, the correction
+#: asked for and the one sent (after the limits) on each axis, the acknowledged
+#: position, the vision measurement the correction came from and its age, the flags.
+COLUMNS = (["t", "seq"] + [f"asked_{a}" for a in AXES] + [f"sent_{a}" for a in AXES] + list(AXES)
+           + ["vision", "vision_age", "flags"])
+#: Their units (corrections per T1 tick; ``vision`` in m along the loop's axis).
+UNITS = {"t": "s", "seq": "1", "vision": "m", "vision_age": "s", "flags": "1",
+         **{f"{k}_{a}": ("m" if a in "xyz" else "rad") for k in ("asked", "sent") for a in AXES},
+         **{a: ("m" if a in "xyz" else "rad") for a in AXES}}
+
+
+def cycle_row(cycle: Cycle, vision: float = math.nan, vision_age: float = math.nan) -> list:
+    """One recording row (:data:`COLUMNS`) for a cycle.
+
+    Parameters
+    ----------
+    cycle : Cycle
+        What the arm did.
+    vision : float
+        The measurement the correction came from, m (NaN: none, as in a stop's ramp).
+    vision_age : float
+        Its age, s.
+
+    Returns
+    -------
+    list of float
+
+    Raises
+    ------
+    TypeError
+        If ``cycle`` is not a :class:`~labkit.alter.arm.Cycle`.
+    """
+    _checks.instance("cycle", cycle, Cycle, "a labkit.alter.arm.Cycle")
+    return [cycle.t, cycle.seq, *cycle.requested, *cycle.sent, *cycle.position, vision, vision_age, cycle.flags]
+
+
+@dataclass(frozen=True)
+class LoopRun:
+    """What :func:`visual_loop` did, tick by tick. Positions relative to the start, m.
+
+    Attributes
+    ----------
+    n, T1, T2 : int, float, float
+        The rates.
+    t : ndarray, shape (K,)
+        When each correction was sent, s from the first.
+    seq : ndarray of int
+        The cycle numbers.
+    x_c : ndarray
+        The camera's acknowledged position on the axis after each tick.
+    x_o : ndarray
+        The object's position at each tick.
+    asked, sent : ndarray
+        The correction asked for and the one sent on the axis, m per tick.
+    flags : ndarray of int
+        The cycles' flags (:mod:`labkit.alter.limits`, :data:`~labkit.alter.arm.MISSED`,
+        :data:`~labkit.alter.arm.OVERRUN`).
+    counters : dict
+        The arm's counters at the end.
+    source : str
+        ``"simulation"``, ``"emulator"`` or ``"robot"``.
+    recording : str or None
+        The file written, if any.
+    """
+
+    n: int
+    T1: float
+    T2: float
+    t: np.ndarray
+    seq: np.ndarray
+    x_c: np.ndarray
+    x_o: np.ndarray
+    asked: np.ndarray
+    sent: np.ndarray
+    flags: np.ndarray
+    counters: dict = field(default_factory=dict)
+    source: str = "simulation"
+    recording: str | None = None
+
+    def plot(self, ax=None, model=None):
+        """The acknowledged positions, and a model's response over them.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw (default: a new figure).
+        model : labkit.sim.SimResult, optional
+            A simulation of the same loop, drawn as a line.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(7, 3.5))
+        ax.step(self.t + self.T1, self.x_o * 1e3, where="post", color="0.5", lw=1, label="object")
+        if model is not None:
+            ax.plot(model.t, model.x_c * 1e3, lw=1.5, label="model (labkit.sim)")
+        ax.plot(self.t + self.T1, self.x_c * 1e3, ".", ms=3, label=f"acknowledged ({self.source})")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("camera position (mm)")
+        ax.legend(loc="lower right")
+        return ax
+
+
+def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int = 1000, *, axis: str = "x",
+                lens_gain: float = DEFAULT_LENS_GAIN, lens_gain_estimate: float | None = None,
+                noise_px: float = 0.0, rng=None, out=None, meta: dict | None = None, progress=None) -> LoopRun:
+    """Run the visual loop on ``arm`` for ``cycles`` T1 ticks, from start to stop.
+
+    Parameters
+    ----------
+    arm : labkit.alter.arm.ArmBase
+        Not running: the loop starts it and, on every way out, stops it (the ramp to
+        zero is recorded too).
+    x_o : ObjectMotion, float or (t, x)
+        The object's position relative to the camera's start, m (a number is a step).
+    controller : Controller or float
+        At T2, anything :func:`labkit.controllers.as_controller` takes (a number is a
+        proportional gain); reset first.
+    n : int
+        ``T2/T1``, 3…9.
+    cycles : int
+        T1 ticks to run, at most :data:`labkit.sim.MAX_TICKS`.
+    axis : str
+        The axis the loop runs on: x, y, z, rx, ry or rz.
+    lens_gain, lens_gain_estimate : float
+        ``K_l`` and ``K̂_l``, px/m (as in :func:`labkit.sim.simulate`).
+    noise_px : float
+        Centroid noise, px (needs ``rng``).
+    rng : numpy.random.Generator, optional
+        Source of the noise.
+    out : str or os.PathLike, optional
+        A recording to write, every cycle as it happens (never overwritten).
+    meta : dict, optional
+        More header entries for the recording.
+    progress : callable, optional
+        Called as ``progress(done, cycles)`` after each T2 period.
+
+    Returns
+    -------
+    LoopRun
+
+    Raises
+    ------
+    TypeError, ValueError
+        For arguments of the wrong type or value, or an arm already running.
+    FileExistsError
+        If ``out`` exists.
+    labkit.alter.arm.AlterFault
+        If the arm faults (a disconnect, the controller's FAULT): it is stopped, and
+        the recording holds every cycle up to then.
+    """
+    from labkit.recording import RecordingWriter
+
+    _checks.instance("arm", arm, ArmBase, "an arm of labkit.alter.arm (ModelArm, AlterDriver)")
+    if arm.running:
+        raise ValueError("arm is running: visual_loop starts and stops it itself")
+    n = check_n(n)
+    T1, T2 = arm.T1, n * arm.T1
+    motion = as_motion(x_o)
+    controller = as_controller(controller, T2)
+    cycles = _checks.integer("cycles", cycles, minimum=1, maximum=MAX_TICKS)
+    k_axis = AXES.index(_checks.choice("axis", axis, AXES))
+    K_l = _checks.number("lens_gain", lens_gain, minimum=0.0, strict=True, unit="px/m")
+    K_hat = K_l if lens_gain_estimate is None else _checks.number(
+        "lens_gain_estimate", lens_gain_estimate, minimum=0.0, strict=True, unit="px/m")
+    noise_px = _checks.number("noise_px", noise_px, minimum=0.0, unit="px")
+    if noise_px > 0 and not isinstance(rng, np.random.Generator):
+        raise TypeError(f"pixel noise needs rng, a numpy.random.Generator; got {type(rng).__name__}")
+    meta = {} if meta is None else _checks.instance("meta", meta, dict, "a dict of header entries")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be callable, got {type(progress).__name__}")
+
+    x_o1 = np.asarray(motion(np.arange(cycles) * T1), float)
+    seen = {"vision": math.nan, "age": math.nan}
+    cycles_run: list[Cycle] = []
+    writer = None
+    mine_observers = [cycles_run.append]
+    controller.reset()
+    arm.start()
+    try:
+        if out is not None:
+            writer = RecordingWriter(
+                out, COLUMNS, UNITS, arm.source, T1=T1, n=n, T2=T2, axis=AXES[k_axis],
+                controller=type(controller).__name__, lens_gain=K_l, lens_gain_estimate=K_hat,
+                noise_px=noise_px, limits=_limits_meta(arm.limits),
+                labkit=_version(), date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                **meta)
+            mine_observers.append(lambda c: writer.append(cycle_row(c, seen["vision"], seen["age"])))
+        arm.observers.extend(mine_observers)
+        start = arm.start_position[k_axis]
+        x_c = 0.0
+        pending = e = 0.0  # no image processed before the first: the vision reports zero
+        u = np.zeros(6)
+        for k in range(cycles):
+            i = k % n
+            if i == 0:
+                e = pending
+                noise = rng.normal(0.0, noise_px) if noise_px > 0 else 0.0
+                pending = (K_l * (x_o1[k] - x_c) + noise) / K_hat
+                u = np.zeros(6)
+                u[k_axis] = controller.step(e)
+                if progress is not None and k:
+                    progress(k, cycles)
+            seen["vision"], seen["age"] = e, T2 + i * T1
+            cycle = arm.step(u, seen["age"])
+            x_c = cycle.position[k_axis] - start
+        if progress is not None:
+            progress(cycles, cycles)
+        seen["vision"] = seen["age"] = math.nan  # the stop's ramp follows no measurement
+    finally:
+        try:
+            arm.stop()
+        finally:
+            arm.observers[:] = [o for o in arm.observers if o not in mine_observers]
+            if writer is not None:
+                writer.close()
+    mine = cycles_run[:cycles]
+    t = np.array([c.t for c in mine])
+    return LoopRun(
+        n=n, T1=T1, T2=T2, t=t - t[0], seq=np.array([c.seq for c in mine]),
+        x_c=np.array([c.position[k_axis] for c in mine]) - start, x_o=x_o1[:len(mine)],
+        asked=np.array([c.requested[k_axis] for c in mine]), sent=np.array([c.sent[k_axis] for c in mine]),
+        flags=np.array([c.flags for c in mine]), counters=dict(arm.counters), source=arm.source,
+        recording=None if writer is None else str(writer.path))
+
+
+def _limits_meta(limits) -> dict:
+    return {name: np.asarray(getattr(limits, name)).tolist()
+            for name in ("max_speed", "max_accel", "lower", "upper", "stale_after", "stop_after")}
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("labkit")
+    except PackageNotFoundError:
+        return "unknown"
