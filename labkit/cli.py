@@ -18,6 +18,14 @@ reproduce [--json] [--figures DIR]
     Fig. 4-, 7- and 8-style PNGs into DIR. DIR is created, and tested by writing a file
     in it, before anything is computed.
 
+emulate [--tcp] [--host H] [--port P] [--jitter S] [--disconnect RATE] [--faults RATE] ...
+    Serve the emulated VAL-II controller in real time on a pty (the device path is
+    printed on standard output) or a TCP port of localhost, until Ctrl-C.
+run [--controller p|pid] [--gain K] [--n N] [--cycles N] [--port URL] [--out FILE] [--realtime] ...
+    Run the 1-DOF visual loop through the ALTER driver (the in-process emulator by
+    default), printing the limits first and a progress line while it runs; ``--out``
+    writes the recording. Exit status 4 when the arm faulted, 130 on Ctrl-C.
+
 Exit status
 -----------
 0
@@ -27,6 +35,11 @@ Exit status
 2
     Usage error: an unknown option or benchmark, or a ``--figures`` directory that
     cannot be created or written into.
+4
+    ``run``: the arm faulted (a disconnect, the controller's FAULT); it was stopped and
+    the recording holds every cycle up to the fault.
+130
+    ``run``, ``emulate``: stopped by Ctrl-C or SIGTERM, after the ramp to zero.
 3
     The output could not be written: standard output is closed, fails (a full disk)
     or cannot encode the text, or a figure could not be saved.
@@ -60,6 +73,8 @@ _EXIT_STATUS = f"""exit status:
   {EXIT_TARGET_MISSED}    bench --check: a target was not met
   {EXIT_USAGE}    usage error (unknown option or benchmark, unusable --figures directory)
   {EXIT_OUTPUT}    the output could not be written (stdout closed or failing, a figure not saved)
+  4    run: the arm faulted and was stopped (the recording holds every cycle up to then)
+  130  run: stopped by Ctrl-C or SIGTERM, after the ramp to zero
   {EXIT_BROKEN_PIPE}  stdout is a pipe its reader closed early (| head): stopped without a message
 labkit's errors are one line on stderr (argparse's usage errors add the usage line)."""
 
@@ -238,6 +253,24 @@ def _cmd_reproduce(args) -> int:
     return EXIT_OK
 
 
+def _cmd_emulate(args) -> int:
+    from labkit.alter import commands
+
+    try:
+        return commands.emulate(args, _out)
+    except (TypeError, ValueError) as exc:
+        raise _CommandError(str(exc), EXIT_USAGE) from None
+
+
+def _cmd_run(args) -> int:
+    from labkit.alter import commands
+
+    try:
+        return commands.run(args, _out)
+    except (TypeError, ValueError) as exc:
+        raise _CommandError(str(exc), EXIT_USAGE) from None
+
+
 def _cmd_lab(args) -> int:
     from labkit import lab
 
@@ -290,6 +323,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write Fig. 4-, 7- and 8-style PNGs into DIR (created, and checked for writing, "
                         "before anything is computed)")
     p.set_defaults(func=_cmd_reproduce)
+
+    from labkit.alter import commands
+
+    commands.add_emulate(sub, _cmd_emulate)
+    commands.add_run(sub, _cmd_run)
     return parser
 
 

@@ -94,6 +94,8 @@ class LoopRun:
         ``"simulation"``, ``"emulator"`` or ``"robot"``.
     recording : str or None
         The file written, if any.
+    stop_reason : str or None
+        Why a controlled stop (or the workspace latch) began during the run, if one did.
     """
 
     n: int
@@ -109,6 +111,15 @@ class LoopRun:
     counters: dict = field(default_factory=dict)
     source: str = "simulation"
     recording: str | None = None
+    stop_reason: str | None = None
+
+    @property
+    def stopped_at(self) -> int | None:
+        """Index of the first cycle of a controlled stop or a latch (None: the run went on to its end)."""
+        from labkit.alter.limits import STOPPING, WORKSPACE
+
+        hit = np.flatnonzero(self.flags & (STOPPING | WORKSPACE))
+        return int(hit[0]) if hit.size else None
 
     def plot(self, ax=None, model=None):
         """The acknowledged positions, and a model's response over them.
@@ -216,12 +227,11 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
     arm.start()
     try:
         if out is not None:
-            writer = RecordingWriter(
-                out, COLUMNS, UNITS, arm.source, T1=T1, n=n, T2=T2, axis=AXES[k_axis],
-                controller=type(controller).__name__, lens_gain=K_l, lens_gain_estimate=K_hat,
-                noise_px=noise_px, limits=_limits_meta(arm.limits),
-                labkit=_version(), date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                **meta)
+            header = dict(T1=T1, n=n, T2=T2, axis=AXES[k_axis], controller=type(controller).__name__,
+                          lens_gain=K_l, lens_gain_estimate=K_hat, noise_px=noise_px,
+                          limits=_limits_meta(arm.limits), labkit=_version(),
+                          date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
+            writer = RecordingWriter(out, COLUMNS, UNITS, arm.source, **{**header, **meta})
             mine_observers.append(lambda c: writer.append(cycle_row(c, seen["vision"], seen["age"])))
         arm.observers.extend(mine_observers)
         start = arm.start_position[k_axis]
@@ -244,6 +254,7 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
         if progress is not None:
             progress(cycles, cycles)
         seen["vision"] = seen["age"] = math.nan  # the stop's ramp follows no measurement
+        reason = arm.limiter.reason
     finally:
         try:
             arm.stop()
@@ -252,13 +263,15 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
             if writer is not None:
                 writer.close()
     mine = cycles_run[:cycles]
+    if not mine:
+        raise ValueError("the arm ran no cycle")
     t = np.array([c.t for c in mine])
     return LoopRun(
         n=n, T1=T1, T2=T2, t=t - t[0], seq=np.array([c.seq for c in mine]),
         x_c=np.array([c.position[k_axis] for c in mine]) - start, x_o=x_o1[:len(mine)],
         asked=np.array([c.requested[k_axis] for c in mine]), sent=np.array([c.sent[k_axis] for c in mine]),
         flags=np.array([c.flags for c in mine]), counters=dict(arm.counters), source=arm.source,
-        recording=None if writer is None else str(writer.path))
+        recording=None if writer is None else str(writer.path), stop_reason=reason)
 
 
 def _limits_meta(limits) -> dict:

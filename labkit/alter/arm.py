@@ -152,7 +152,7 @@ class ArmBase:
         """
         if not self.running:
             return
-        self.limiter.stopping = True
+        self.limiter.begin_stop("stop() was called")
         try:
             for _ in range(MAX_STOP_TICKS):
                 if self.fault is not None or self.limiter.at_rest():
@@ -292,7 +292,8 @@ class ModelArm(ArmBase):
         return self._count, 0
 
 
-def open_arm(port: str | None = None, *, model: bool = False, emulator=None, limits=None, T1: float = params.T1):
+def open_arm(port: str | None = None, *, model: bool = False, emulator=None, limits=None, T1: float = params.T1,
+             max_missed: int = 5):
     """The arm an experiment runs on, from one argument.
 
     Parameters
@@ -309,6 +310,8 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
         What may be sent.
     T1 : float
         The cycle, s (a real port only; the emulator and the model have their own).
+    max_missed : int
+        A driver's acknowledgements missing in a row that start a controlled stop.
 
     Returns
     -------
@@ -333,9 +336,10 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
             raise ValueError("model=True runs the model itself: give no port and no emulator")
         return ModelArm(limits=limits)
     if port is None:
-        return AlterDriver(InProcessLink(Emulator() if emulator is None else emulator), limits=limits)
+        return AlterDriver(InProcessLink(Emulator() if emulator is None else emulator), limits=limits,
+                           max_missed=max_missed)
     if emulator is not None:
         raise ValueError("give either a port or an in-process emulator, not both")
     from labkit.alter.serial_link import SerialLink
 
-    return AlterDriver(SerialLink(port, T1), limits=limits, T1=T1)
+    return AlterDriver(SerialLink(port, T1), limits=limits, T1=T1, max_missed=max_missed)

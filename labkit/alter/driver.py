@@ -249,7 +249,7 @@ class AlterDriver(ArmBase):
             self.counters["missing"] += 1
             self._in_a_row += 1
             if self._in_a_row >= self.max_missed:
-                self.limiter.stopping = True  # a controlled stop: only the ramp to zero is sent
+                self.limiter.begin_stop(f"{self._in_a_row} acknowledgements missing in a row")
         return count, flags
 
     def _count_ack(self, ack: p.Ack, seq: int) -> bool:

@@ -129,8 +129,12 @@ class Limiter:
         Sum of the corrections let through so far, plus ``start``.
     latched : bool
         The workspace box was hit; only ramps to zero pass until :meth:`rearm`.
+    stopping : bool
+        A controlled stop is under way: only the ramp to zero is sent.
     stopped : bool
         A controlled stop has ended: the correction is zero and stays zero.
+    reason : str or None
+        Why the controlled stop or the latch began.
 
     Raises
     ------
@@ -152,6 +156,19 @@ class Limiter:
         self.latched = False
         self.stopping = False
         self.stopped = False
+        self.reason: str | None = None
+
+    def begin_stop(self, reason: str) -> None:
+        """Start a controlled stop (the first reason given is kept).
+
+        Parameters
+        ----------
+        reason : str
+            Why, in words.
+        """
+        if not self.stopping:
+            self.reason = self.reason or reason
+        self.stopping = True
 
     def limit(self, requested, vision_age: float) -> Limited:
         """The correction that may be sent this tick.
@@ -180,7 +197,7 @@ class Limiter:
         if want is None:
             want, flags = np.zeros(6), REJECTED
         if age > self.limits.stop_after:
-            self.stopping = True
+            self.begin_stop(f"the vision measurement was {age:.3g} s old (more than {self.limits.stop_after:g} s)")
         elif age > self.limits.stale_after:
             want, flags = np.zeros(6), flags | STALE
         if self.stopping or self.latched:
@@ -193,6 +210,8 @@ class Limiter:
         if not self._can_stop_inside(v):
             # latch, and brake as hard as the acceleration limit allows: the previous
             # tick passed this test, so its braking path stays inside the box
+            if not self.latched:
+                self.reason = self.reason or "the workspace box: the arm could not have braked inside it"
             self.latched = True
             v = np.sign(self._previous) * np.maximum(np.abs(self._previous) - self._dstep, 0.0)
         if self.latched:
@@ -230,6 +249,7 @@ class Limiter:
         if np.any(self._previous):
             raise ValueError("rearm needs the arm at rest: the last correction sent was not zero")
         self.latched = self.stopping = self.stopped = False
+        self.reason = None
 
 
 def _requested(value) -> np.ndarray | None:

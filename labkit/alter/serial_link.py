@@ -126,8 +126,8 @@ class SerialLink:
             If the port fails (``serial.SerialException`` on a disconnect).
         """
         start = time.monotonic()
-        if self._deadline is None:
-            self._deadline = start - self.T1 / 2
+        if self._deadline is None:  # the first tick: the grid starts here
+            self._deadline, self._synced = start - self.T1 / 2, True
         on_time = self._synced or start - self._deadline <= LATE * self.T1
         self.overruns += not on_time
         self._synced = False

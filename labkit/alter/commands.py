@@ -1,0 +1,326 @@
+"""The commands ``python -m labkit emulate`` and ``python -m labkit run`` (the ALTER link's side of the CLI).
+
+``emulate`` serves the emulator in real time on a pty (its path is printed) or a TCP
+port on localhost, until Ctrl-C. ``run`` runs the 1-DOF visual loop of
+:func:`labkit.experiment.visual_loop` through :class:`~labkit.alter.driver.AlterDriver`:
+against the in-process emulator on a virtual clock by default, against it in real
+time on a pty with ``--realtime``, or against the robot (or an ``emulate``) at
+``--port``. It prints the limits before anything moves, a progress line while it runs
+and a summary at the end, and writes a recording with ``--out``.
+
+Both write their results on standard output through the ``out`` function they are
+given; a problem with what the user asked for raises :class:`ValueError`, which the
+command line reports in one line.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["add_emulate", "add_run", "emulate", "run", "describe_limits", "Progress"]
+
+
+def add_faults(p) -> None:
+    """The emulator's fault options, shared by ``emulate`` and ``run``."""
+    p.add_argument("--faults", type=float, default=0.0, metavar="RATE",
+                   help="drop, duplicate, corrupt and delay rate of the emulator's answers, each 0..1 (default 0)")
+    p.add_argument("--stall", type=float, default=0.0, metavar="RATE",
+                   help="rate per cycle of a 10-cycle stall of the emulator (default 0)")
+    p.add_argument("--restart", type=float, default=0.0, metavar="RATE",
+                   help="rate per cycle of a restart of the emulator (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the emulator's faults and noise (default 0)")
+
+
+def add_emulate(sub, func) -> None:
+    """Register ``emulate`` on the CLI's subparsers."""
+    p = sub.add_parser("emulate", help="serve the emulated robot controller in real time on a pty or a TCP port",
+                       description="Serve the emulator of the VAL-II controller in ALTER mode in real time: on a "
+                                   "pty (its device path is printed) or, with --tcp, on a TCP port of localhost. "
+                                   "Its data are emulator data, never robot data. Ctrl-C stops it.")
+    p.add_argument("--tcp", action="store_true", help="serve on TCP instead of a pty")
+    p.add_argument("--host", default="127.0.0.1", help="TCP address to listen on (default 127.0.0.1: this machine)")
+    p.add_argument("--port", type=int, default=0, help="TCP port (default: any free one)")
+    p.add_argument("--jitter", type=float, default=0.0, metavar="S",
+                   help="largest extra latency of the answers, s (default 0)")
+    p.add_argument("--disconnect", type=float, default=0.0, metavar="RATE",
+                   help="rate per cycle at which the connection is cut (default 0)")
+    p.add_argument("--cycles", type=int, default=None, help="stop after this many cycles (default: run until Ctrl-C)")
+    add_faults(p)
+    p.set_defaults(func=func)
+
+
+def add_run(sub, func) -> None:
+    """Register ``run`` on the CLI's subparsers."""
+    p = sub.add_parser("run", help="run a closed-loop step experiment through the ALTER driver",
+                       description="Run the 1-DOF visual loop (Fig. 3) through the ALTER driver: on the in-process "
+                                   "emulator by default (virtual clock), on it in real time with --realtime, or on "
+                                   "the controller at --port. The limits are printed before anything moves.")
+    p.add_argument("--controller", choices=("p", "pid"), default="p", help="the visual-level controller (default p)")
+    p.add_argument("--gain", type=float, default=0.04, help="proportional gain K, (m/tick)/m (default 0.04)")
+    p.add_argument("--ki", type=float, default=0.0, help="pid: integral gain (default 0)")
+    p.add_argument("--kd", type=float, default=0.0, help="pid: derivative gain (default 0)")
+    p.add_argument("--n", type=int, default=5, help="T2/T1, 3..9 (default 5)")
+    p.add_argument("--step", type=float, default=0.01, help="the object's step, m (default 0.01)")
+    p.add_argument("--axis", default="x", choices=("x", "y", "z", "rx", "ry", "rz"), help="the axis (default x)")
+    p.add_argument("--cycles", type=int, default=500, help="T1 cycles to run (default 500: 14 s)")
+    p.add_argument("--port", default=None,
+                   help="pyserial URL or device of the controller (default: $LABKIT_PORT, else the emulator)")
+    p.add_argument("--realtime", action="store_true",
+                   help="without --port: run the emulator in real time on a pty and the driver on the T1 clock")
+    p.add_argument("--out", default=None, metavar="FILE", help="write the recording to FILE (never overwritten)")
+    p.add_argument("--max-missed", type=int, default=5, metavar="K",
+                   help="acknowledgements missing in a row that start a controlled stop (default 5)")
+    add_faults(p)
+    p.set_defaults(func=func)
+
+
+def _faults(args):
+    from labkit.alter.emulator import Faults
+
+    rate = args.faults
+    return Faults(drop=rate, duplicate=rate, corrupt=rate, delay=rate, stall=args.stall, restart=args.restart)
+
+
+def _emulator(args):
+    from labkit.alter.emulator import Emulator
+
+    return Emulator(faults=_faults(args), rng=np.random.default_rng(args.seed))
+
+
+def emulate(args, out) -> int:
+    """``python -m labkit emulate``: serve until Ctrl-C (or ``--cycles``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+    out : callable
+        Writes one line of output.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    ValueError
+        For an option out of range, or a port that cannot be bound.
+    """
+    from labkit.alter.server import EmulatorServer
+
+    try:
+        server = EmulatorServer(_emulator(args), transport="tcp" if args.tcp else "pty", host=args.host,
+                                port=args.port, jitter=args.jitter, disconnect=args.disconnect,
+                                rng=np.random.default_rng(args.seed + 1))
+    except OSError as exc:
+        raise ValueError(f"cannot serve: {exc.strerror or exc}") from None
+    out(server.url)
+    print(f"emulator of the VAL-II controller (emulator data, not a robot), T1 = {server.T1 * 1e3:g} ms, "
+          f"at {server.url}; Ctrl-C stops it", file=sys.stderr, flush=True)
+    sys.stdout.flush()
+    _terminate_as_interrupt()
+    try:
+        server.serve(args.cycles)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+        e = server.emulator
+        print(f"served {server.cycles} cycles: {len(e.applied)} corrections applied, {e.restarts} restarts, "
+              f"{server.disconnects} disconnects, {server.overruns} late cycles", file=sys.stderr, flush=True)
+    return 0
+
+
+def describe_limits(limits) -> list[str]:
+    """The limits, as lines a person reads before anything moves.
+
+    Parameters
+    ----------
+    limits : labkit.alter.limits.Limits
+        What may be sent.
+
+    Returns
+    -------
+    list of str
+    """
+    from labkit.alter.protocol import AXES
+
+    def axes(values, scale, unit_t, unit_r):
+        v = np.asarray(values) * scale
+        return f"{_same(v[:3])} {unit_t} (x, y, z), {_same(v[3:])} {unit_r} (rx, ry, rz)"
+
+    box = ", ".join(f"{a} {lo:+.3g}..{hi:+.3g}" for a, lo, hi in zip(AXES, limits.lower, limits.upper))
+    return [
+        "limits, enforced before anything is sent:",
+        f"  speed         {axes(limits.max_speed, 1.0, 'm/s', 'rad/s')}",
+        f"  acceleration  {axes(limits.max_accel, 1.0, 'm/s²', 'rad/s²')}",
+        f"  workspace     {box} (m, rad, from the start; latching)",
+        f"  vision age    zero correction after {limits.stale_after:g} s, controlled stop after "
+        f"{limits.stop_after:g} s",
+    ]
+
+
+def _same(v) -> str:
+    return f"{v[0]:g}" if np.all(v == v[0]) else "/".join(f"{x:g}" for x in v)
+
+
+class Progress:
+    """A progress line on standard error: rewritten in place on a terminal, every quarter otherwise.
+
+    Parameters
+    ----------
+    label : str
+        What is running.
+    stream : file, optional
+        Where to write (default standard error).
+    """
+
+    def __init__(self, label: str, stream=None):
+        self.label = label
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last = -1.0
+        self._quarter = -1
+        self._t0 = time.monotonic()
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.monotonic()
+        quarter = 4 * done // total
+        if self.tty and (now - self._last >= 0.2 or done == total):
+            self._last = now
+            end = "\n" if done == total else ""
+            print(f"\r{self.label}: {done}/{total} cycles ({100 * done // total}%), {now - self._t0:.1f} s",
+                  end=end, file=self.stream, flush=True)
+        elif not self.tty and quarter > self._quarter:
+            self._quarter = quarter
+            print(f"{self.label}: {done}/{total} cycles ({100 * done // total}%)", file=self.stream, flush=True)
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM stops the run as Ctrl-C does (ramp, leave ALTER, close the recording), not at once."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (a test calling main())
+        pass
+
+
+def _controller(args, T2: float):
+    from labkit.controllers import PID, proportional
+
+    if not math.isfinite(args.gain):
+        raise ValueError(f"--gain must be a finite number, got {args.gain}")
+    if args.controller == "p":
+        return proportional(args.gain, T2), {"controller": "p", "gain": args.gain}
+    return PID(args.gain, args.ki, args.kd, dt=T2), {"controller": "pid", "gain": args.gain, "ki": args.ki,
+                                                      "kd": args.kd}
+
+
+def run(args, out) -> int:
+    """``python -m labkit run``: one closed-loop experiment through the driver.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed options.
+    out : callable
+        Writes one line of output.
+
+    Returns
+    -------
+    int
+        0 when the run ended as asked, 4 when the arm faulted (the recording holds
+        every cycle up to then), 130 on Ctrl-C (ramped to zero, out of ALTER).
+
+    Raises
+    ------
+    ValueError
+        For an option out of range, a recording that exists, or a port that cannot
+        be opened.
+    """
+    from labkit import params
+    from labkit.alter.arm import AlterFault, open_arm
+    from labkit.alter.driver import AlterDriver
+    from labkit.alter.serial_link import SerialLink
+    from labkit.experiment import visual_loop
+    from labkit.models import check_n
+
+    n = check_n(args.n)
+    controller, meta = _controller(args, n * params.T1)
+    if args.out is not None and os.path.exists(args.out):
+        raise ValueError(f"--out {args.out!r} exists: a recording is never overwritten")
+    server = None
+    try:
+        port = args.port or os.environ.get("LABKIT_PORT") or None
+        if port is None and args.realtime:
+            server, url = _emulate_in_a_process(args)
+            arm = AlterDriver(SerialLink(url), max_missed=args.max_missed)
+        else:
+            arm = open_arm(port, emulator=None if port else _emulator(args), max_missed=args.max_missed)
+    except OSError as exc:
+        _stop_process(server)
+        raise ValueError(f"cannot open the link: {exc.strerror or exc}") from None
+    where = getattr(getattr(arm, "link", None), "url", None) or "the in-process emulator (virtual clock)"
+    out(f"arm: {where}")
+    for line in describe_limits(arm.limits):
+        out(line)
+    out(f"experiment: {meta['controller']} gain {args.gain:g}, n = {n} (T2 = {n * params.T1 * 1e3:g} ms), "
+        f"step {args.step:g} m on {args.axis}, {args.cycles} cycles")
+    sys.stdout.flush()
+    _terminate_as_interrupt()
+    status = 0
+    loop = None
+    try:
+        loop = visual_loop(arm, args.step, controller, n, args.cycles, axis=args.axis, out=args.out, meta=meta,
+                           progress=Progress("run"))
+    except KeyboardInterrupt:
+        out("interrupted: the corrections were ramped to zero and ALTER was left")
+        status = 130
+    except AlterFault as exc:
+        out(f"stopped on a fault: {exc}")
+        status = 4
+    finally:
+        arm.close()
+        _stop_process(server)
+    if loop is not None:
+        out(f"source: {loop.source}; final position {loop.x_c[-1] * 1e3:.3f} mm on {args.axis} "
+            f"(step {args.step * 1e3:g} mm)")
+        if loop.stopped_at is not None:
+            k = loop.stopped_at
+            out(f"controlled stop from cycle {k} (t = {loop.t[k]:.2f} s): {loop.stop_reason}")
+    c = arm.counters
+    out("counters: " + ", ".join(f"{k} {v}" for k, v in c.items()))
+    if args.out is not None and os.path.exists(args.out):
+        out(f"recording: {args.out}")
+    return status
+
+
+def _emulate_in_a_process(args):
+    """Start ``python -m labkit emulate`` with the run's fault options; its process and URL."""
+    cmd = [sys.executable, "-m", "labkit", "emulate", "--seed", str(args.seed), "--faults", str(args.faults),
+           "--stall", str(args.stall), "--restart", str(args.restart)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    url = proc.stdout.readline().strip()
+    if not url:
+        proc.wait()
+        raise OSError(f"the emulator did not start (exit status {proc.returncode})")
+    return proc, url
+
+
+def _stop_process(proc) -> None:
+    if proc is not None and proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
