@@ -15,11 +15,13 @@ command line reports in one line.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -52,6 +54,8 @@ def add_emulate(sub, func) -> None:
     p.add_argument("--disconnect", type=float, default=0.0, metavar="RATE",
                    help="rate per cycle at which the connection is cut (default 0)")
     p.add_argument("--cycles", type=int, default=None, help="stop after this many cycles (default: run until Ctrl-C)")
+    p.add_argument("--lifeline", action="store_true",
+                   help="stop when standard input closes (for a process that starts it and may die)")
     add_faults(p)
     p.set_defaults(func=func)
 
@@ -126,9 +130,11 @@ def emulate(args, out) -> int:
     print(f"emulator of the VAL-II controller (emulator data, not a robot), T1 = {server.T1 * 1e3:g} ms, "
           f"at {server.url}; Ctrl-C stops it", file=sys.stderr, flush=True)
     sys.stdout.flush()
-    _terminate_as_interrupt()
+    if args.lifeline:
+        _lifeline(server)
     try:
-        server.serve(args.cycles)
+        with _terminate_as_interrupt():
+            server.serve(args.cycles)
     except KeyboardInterrupt:
         pass
     finally:
@@ -204,15 +210,34 @@ class Progress:
             print(f"{self.label}: {done}/{total} cycles ({100 * done // total}%)", file=self.stream, flush=True)
 
 
-def _terminate_as_interrupt() -> None:
+@contextlib.contextmanager
+def _terminate_as_interrupt():
     """SIGTERM stops the run as Ctrl-C does (ramp, leave ALTER, close the recording), not at once."""
     def handler(signum, frame):
         raise KeyboardInterrupt
 
     try:
-        signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread (a test calling main())
-        pass
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: signals cannot be handled there
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _lifeline(server) -> None:
+    """Close ``server`` when standard input reaches its end: the process that started it has gone."""
+    def watch():
+        try:
+            while sys.stdin.buffer.read(4096):
+                pass
+        except (OSError, ValueError):
+            pass
+        server.close()
+
+    threading.Thread(target=watch, name="labkit-emulate-lifeline", daemon=True).start()
 
 
 def _controller(args, T2: float):
@@ -277,12 +302,12 @@ def run(args, out) -> int:
     out(f"experiment: {meta['controller']} gain {args.gain:g}, n = {n} (T2 = {n * params.T1 * 1e3:g} ms), "
         f"step {args.step:g} m on {args.axis}, {args.cycles} cycles")
     sys.stdout.flush()
-    _terminate_as_interrupt()
     status = 0
     loop = None
     try:
-        loop = visual_loop(arm, args.step, controller, n, args.cycles, axis=args.axis, out=args.out, meta=meta,
-                           progress=Progress("run"))
+        with _terminate_as_interrupt():
+            loop = visual_loop(arm, args.step, controller, n, args.cycles, axis=args.axis, out=args.out,
+                               meta=meta, progress=Progress("run"))
     except KeyboardInterrupt:
         out("interrupted: the corrections were ramped to zero and ALTER was left")
         status = 130
@@ -307,9 +332,11 @@ def run(args, out) -> int:
 
 def _emulate_in_a_process(args):
     """Start ``python -m labkit emulate`` with the run's fault options; its process and URL."""
-    cmd = [sys.executable, "-m", "labkit", "emulate", "--seed", str(args.seed), "--faults", str(args.faults),
-           "--stall", str(args.stall), "--restart", str(args.restart)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    cmd = [sys.executable, "-m", "labkit", "emulate", "--lifeline", "--seed", str(args.seed),
+           "--faults", str(args.faults), "--stall", str(args.stall), "--restart", str(args.restart)]
+    # its standard input is a pipe from here: if this process dies, even by SIGKILL, it ends
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)
     url = proc.stdout.readline().strip()
     if not url:
         proc.wait()

@@ -87,6 +87,10 @@ class EmulatorServer:
         self._rng = rng
         self.cycles = self.overruns = self.disconnects = 0
         self._stop = threading.Event()
+        self._idle = threading.Event()  # set while no serve() loop runs
+        self._idle.set()
+        self._lock = threading.Lock()
+        self._closed = False
         self._thread = None
         self._client = None  # TCP: the connected driver's socket
         if self.transport == "pty":
@@ -196,15 +200,19 @@ class EmulatorServer:
         cycles = _checks.integer("cycles", cycles, minimum=1, allow_none=True)
         deadline = time.monotonic()
         served = 0
-        while not self._stop.is_set() and (cycles is None or served < cycles):
-            self.cycle()
-            served += 1
-            deadline += self.T1
-            now = time.monotonic()
-            if now > deadline + 0.001:
-                self.overruns += 1
-                deadline += (now - deadline) // self.T1 * self.T1  # skip, keeping the phase
-            self._stop.wait(max(0.0, deadline - time.monotonic()))
+        self._idle.clear()
+        try:
+            while not self._stop.is_set() and (cycles is None or served < cycles):
+                self.cycle()
+                served += 1
+                deadline += self.T1
+                now = time.monotonic()
+                if now > deadline + 0.001:
+                    self.overruns += 1
+                    deadline += (now - deadline) // self.T1 * self.T1  # skip, keeping the phase
+                self._stop.wait(max(0.0, deadline - time.monotonic()))
+        finally:
+            self._idle.set()
 
     def start(self) -> "EmulatorServer":
         """Serve in a background thread; returns the server."""
@@ -214,10 +222,18 @@ class EmulatorServer:
         return self
 
     def close(self) -> None:
-        """Stop serving and release the pty or the port (a second call does nothing)."""
+        """Stop serving and release the pty or the port (a second call does nothing).
+
+        From another thread than the one serving, it waits for the cycle under way to end.
+        """
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join()
+        self._idle.wait()
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
         if self.transport == "pty":
             self._close_pty()
         else:
