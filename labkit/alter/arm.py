@@ -21,7 +21,9 @@ robot by changing one constructor. What they share is written once, in :class:`A
 
 from __future__ import annotations
 
-import os
+import contextlib
+import signal
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +32,7 @@ from labkit import _checks, params
 from labkit.alter.limits import Limiter, Limits, _requested
 from labkit.models import AlterLowLevel
 
-__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "MISSED", "OVERRUN", "MAX_STOP_TICKS",
+__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "deferred_interrupts", "MISSED", "OVERRUN", "MAX_STOP_TICKS",
            "PORT_VARIABLE"]
 
 #: Flag of a :class:`Cycle` whose correction was not acknowledged within its tick (the
@@ -42,8 +44,36 @@ OVERRUN = 128
 #: Ticks a controlled stop may take: enough to ramp any correction the limits allow.
 MAX_STOP_TICKS = 10_000
 
-#: The environment variable naming the robot's port for :func:`open_arm`.
+#: The environment variable that names the robot's port, for ``python -m labkit run``
+#: and the live-experiment notebook (read there explicitly, never by :func:`open_arm`).
 PORT_VARIABLE = "LABKIT_PORT"
+
+
+@contextlib.contextmanager
+def deferred_interrupts():
+    """Hold Ctrl-C and SIGTERM until the block ends, then act on them as they would have.
+
+    A cycle is sent, answered and recorded as a whole, and a stop's ramp runs to its
+    end: an interrupt is taken between cycles, never inside one. Outside the main
+    thread, where Python delivers no signals, it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending = []
+    held = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(signum)
+        if callable(handler):  # a Python handler (KeyboardInterrupt's, a CLI's): hold it
+            held[signum] = handler
+            signal.signal(signum, lambda s, frame: pending.append((s, frame)))
+    try:
+        yield
+    finally:
+        for signum, handler in held.items():
+            signal.signal(signum, handler)
+        for signum, frame in pending[:1]:
+            held[signum](signum, frame)
 
 
 class AlterFault(RuntimeError):
@@ -139,9 +169,10 @@ class ArmBase:
         """
         if self.fault is not None:
             raise AlterFault(f"the arm is in a fault ({self.fault}); rearm() first")
-        self._enter()
-        self.start_position = self._position.copy()
-        self.running = True
+        with deferred_interrupts():  # in ALTER and running, or neither
+            self._enter()
+            self.start_position = self._position.copy()
+            self.running = True
 
     def stop(self) -> None:
         """Ramp the corrections to zero within the limits, then stop (a second call does nothing).
@@ -152,20 +183,21 @@ class ArmBase:
         """
         if not self.running:
             return
-        self.limiter.begin_stop("stop() was called")
-        try:
-            for _ in range(MAX_STOP_TICKS):
-                if self.fault is not None or self.limiter.at_rest():
-                    break
-                self.step(np.zeros(6), 0.0)
-        except AlterFault:
-            pass  # the link failed while ramping: nothing more can be sent
-        finally:
-            self.limiter.halted()
+        with deferred_interrupts():  # a second Ctrl-C does not cut the ramp short
+            self.limiter.begin_stop("stop() was called")
             try:
-                self._leave()
+                for _ in range(MAX_STOP_TICKS):
+                    if self.fault is not None or self.limiter.at_rest():
+                        break
+                    self.step(np.zeros(6), 0.0)
+            except AlterFault:
+                pass  # the link failed while ramping: nothing more can be sent
             finally:
-                self.running = False
+                self.limiter.halted()
+                try:
+                    self._leave()
+                finally:
+                    self.running = False
 
     def rearm(self) -> None:
         """Clear a fault or a controlled stop once the arm is at rest; :meth:`start` again after it.
@@ -218,14 +250,15 @@ class ArmBase:
             raise AlterFault(f"the arm is in a fault ({self.fault}); rearm() and start() first")
         if not self.running:
             raise AlterFault("the arm is not running: start() first (or use it as a context manager)")
-        limited = self.limiter.limit(correction, vision_age)
-        t = self.now()
-        count, flags = self._cycle(limited.correction)
-        requested = _requested(correction)
-        requested = np.full(6, np.nan) if requested is None else requested
-        cycle = Cycle(count, t, requested, limited.correction, limited.flags | flags, self._position.copy())
-        for observer in self.observers:
-            observer(cycle)
+        with deferred_interrupts():  # sent, answered and recorded as a whole
+            limited = self.limiter.limit(correction, vision_age)
+            t = self.now()
+            count, flags = self._cycle(limited.correction)
+            requested = _requested(correction)
+            requested = np.full(6, np.nan) if requested is None else requested
+            cycle = Cycle(count, t, requested, limited.correction, limited.flags | flags, self._position.copy())
+            for observer in self.observers:
+                observer(cycle)
         return cycle
 
     def now(self) -> float:  # pragma: no cover - every kind has its own clock
@@ -300,8 +333,9 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
     ----------
     port : str, optional
         A pyserial URL or device path of the robot's controller (or of ``python -m
-        labkit emulate``). Default: the environment variable :data:`PORT_VARIABLE`
-        when it is set, else the emulator in-process.
+        labkit emulate``). Default: the emulator in-process. The robot is never
+        reached unless a port is given: code that takes it from the environment
+        reads :data:`PORT_VARIABLE` itself, and says so.
     model : bool
         The low-level model itself (:class:`ModelArm`), no link at all.
     emulator : labkit.alter.emulator.Emulator, optional
@@ -329,8 +363,6 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
     from labkit.alter.emulator import Emulator
 
     model = _checks.flag("model", model)
-    if port is None and not model and emulator is None:
-        port = os.environ.get(PORT_VARIABLE) or None
     if model:
         if port is not None or emulator is not None:
             raise ValueError("model=True runs the model itself: give no port and no emulator")

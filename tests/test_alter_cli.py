@@ -1,0 +1,167 @@
+"""``python -m labkit run`` and ``emulate`` as a user runs them: in a process of their own."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from labkit.alter.limits import STOPPING
+from labkit.recording import load
+
+T1 = 0.028
+MAX_ACCEL = 5.0  # the default limit, m/s²
+
+
+def labkit(*args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "labkit", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def start(*args):
+    return subprocess.Popen([sys.executable, "-m", "labkit", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_rows(path: Path, rows: int, proc, timeout=60.0):
+    """Wait until the recording at ``path`` holds ``rows`` data lines."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        assert proc.poll() is None, proc.stderr.read()
+        if path.exists() and sum(1 for line in path.read_text().splitlines() if line and line[0] != "#") >= rows:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{path} did not reach {rows} rows")
+
+
+def children(pid: int) -> list[int]:
+    with open(f"/proc/{pid}/task/{pid}/children") as f:
+        return [int(p) for p in f.read().split()]
+
+
+def test_a_run_with_faults_on_the_in_process_emulator_records_every_cycle(tmp_path):
+    out = tmp_path / "run.txt"
+    result = labkit("run", "--cycles", "2000", "--faults", "0.2", "--seed", "3", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    rec = load(out)
+    assert len(rec) == 2000 and np.all(np.diff(rec["seq"]) == 1) and rec.source == "emulator"
+    lines = result.stdout.splitlines()
+    assert lines[1].startswith("limits, enforced before anything is sent")  # before anything moves
+    assert any(line.startswith("counters: sent 2000") for line in lines)
+    assert "2000/2000 cycles" in result.stderr  # the progress line
+
+
+def test_a_run_never_overwrites_a_recording(tmp_path):
+    out = tmp_path / "run.txt"
+    out.write_text("precious\n")
+    result = labkit("run", "--cycles", "10", "--out", str(out))
+    assert result.returncode == 2 and "never overwritten" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and out.read_text() == "precious\n"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--n", "12"], "T2/T1 must be in 3"),
+    (["--gain", "nan"], "gain"),
+    (["--faults", "2"], "drop"),
+    (["--cycles", "0"], "cycles"),
+])
+def test_bad_options_are_one_line_errors(args, message):
+    result = labkit("run", *args)
+    assert result.returncode == 2 and message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+
+
+def test_ctrl_c_ramps_to_zero_leaves_alter_and_keeps_the_recording(tmp_path):
+    out = tmp_path / "run.txt"
+    # a step the speed limit clips, so that the arm is moving fast when it is interrupted
+    proc = start("run", "--realtime", "--cycles", "3000", "--step", "0.3", "--gain", "0.2", "--out", str(out))
+    try:
+        wait_for_rows(out, 12, proc)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "ramped to zero" in stdout
+    rec = load(out)
+    assert np.all(np.diff(rec["seq"]) == 1) and 12 <= len(rec) < 3000
+    flags = rec["flags"].astype(int)
+    ramp = np.flatnonzero(flags & STOPPING)
+    assert ramp.size >= 2 and ramp[-1] == len(rec) - 1  # the recording ends with the ramp
+    sent = rec["sent_x"][ramp[0] - 1:]
+    assert np.all(np.abs(np.diff(sent)) <= MAX_ACCEL * T1 ** 2 + 1e-12)
+    assert abs(sent[-1]) <= MAX_ACCEL * T1 ** 2 and abs(sent[0]) > abs(sent[-1])
+
+
+def test_sigterm_stops_a_run_as_ctrl_c_does(tmp_path):
+    out = tmp_path / "run.txt"
+    proc = start("run", "--realtime", "--cycles", "3000", "--out", str(out))
+    try:
+        wait_for_rows(out, 5, proc)
+        proc.terminate()
+        stdout, _ = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130 and "ramped to zero" in stdout
+    assert np.all(np.diff(load(out)["seq"]) == 1)
+
+
+def test_a_driver_killed_with_sigkill_leaves_a_recording_that_loads(tmp_path):
+    out = tmp_path / "run.txt"
+    proc = start("run", "--realtime", "--cycles", "3000", "--out", str(out))
+    try:
+        wait_for_rows(out, 40, proc)
+        emulator = children(proc.pid)
+        proc.kill()
+        proc.wait(10)
+    finally:
+        proc.kill()
+    rec = load(out)
+    assert len(rec) >= 40 and np.all(np.diff(rec["seq"]) == 1)
+    # the emulator it started ends with it (its standard input was the killed process's pipe)
+    end = time.monotonic() + 10
+    while any(os.path.exists(f"/proc/{pid}") for pid in emulator) and time.monotonic() < end:
+        for pid in emulator:
+            try:
+                os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                pass
+        time.sleep(0.05)
+    assert emulator and not any(_alive(pid) for pid in emulator)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_emulate_prints_its_device_first_and_serves_a_run(tmp_path):
+    proc = start("emulate", "--cycles", "300")
+    try:
+        url = proc.stdout.readline().strip()
+        assert url.startswith("/dev/")
+        out = tmp_path / "run.txt"
+        result = labkit("run", "--port", url, "--cycles", "60", "--out", str(out))
+        assert result.returncode == 0, result.stderr
+        assert load(out).source == "emulator"  # the emulator says so; its data are never robot data
+        assert proc.wait(30) == 0
+        assert "emulator data, not a robot" in proc.stderr.read()
+    finally:
+        proc.kill()
+
+
+def test_emulate_on_tcp_listens_on_localhost(tmp_path):
+    proc = start("emulate", "--tcp", "--cycles", "20")
+    try:
+        assert proc.stdout.readline().startswith("socket://127.0.0.1:")
+        assert proc.wait(30) == 0
+    finally:
+        proc.kill()
+    result = labkit("emulate", "--tcp", "--port", "70000")
+    assert result.returncode == 2 and "port" in result.stderr
