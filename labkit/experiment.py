@@ -134,6 +134,11 @@ class LoopRun:
         Returns
         -------
         matplotlib.axes.Axes
+
+        Raises
+        ------
+        AttributeError
+            If ``model`` is not a simulation (it has no ``t`` and ``x_c``).
         """
         import matplotlib.pyplot as plt
 

@@ -1,8 +1,12 @@
-"""labkit.alter.driver against the in-process emulator: limited, counted, and always stopped."""
+"""labkit.alter.driver against the in-process emulator: limited, counted, and always stopped.
+
+What the driver and the emulator must do on every transport is in test_alter_link.py;
+this file holds what needs the in-process link: hypothesis on the commands and on the
+bytes that come back, and faults staged cycle by cycle.
+"""
 
 import math
 
-import control
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -11,8 +15,7 @@ from hypothesis import strategies as st
 from labkit.alter import emulator as em
 from labkit.alter import protocol as p
 from labkit.alter.driver import MISSED, AlterDriver, AlterFault, InProcessLink
-from labkit.alter.limits import REJECTED, Limits
-from labkit.models import AlterLowLevel
+from labkit.alter.limits import Limits
 
 T1 = 0.028
 LIMITS = Limits(max_speed=0.2, max_accel=2.0, lower=[-0.2] * 6, upper=[0.2] * 6)
@@ -22,43 +25,6 @@ STEP, DSTEP = 0.2 * T1, 2.0 * T1 ** 2
 def rig(**emulator_options):
     e = em.Emulator(**emulator_options)
     return e, AlterDriver(InProcessLink(e), limits=LIMITS)
-
-
-def test_a_run_follows_the_model_and_leaves_alter_at_the_end():
-    e, d = rig()
-    u = 1e-4 * np.sin(np.arange(150) / 10)
-    with d:
-        assert e.state == em.ALTER
-        positions = [d.step([uk, 0, 0, 0, 0, 0]).position[0] for uk in u]
-    assert e.state == em.IDLE and not d.running
-    assert d.counters["missing"] == 0 and d.counters["acked"] == d.counters["sent"]
-    y = control.forced_response(AlterLowLevel().discrete(), T=np.arange(151) * T1, U=np.append(u, 0)).outputs
-    assert np.max(np.abs(np.array(positions) - y[1:])) < 1e-15  # the acked position is the model's
-
-
-def test_an_exception_in_the_block_still_ramps_to_zero_and_leaves_alter():
-    e, d = rig()
-    with pytest.raises(ZeroDivisionError):
-        with d:
-            for _ in range(20):  # 20 ticks: 0.1 m, well inside the box
-                d.step([STEP] + [0.0] * 5)
-            1 / 0
-    assert e.state == em.IDLE and not d.running
-    # the ramp: from a full step down within the acceleration limit; the last step to
-    # zero is not sent, because a tick without a correction adds nothing
-    assert len(e.applied) == 20 + math.ceil(STEP / DSTEP) - 1
-    for _ in range(20):
-        e.exchange()
-    assert e.position[0] == pytest.approx(e.destination[0], abs=1e-12)
-
-
-def test_a_command_that_is_not_finite_is_never_sent():
-    e, d = rig()
-    with d:
-        for bad in ([math.nan] * 6, [math.inf] + [0.0] * 5, "0.001", None):
-            c = d.step(bad)
-            assert c.flags & REJECTED and not c.sent.any()
-    assert not e.destination.any()
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)
@@ -76,24 +42,28 @@ def test_random_controller_outputs_never_break_a_limit_on_the_wire(commands):
     assert np.all(np.abs(e.destination) <= 0.2 + 1e-12)
 
 
-def test_with_faults_at_20_percent_every_correction_is_applied_once_in_order():
-    rng = np.random.default_rng(11)
-    faults = em.Faults(drop=0.2, duplicate=0.2, corrupt=0.2, delay=0.2)
-    e, d = rig(faults=faults, rng=np.random.default_rng(3))
-    d.max_missed = 10**6  # count, do not stop
-    seqs, total = [], 0.0
+class NoisyLink(InProcessLink):
+    """The emulator's answers with garbage bytes around them, as a noisy serial line gives."""
+
+    def __init__(self, emulator, garbage):
+        super().__init__(emulator)
+        self.garbage = list(garbage)
+
+    def read(self):
+        noise = self.garbage.pop() if self.garbage else b""
+        return noise[: len(noise) // 2] + super().read() + noise[len(noise) // 2:]
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(st.lists(st.binary(max_size=80), min_size=1, max_size=40))
+def test_garbage_on_the_line_is_counted_never_an_error(garbage):
+    e = em.Emulator()
+    d = AlterDriver(NoisyLink(e, garbage), limits=LIMITS, max_missed=10**6)
     with d:
-        for _ in range(2000):
-            c = d.step([float(rng.normal(0, 1e-4))] + [0.0] * 5)
-            seqs.append(c.seq)
-            total += c.sent[0]
-    # each once, in the order sent (the faults are on the answers; the stop's ramp follows)
-    assert e.applied[:2000] == [s % 256 for s in seqs] and len(e.applied) == d.counters["sent"]
-    assert np.all(np.diff(seqs) == 1)  # the cycle numbers rise by one, past the wire's 255
-    assert e.destination[0] == pytest.approx(total, abs=1e-12)
-    c = d.counters
-    assert c["missing"] > 0 and c["duplicate"] > 0 and c["late"] > 0 and c["bad_frames"] > 0
-    assert c["acked"] <= c["sent"]
+        cycles = [d.step([1e-4] + [0.0] * 5) for _ in range(len(garbage) + 5)]
+    assert [c.seq % 256 for c in cycles] == e.applied[:len(cycles)]
+    assert e.state == em.IDLE and d.counters["sent"] == len(cycles)
+    assert d.counters["acked"] <= d.counters["sent"]
 
 
 def test_missing_acks_in_a_row_start_a_controlled_stop():

@@ -445,6 +445,40 @@ CASES += [
     case(emulator.Emulator, speed_limit=0.0, raises=V, match=r"speed_limit must be > 0 m/s"),
 ]
 
+from labkit import experiment  # noqa: E402
+from labkit.alter import arm as alter_arm  # noqa: E402
+from labkit.alter import commands as alter_commands  # noqa: E402
+from labkit.alter import serial_link, server  # noqa: E402
+
+
+def _running_model_arm():
+    arm = alter_arm.ModelArm()
+    arm.start()
+    return arm
+
+
+_TCP_SERVER = server.EmulatorServer(emulator.Emulator(), transport="tcp")  # never served: refuses its cycles
+CASES += [
+    case(alter_arm.ArmBase, "limits", raises=T, match=r"limits must be"),
+    case(alter_arm.ArmBase, None, 0.0, raises=V, match=r"T1 must be > 0 s"),
+    case(_running_model_arm().step, [0.0] * 6, "0", raises=T, match=r"vision_age"),
+    case(_running_model_arm().step, [0.0] * 6, -1.0, raises=V, match=r"vision_age must be >= 0 s"),
+    case(alter_arm.open_arm, model="yes", raises=T, match=r"model must be"),
+    case(alter_arm.open_arm, "/dev/ttyS0", model=True, raises=V, match=r"model=True runs the model itself"),
+    case(serial_link.SerialLink, 3, raises=T, match=r"url must be a string"),
+    case(serial_link.SerialLink, "loop://", 0.0, raises=V, match=r"T1 must be > 0 s"),
+    case(server.EmulatorServer, "emulator", raises=T, match=r"emulator must be"),
+    case(server.EmulatorServer, emulator.Emulator(), transport="udp", raises=V, match=r"transport must be one of"),
+    case(_TCP_SERVER.serve, "3", raises=T, match=r"cycles must be an integer"),
+    case(_TCP_SERVER.serve, 0, raises=V, match=r"cycles must be >= 1"),
+    case(experiment.visual_loop, "robot", 0.01, 0.04, raises=T, match=r"arm must be an arm"),
+    case(experiment.visual_loop, alter_arm.ModelArm(), 0.01, 0.04, cycles=0, raises=V, match=r"cycles must be >= 1"),
+    case(alter_limits.Limiter(alter_limits.Limits(), 0.028).begin_stop, 3, raises=T, match=r"reason must be"),
+    case(alter_commands.describe_limits, "limits", raises=T, match=r"limits must be"),
+    case(alter_commands.Progress, 3, raises=T, match=r"label must be a string"),
+    case(experiment.cycle_row, "cycle", raises=T, match=r"cycle must be"),
+]
+
 _REC_UNITS = {"t": "s"}
 CASES += [
     case(recording.RecordingWriter, 3, ["t"], _REC_UNITS, "emulator", raises=T, match=r"path must be a path"),
@@ -467,6 +501,18 @@ ONE_KIND = {
     "labkit.start.venv_python": "any path names a folder, existing or not",
     "labkit.bench.Measurement.note": "any text is a note",
     "labkit.alter.driver.InProcessLink": "takes an emulator: only its type can be wrong",
+    "labkit.alter.arm.ModelArm": "takes a low level and limits: objects checked when they are made",
+    "labkit.alter.limits.Limiter.begin_stop": "any text is a reason",
+    "labkit.alter.serial_link.SerialLink.write": "any bytes go to the controller",
+    "labkit.alter.commands.add_emulate": "argparse glue: registers the command's options",
+    "labkit.alter.commands.add_run": "likewise",
+    "labkit.alter.commands.emulate": "takes argparse's options, already typed; a bad value is a ValueError the CLI "
+                                     "reports (test_alter_cli.py)",
+    "labkit.alter.commands.run": "likewise",
+    "labkit.alter.commands.describe_limits": "takes Limits, which have no bad values",
+    "labkit.alter.commands.Progress": "any text is a label",
+    "labkit.experiment.LoopRun.plot": "its options are axes and a simulation",
+    "labkit.experiment.cycle_row": "takes a Cycle and two numbers, NaN among them",
     "labkit.alter.driver.InProcessLink.write": "any bytes go to the controller",
     "labkit.alter.driver.AlterDriver.step": "a bad command is rejected and flagged, never an error (test_alter_driver.py)",
     "labkit.alter.emulator.Emulator.exchange": "any bytes are taken: garbage is skipped, never refused",

@@ -31,10 +31,15 @@ except ImportError:  # numpydoc is not a dependency; scipy ships the same parser
 
 MODULES = [
     "labkit",
+    "labkit.alter.arm",
+    "labkit.alter.commands",
     "labkit.alter.driver",
     "labkit.alter.emulator",
     "labkit.alter.limits",
     "labkit.alter.protocol",
+    "labkit.alter.serial_link",
+    "labkit.alter.server",
+    "labkit.experiment",
     "labkit.analysis",
     "labkit.batch",
     "labkit.cli",

@@ -12,7 +12,7 @@ from labkit.alter.driver import AlterDriver, InProcessLink
 from labkit.alter.limits import ACCEL, SPEED, STOPPING, Limits
 from labkit.alter.serial_link import SerialLink
 from labkit.alter.server import EmulatorServer
-from labkit.controllers import PID, proportional
+from labkit.controllers import PID
 from labkit.experiment import COLUMNS, UNITS, cycle_row, visual_loop
 from labkit.recording import load
 

@@ -41,7 +41,20 @@ def add_faults(p) -> None:
 
 
 def add_emulate(sub, func) -> None:
-    """Register ``emulate`` on the CLI's subparsers."""
+    """Register ``emulate`` on the CLI's subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The CLI's subparsers.
+    func : callable
+        What runs the command, given the parsed options.
+
+    Raises
+    ------
+    argparse.ArgumentError
+        If ``emulate`` is registered twice.
+    """
     p = sub.add_parser("emulate", help="serve the emulated robot controller in real time on a pty or a TCP port",
                        description="Serve the emulator of the VAL-II controller in ALTER mode in real time: on a "
                                    "pty (its device path is printed) or, with --tcp, on a TCP port of localhost. "
@@ -61,7 +74,20 @@ def add_emulate(sub, func) -> None:
 
 
 def add_run(sub, func) -> None:
-    """Register ``run`` on the CLI's subparsers."""
+    """Register ``run`` on the CLI's subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The CLI's subparsers.
+    func : callable
+        What runs the command, given the parsed options.
+
+    Raises
+    ------
+    argparse.ArgumentError
+        If ``run`` is registered twice.
+    """
     p = sub.add_parser("run", help="run a closed-loop step experiment through the ALTER driver",
                        description="Run the 1-DOF visual loop (Fig. 3) through the ALTER driver: on the in-process "
                                    "emulator by default (virtual clock), on it in real time with --realtime, or on "
@@ -156,8 +182,17 @@ def describe_limits(limits) -> list[str]:
     Returns
     -------
     list of str
+
+    Raises
+    ------
+    TypeError
+        If ``limits`` is not :class:`~labkit.alter.limits.Limits`.
     """
+    from labkit import _checks
+    from labkit.alter.limits import Limits
     from labkit.alter.protocol import AXES
+
+    _checks.instance("limits", limits, Limits, "a labkit.alter.limits.Limits")
 
     def axes(values, scale, unit_t, unit_r):
         v = np.asarray(values) * scale
@@ -187,10 +222,17 @@ class Progress:
         What is running.
     stream : file, optional
         Where to write (default standard error).
+
+    Raises
+    ------
+    TypeError
+        If ``label`` is not a string.
     """
 
     def __init__(self, label: str, stream=None):
-        self.label = label
+        from labkit import _checks
+
+        self.label = _checks.text("label", label)
         self.stream = sys.stderr if stream is None else stream
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self._last = -1.0

@@ -165,7 +165,13 @@ class Limiter:
         ----------
         reason : str
             Why, in words.
+
+        Raises
+        ------
+        TypeError
+            If ``reason`` is not a string.
         """
+        reason = _checks.text("reason", reason)
         if not self.stopping:
             self.reason = self.reason or reason
         self.stopping = True
