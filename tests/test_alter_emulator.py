@@ -130,3 +130,19 @@ def test_the_faults_are_seeded():
 def test_bad_arguments(make, exc, match):
     with pytest.raises(exc, match=match):
         make()
+
+
+def test_a_robot_with_other_true_parameters_moves_as_its_own_model():
+    low = em.true_low_level(np.random.default_rng(8), 0.2)
+    nominal = AlterLowLevel()
+    for name in ("delay", "tau1", "tau2"):
+        assert abs(getattr(low, name) / getattr(nominal, name) - 1) <= 0.2
+    assert low != nominal and low == em.true_low_level(np.random.default_rng(8), 0.2)  # seeded
+    e = em.Emulator(low)
+    e.exchange(p.pack(p.Start(T1), 0))
+    u = np.random.default_rng(1).normal(0, 1e-3, 60)
+    x = [answers(e.exchange(p.pack(p.Correction([uk] + [0.0] * 5), k + 1)))[-1][1].position[0]
+         for k, uk in enumerate(u)]
+    y = control.forced_response(low.discrete(), T=np.arange(61) * T1, U=np.append(u, 0)).outputs
+    assert np.max(np.abs(np.array(x) - y[1:])) < 1e-15
+    assert e.describe()["delay"] == low.delay and e.describe()["faults"]["drop"] == 0.0

@@ -442,6 +442,9 @@ CASES += [
     case(emulator.Faults, drop="0.1", raises=T, match=r"drop must be a number"),
     case(emulator.Faults, corrupt=2.0, raises=V, match=r"corrupt must be <= 1"),
     case(emulator.Emulator, "paper", raises=T, match=r"low_level must be"),
+    case(emulator.true_low_level, "rng", raises=T, match=r"rng must be a numpy.random.Generator"),
+    case(emulator.true_low_level, np.random.default_rng(0), 0.9, raises=V, match=r"spread must be <= 0.5"),
+    case(emulator.Faults, stall_cycles=0, raises=V, match=r"stall_cycles must be >= 1"),
     case(emulator.Emulator, speed_limit=0.0, raises=V, match=r"speed_limit must be > 0 m/s"),
 ]
 

@@ -37,7 +37,14 @@ def add_faults(p) -> None:
                    help="rate per cycle of a 10-cycle stall of the emulator (default 0)")
     p.add_argument("--restart", type=float, default=0.0, metavar="RATE",
                    help="rate per cycle of a restart of the emulator (default 0)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the emulator's faults and noise (default 0)")
+    p.add_argument("--noise", type=float, default=0.0, metavar="M",
+                   help="standard deviation of the emulator's reported position, m (default 0)")
+    p.add_argument("--quantum", type=float, default=0.0, metavar="M",
+                   help="encoder resolution of the reported position, m (default 0: exact)")
+    p.add_argument("--true-spread", type=float, default=0.0, metavar="F",
+                   help="the emulated arm's delay and time constants drawn within ±F of the paper's (default 0)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the emulator's faults, noise and true parameters (default 0)")
 
 
 def add_emulate(sub, func) -> None:
@@ -119,9 +126,11 @@ def _faults(args):
 
 
 def _emulator(args):
-    from labkit.alter.emulator import Emulator
+    from labkit.alter.emulator import Emulator, true_low_level
 
-    return Emulator(faults=_faults(args), rng=np.random.default_rng(args.seed))
+    rng = np.random.default_rng(args.seed)
+    low = true_low_level(rng, args.true_spread) if args.true_spread else None
+    return Emulator(low, faults=_faults(args), noise=args.noise, quantum=args.quantum, rng=rng)
 
 
 def emulate(args, out) -> int:
@@ -329,11 +338,14 @@ def run(args, out) -> int:
     server = None
     try:
         port = args.port or os.environ.get("LABKIT_PORT") or None
+        if port is None:  # the emulator, configured here: its configuration goes into the recording
+            emulator = _emulator(args)
+            meta["emulator"] = emulator.describe()
         if port is None and args.realtime:
             server, url = _emulate_in_a_process(args)
             arm = AlterDriver(SerialLink(url), max_missed=args.max_missed)
         else:
-            arm = open_arm(port, emulator=None if port else _emulator(args), max_missed=args.max_missed)
+            arm = open_arm(port, emulator=None if port else emulator, max_missed=args.max_missed)
     except OSError as exc:
         _stop_process(server)
         raise ValueError(f"cannot open the link: {exc.strerror or exc}") from None
@@ -375,7 +387,8 @@ def run(args, out) -> int:
 def _emulate_in_a_process(args):
     """Start ``python -m labkit emulate`` with the run's fault options; its process and URL."""
     cmd = [sys.executable, "-m", "labkit", "emulate", "--lifeline", "--seed", str(args.seed),
-           "--faults", str(args.faults), "--stall", str(args.stall), "--restart", str(args.restart)]
+           "--faults", str(args.faults), "--stall", str(args.stall), "--restart", str(args.restart),
+           "--noise", str(args.noise), "--quantum", str(args.quantum), "--true-spread", str(args.true_spread)]
     # its standard input is a pipe from here: if this process dies, even by SIGKILL, it ends
     proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                             text=True)

@@ -42,7 +42,7 @@ from labkit import _checks
 from labkit.alter import protocol as p
 from labkit.models import AlterLowLevel
 
-__all__ = ["IDLE", "ALTER", "EMULATED", "BAD_PERIOD", "NOT_IN_ALTER", "OUT_OF_ORDER", "BAD_FRAME", "SUPERSEDED", "Faults",
+__all__ = ["true_low_level", "IDLE", "ALTER", "EMULATED", "BAD_PERIOD", "NOT_IN_ALTER", "OUT_OF_ORDER", "BAD_FRAME", "SUPERSEDED", "Faults",
            "Emulator"]
 
 #: STATUS states.
@@ -110,6 +110,39 @@ class Faults:
     def on_frames(self) -> bool:
         """Whether a fault is injected into the frames sent."""
         return any((self.drop, self.duplicate, self.corrupt, self.delay))
+
+
+def true_low_level(rng, spread: float = 0.1) -> AlterLowLevel:
+    """A robot's "true" low level: the paper's delay and time constants, each off by up to ``spread``.
+
+    The paper's numbers are nominal; a real arm's are not exactly those. Each of the
+    delay, ``tau1`` and ``tau2`` is drawn uniformly within ``±spread`` of its nominal
+    value (T1 is the controller's clock and stays exact).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The source of the draw.
+    spread : float
+        Largest relative difference, 0…0.5.
+
+    Returns
+    -------
+    AlterLowLevel
+
+    Raises
+    ------
+    TypeError
+        If ``rng`` is not a Generator or ``spread`` not a number.
+    ValueError
+        If ``spread`` is out of range.
+    """
+    _checks.instance("rng", rng, np.random.Generator, "a numpy.random.Generator")
+    spread = _checks.number("spread", spread, minimum=0.0, maximum=0.5)
+    nominal = AlterLowLevel()
+    factors = rng.uniform(1.0 - spread, 1.0 + spread, 3)
+    return AlterLowLevel(delay=nominal.delay * factors[0], tau1=nominal.tau1 * factors[1],
+                         tau2=nominal.tau2 * factors[2])
 
 
 class Emulator:
@@ -182,6 +215,22 @@ class Emulator:
         self.applied: list[int] = []
         self.destination = np.zeros(6)
         self.restarts = 0
+
+    def describe(self) -> dict:
+        """The emulator's configuration, for a recording's header (JSON-ready).
+
+        Returns
+        -------
+        dict
+            The true low level (s), the speed limit (m/s), quantum and noise (m), and
+            the fault rates.
+        """
+        from dataclasses import asdict
+
+        low = self.low_level
+        return {"T1": low.T1, "delay": low.delay, "tau1": low.tau1, "tau2": low.tau2,
+                "speed_limit": None if self._u_max is None else self._u_max / self.T1,
+                "quantum": self.quantum, "noise": self.noise, "faults": asdict(self.faults)}
 
     @property
     def position(self) -> np.ndarray:
