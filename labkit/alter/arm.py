@@ -211,6 +211,10 @@ class ArmBase:
             self.limiter.halted()  # nothing has been sent since the fault
         self.fault = None
         self.limiter.rearm()
+        self._rearmed()
+
+    def _rearmed(self) -> None:
+        """What a kind clears besides the limiter's latch (nothing, for a model)."""
 
     def close(self) -> None:
         """Stop, and release what the arm holds."""

@@ -214,15 +214,7 @@ class AlterDriver(ArmBase):
         finally:
             self._leaving = False
 
-    def rearm(self) -> None:
-        """Clear a fault or a controlled stop once the arm is at rest; :meth:`start` again after it.
-
-        Raises
-        ------
-        ValueError
-            If the last correction sent was not zero and no fault has stopped the sending.
-        """
-        super().rearm()
+    def _rearmed(self) -> None:
         self._in_a_row = 0
 
     def close(self) -> None:
