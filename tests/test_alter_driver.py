@@ -49,9 +49,9 @@ class NoisyLink(InProcessLink):
         super().__init__(emulator)
         self.garbage = list(garbage)
 
-    def read(self):
+    def tick(self, expect=None):
         noise = self.garbage.pop() if self.garbage else b""
-        return noise[: len(noise) // 2] + super().read() + noise[len(noise) // 2:]
+        return super().tick(lambda data: expect(noise[: len(noise) // 2] + data + noise[len(noise) // 2:]))
 
 
 @settings(max_examples=60, deadline=None, derandomize=True)
@@ -80,11 +80,12 @@ def test_missing_acks_in_a_row_start_a_controlled_stop():
 
 def test_a_controller_fault_stops_the_driver_until_rearmed():
     e, d = rig()
-    link = d.link
+    exchange = e.exchange
     with d:
         d.step([1e-4] + [0.0] * 5)
-        link._in += p.pack(p.Fault(7, "emergency stop"), 0)
+        e.exchange = lambda data: exchange(data) + p.pack(p.Fault(7, "emergency stop"), 0)
         d.step([1e-4] + [0.0] * 5)  # the fault is read in this cycle
+        e.exchange = exchange
         with pytest.raises(AlterFault, match="emergency stop"):
             d.step([1e-4] + [0.0] * 5)
     assert e.state == em.IDLE  # still left ALTER

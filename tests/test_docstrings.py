@@ -151,6 +151,7 @@ RAISES_NOTHING: set[str] = {
     "labkit.cli.main",  # every failure is an exit status and one line on stderr
     "labkit.start.main",  # likewise: a usage error is status 2, a failed set-up status 1
     "labkit.recording.Recording",  # made by load, which checks what it holds
+    "labkit.alter.driver.InProcessLink.tick",  # hands the emulator's bytes on; expect's errors are its own
 }
 
 

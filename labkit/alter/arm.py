@@ -89,7 +89,8 @@ class Cycle:
     seq : int
         The cycle's number, rising by one from the start (a driver sends it mod 256).
     t : float
-        When the correction was sent, s, on the arm's clock.
+        When the correction was sent, s, on the arm's clock (on a real-time link, the
+        moment it left, on the T1 grid).
     requested : ndarray, shape (6,)
         What the controller asked for (NaN where it was not a number).
     sent : ndarray, shape (6,)
@@ -256,8 +257,7 @@ class ArmBase:
             raise AlterFault("the arm is not running: start() first (or use it as a context manager)")
         with deferred_interrupts():  # sent, answered and recorded as a whole
             limited = self.limiter.limit(correction, vision_age)
-            t = self.now()
-            count, flags = self._cycle(limited.correction)
+            count, t, flags = self._cycle(limited.correction)
             requested = _requested(correction)
             requested = np.full(6, np.nan) if requested is None else requested
             cycle = Cycle(count, t, requested, limited.correction, limited.flags | flags, self._position.copy())
@@ -275,8 +275,8 @@ class ArmBase:
     def _leave(self) -> None:  # pragma: no cover
         raise NotImplementedError
 
-    def _cycle(self, u: np.ndarray) -> tuple[int, int]:  # pragma: no cover
-        """Send ``u`` for one tick; return the cycle's number and its flags."""
+    def _cycle(self, u: np.ndarray) -> tuple[int, float, int]:  # pragma: no cover
+        """Send ``u`` for one tick; return the cycle's number, when ``u`` was sent and the flags."""
         raise NotImplementedError
 
 
@@ -322,11 +322,12 @@ class ModelArm(ArmBase):
         pass
 
     def _cycle(self, u):
+        t = self.now()
         self._X = self._A @ self._X + np.outer(self._B, u)
         self._position = self._C @ self._X
         self._count += 1
         self.counters["sent"] += 1
-        return self._count, 0
+        return self._count, t, 0
 
 
 def open_arm(port: str | None = None, *, model: bool = False, emulator=None, limits=None, T1: float = params.T1,

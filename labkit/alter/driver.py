@@ -1,17 +1,17 @@
 """The PC side of the ALTER link: one T1 cycle at a time, limited, counted, and always stopped.
 
 :class:`AlterDriver` talks to the controller through a *link*: anything with
-``write(bytes)``, ``read() -> bytes`` (what has arrived, without waiting), ``tick() ->
-bool`` (let one T1 pass; False when the tick began after its deadline), ``now()`` (the
-link's clock, s), ``sync()`` (line the ticks up with the controller's cycle, after an
-answer) and ``close()``. :class:`InProcessLink` puts the
+``write(bytes)`` (send, on the link's clock), ``tick(expect) -> bool`` (hand the answers
+to ``expect`` as they arrive, until it returns True or the tick is over; False when the
+send was late), ``now()`` (the link's clock, s), ``sync()`` (line the sends up with the
+controller's cycle, after an answer) and ``close()``. :class:`InProcessLink` puts the
 :class:`~labkit.alter.emulator.Emulator` at the far end on a virtual clock, so a run goes
 as fast as the computer; :class:`labkit.alter.serial_link.SerialLink` is a serial port,
 a pty or a TCP socket to the robot or to the emulator in real time, on the T1 clock.
 
 Each :meth:`AlterDriver.step` passes the controller's correction through the
 :class:`~labkit.alter.limits.Limiter` (nothing unlimited is ever sent), sends it with
-the next sequence number, lets the tick pass and reads the answers. It counts what a
+the next sequence number and takes the answers until its acknowledgement has come. It counts what a
 link does wrong: acknowledgements missing, late (for a correction already counted
 missing), duplicated or for a correction never sent; ``max_missed`` misses in a row
 start a controlled stop. A FAULT from the controller, a controller that has left ALTER
@@ -35,7 +35,7 @@ __all__ = ["AlterFault", "Cycle", "InProcessLink", "AlterDriver", "MISSED", "OVE
            "HANDSHAKE_TICKS"]
 
 #: What a link must have.
-LINK_METHODS = ("write", "read", "tick", "now", "sync", "close")
+LINK_METHODS = ("write", "tick", "now", "sync", "close")
 
 #: Ticks a handshake (START or STOP) may take before it counts as failed.
 HANDSHAKE_TICKS = 10
@@ -82,15 +82,30 @@ class InProcessLink:
         self._out += data
 
     def read(self) -> bytes:
-        """Everything the controller has sent and not yet been read."""
+        """What :meth:`tick` received without an ``expect``, not yet read."""
         data, self._in = bytes(self._in), bytearray()
         return data
 
-    def tick(self) -> bool:
-        """One T1: the controller takes what was written and answers (never late)."""
-        self._in += self.emulator.exchange(bytes(self._out))
+    def tick(self, expect=None) -> bool:
+        """One T1: the controller takes what was written and answers (never late).
+
+        Parameters
+        ----------
+        expect : callable, optional
+            Given the answers' bytes (which are then not kept for :meth:`read`).
+
+        Returns
+        -------
+        bool
+            Always True: a virtual clock is never late.
+        """
+        data = self.emulator.exchange(bytes(self._out))
         self._out.clear()
         self.ticks += 1
+        if expect is None:
+            self._in += data
+        else:
+            expect(data)
         return True
 
     def now(self) -> float:
@@ -152,6 +167,7 @@ class AlterDriver(ArmBase):
                              overruns=0)
         self._leaving = False
         self._parser = p.Parser()
+        self._inbox: list = []  # the messages of this tick
         self._unacked: set[int] = set()
         self._acked: list[int] = []  # the last 128 acknowledged, to tell duplicates
         self._in_a_row = 0
@@ -167,8 +183,16 @@ class AlterDriver(ArmBase):
         self._io(self.link.write, p.pack(message, self._count % 256))
         return self._count
 
-    def _tick(self) -> bool:
-        on_time = self._io(self.link.tick)
+    def _tick(self, want) -> bool:
+        """Take the answers until ``want(message)`` holds for one (or the tick is over); on time?"""
+        def expect(data: bytes) -> bool:
+            done = False
+            for message in self._messages(data):
+                self._inbox.append(message)
+                done = done or want(message)
+            return done
+
+        on_time = self._io(self.link.tick, expect)
         self.counters["overruns"] += not on_time
         return on_time
 
@@ -186,7 +210,7 @@ class AlterDriver(ArmBase):
         """Send ``message`` every tick until a STATUS in ``want_state`` answers; return it (None: no answer)."""
         for _ in range(HANDSHAKE_TICKS):  # sent again every tick until answered: both are idempotent
             self._send(message)
-            self._tick()
+            self._tick(lambda m: isinstance(m, p.Status) and m.state == want_state)
             for reply in self._read():
                 if isinstance(reply, p.Status) and reply.state == want_state:
                     self._position = np.asarray(reply.position, float)
@@ -225,13 +249,14 @@ class AlterDriver(ArmBase):
             self.link.close()
 
     # --- the cycle --------------------------------------------------------------------
-    def _cycle(self, u: np.ndarray) -> tuple[int, int]:
-        """Send ``u``, let the tick pass, count the answers; the cycle's number and flags."""
+    def _cycle(self, u: np.ndarray) -> tuple[int, float, int]:
+        """Send ``u``, take the answers, count them; the cycle's number, when it was sent, its flags."""
         count = self._send(p.Correction(u))
+        t = self.link.now()
         seq = count % 256
         self.counters["sent"] += 1
         self._unacked.add(seq)
-        flags = 0 if self._tick() else OVERRUN
+        flags = 0 if self._tick(lambda m: isinstance(m, p.Ack) and m.acked == seq) else OVERRUN
         acked_now = False
         for message in self._read():
             if isinstance(message, p.Ack):
@@ -242,7 +267,7 @@ class AlterDriver(ArmBase):
             self._in_a_row += 1
             if self._in_a_row >= self.max_missed:
                 self.limiter.begin_stop(f"{self._in_a_row} acknowledgements missing in a row")
-        return count, flags
+        return count, t, flags
 
     def _count_ack(self, ack: p.Ack, seq: int) -> bool:
         """Count one acknowledgement; True when it is this cycle's."""
@@ -263,10 +288,15 @@ class AlterDriver(ArmBase):
         return False
 
     def _read(self) -> list:
-        """The messages that arrived; a FAULT or a controller out of ALTER sets the fault."""
+        """The messages of this tick."""
+        out, self._inbox = self._inbox, []
+        return out
+
+    def _messages(self, data: bytes) -> list:
+        """The messages in ``data``; a FAULT or a controller out of ALTER sets the fault."""
         out = []
         bad = self._parser.bad_frames
-        for frame in self._parser.feed(self._io(self.link.read)):
+        for frame in self._parser.feed(data):
             try:
                 message = p.unpack(frame)
             except p.ProtocolError:

@@ -2,19 +2,21 @@
 
 :class:`SerialLink` opens any pyserial URL (``/dev/ttyS0``, the pty that ``python -m
 labkit emulate`` prints, ``socket://127.0.0.1:PORT``, ``loop://``) with exclusive access
-where the port supports it and its timeouts set once. Its :meth:`~SerialLink.tick` is
-one T1 on a monotonic deadline: it collects what arrives until the deadline, sleeps the
-last part of the wait precisely, and counts a tick that begins more than :data:`LATE`
-of a tick after its deadline as an overrun (whole ticks are then skipped rather than fired in a
-burst).
+where the port supports it and its timeouts set once.
 
-The ticks are lined up with the controller's cycle: :meth:`~SerialLink.sync`, called
-after an answer, puts the middle of a tick where that answer arrived, so a correction
-sent at the start of a tick is taken at the controller's next cycle and its
-acknowledgement is back half a tick before the deadline. While running, an
-acknowledgement that drifts more than an eighth of a tick from the middle moves the
-grid by a little (at most :data:`MAX_SLEW` a tick): the robot's clock and the PC's are
-not the same clock.
+Its clock is a grid of send times T1 apart, on the monotonic clock. :meth:`~SerialLink.write`
+waits for the next point of the grid and sends then, so the corrections leave on the
+clock whatever the computation before them took; :meth:`~SerialLink.tick` collects the
+answers until the one expected has come (or until :data:`GUARD` before the next send),
+which leaves the caller the rest of the tick to compute the next correction. A send
+more than :data:`LATE` after its time is an overrun; one too late for the controller's
+cycle waits for the next point instead (the grid keeps its phase).
+
+The grid is lined up with the controller's cycle: :meth:`~SerialLink.sync`, called
+after an answer, puts the sends half a tick before the controller takes them, so an
+acknowledgement is back half a tick after its correction left. While running, answers
+that drift more than an eighth of a tick from there move the grid by a little (at most
+:data:`MAX_SLEW` a tick): the robot's clock and the PC's are not the same clock.
 """
 
 from __future__ import annotations
@@ -24,15 +26,15 @@ import time
 
 from labkit import _checks, params
 
-__all__ = ["SerialLink", "POLL", "SPIN", "LATE", "MAX_SLEW"]
+__all__ = ["SerialLink", "POLL", "LATE", "GUARD", "MAX_SLEW"]
 
 #: The read timeout, s, set once: the longest a read waits for the first byte.
 POLL = 0.001
-#: The last part of a wait spent sleeping to the deadline rather than reading, s.
-SPIN = 0.0015
-#: A tick that begins more than this fraction of T1 after its deadline is an overrun: the
-#: correction then eats into the half tick that the controller's cycle leaves it.
-LATE = 0.25
+#: A send more than this after its time on the grid is an overrun, s.
+LATE = 0.001
+#: Fraction of T1 before the next send at which :meth:`SerialLink.tick` stops waiting
+#: for an answer that has not come, so that the caller still has time to compute.
+GUARD = 0.125
 #: Largest shift of the tick grid per tick while following the controller's clock, s.
 MAX_SLEW = 0.0002
 
@@ -79,14 +81,15 @@ class SerialLink:
         self.port = serial.serial_for_url(url, **options)
         self.url = url
         self.overruns = 0
-        self._deadline = None  # of the tick in progress
+        self._next = None  # the next send time on the grid
+        self._sent = None  # the grid time of the last send
+        self._on_time = True
         self._buffer = bytearray()
-        self._arrival = None  # when the first bytes of the last tick arrived
-        self._synced = False
+        self._arrival = None  # when the expected answer of the last tick arrived
         self._t0 = time.monotonic()
 
     def write(self, data: bytes) -> None:
-        """Send bytes now.
+        """Send bytes at the next point of the grid (at once, the first time).
 
         Parameters
         ----------
@@ -102,10 +105,22 @@ class SerialLink:
         """
         if not isinstance(data, (bytes, bytearray)):
             raise TypeError(f"data must be bytes, got {type(data).__name__}")
+        now = time.monotonic()
+        if self._next is None:
+            self._next = now
+        late = now - self._next
+        self._on_time = late <= LATE
+        self.overruns += not self._on_time
+        if late > self.T1 * (0.5 - GUARD):  # after the controller's cycle: the next point, in phase
+            self._next += math.ceil(late / self.T1 - (0.5 - GUARD)) * self.T1
+        wait = self._next - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
         self.port.write(data)
+        self._sent, self._next = self._next, self._next + self.T1
 
     def read(self) -> bytes:
-        """Everything received during the ticks so far and not yet read."""
+        """What :meth:`tick` collected without an ``expect``, not yet read."""
         data, self._buffer = bytes(self._buffer), bytearray()
         return data
 
@@ -113,56 +128,54 @@ class SerialLink:
         """Seconds since the link was opened, on the monotonic clock."""
         return time.monotonic() - self._t0
 
-    def tick(self) -> bool:
-        """Collect what arrives until this tick's deadline; False if the tick began late.
+    def tick(self, expect=None) -> bool:
+        """Collect the answers to the last send; whether it left on time.
 
-        The tick ends at the first point of the grid at least half a tick away, so a
-        correction written at its start is in time for the controller's next cycle
-        even after a late start (whole ticks are skipped, the grid's phase is kept).
+        Parameters
+        ----------
+        expect : callable, optional
+            Called with each chunk of bytes as it arrives (they are then not kept for
+            :meth:`read`); the wait ends when it returns True. Without it the wait
+            lasts to the guard before the next send.
+
+        Returns
+        -------
+        bool
+            False if the last send was an overrun.
 
         Raises
         ------
         OSError
             If the port fails (``serial.SerialException`` on a disconnect).
         """
-        start = time.monotonic()
-        if self._deadline is None:  # the first tick: the grid starts here
-            self._deadline, self._synced = start - self.T1 / 2, True
-        on_time = self._synced or start - self._deadline <= LATE * self.T1
-        self.overruns += not on_time
-        self._synced = False
-        self._deadline += math.ceil((start + self.T1 / 2 - self._deadline) / self.T1) * self.T1
+        end = (self._next if self._next is not None else time.monotonic() + self.T1) - GUARD * self.T1
         self._arrival = None
-        while True:
-            remaining = self._deadline - time.monotonic()
-            if remaining <= SPIN:
-                break
-            self._take(self.port.read(max(1, self.port.in_waiting)))
-        if remaining > 0:
-            time.sleep(remaining)
-        self._take(self.port.read(self.port.in_waiting) if self.port.in_waiting else b"")
-        self._follow()
-        return on_time
-
-    def _take(self, data: bytes) -> None:
-        if data:
-            if self._arrival is None:
+        while time.monotonic() < end:
+            data = self.port.read(max(1, self.port.in_waiting))
+            if not data:
+                continue
+            if expect is None:
+                self._buffer += data
+            elif expect(data):
                 self._arrival = time.monotonic()
-            self._buffer += data
+                self._follow()
+                break
+        return self._on_time
 
     def _follow(self) -> None:
-        """Move the grid a little towards answers arriving mid-tick (the clocks drift apart)."""
-        if self._arrival is None:
+        """Move the grid a little towards answers half a tick after their send (the clocks drift apart)."""
+        if self._sent is None:
             return
-        error = self._arrival - (self._deadline - self.T1 / 2)
+        error = self._arrival - (self._sent + self.T1 / 2)
         if abs(error) > self.T1 / 8:
-            self._deadline += max(-MAX_SLEW, min(MAX_SLEW, error))
+            self._next += max(-MAX_SLEW, min(MAX_SLEW, error))
 
     def sync(self) -> None:
-        """Put the middle of the ticks where the last answer arrived (called after START's answer)."""
+        """Put the sends half a tick before the controller's cycle, from the last answer's arrival."""
         if self._arrival is not None:
-            self._deadline = self._arrival + self.T1 / 2
-            self._synced = True
+            self._next = self._arrival + self.T1 / 2
+            while self._next < time.monotonic():
+                self._next += self.T1
 
     def close(self) -> None:
         """Close the port (a second call does nothing)."""
