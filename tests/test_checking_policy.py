@@ -508,6 +508,7 @@ ONE_KIND = {
     "labkit.alter.limits.Limiter.begin_stop": "any text is a reason",
     "labkit.alter.serial_link.SerialLink.write": "any bytes go to the controller",
     "labkit.alter.driver.InProcessLink.tick": "its one argument is the driver's own callback",
+    "labkit.alter.serial_link.SerialLink.tick": "likewise",
     "labkit.alter.commands.add_emulate": "argparse glue: registers the command's options",
     "labkit.alter.commands.add_run": "likewise",
     "labkit.alter.commands.emulate": "takes argparse's options, already typed; a bad value is a ValueError the CLI "
