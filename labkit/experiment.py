@@ -281,7 +281,7 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
 
 def _limits_meta(limits) -> dict:
     return {name: np.asarray(getattr(limits, name)).tolist()
-            for name in ("max_speed", "max_accel", "lower", "upper", "stale_after", "stop_after")}
+            for name in ("max_speed", "max_accel", "lower", "upper", "stale_after", "stop_after", "absurd")}
 
 
 def _version() -> str:

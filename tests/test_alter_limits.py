@@ -36,6 +36,15 @@ def test_every_correction_let_through_respects_every_limit(ticks):
         previous = v
 
 
+def test_an_absurd_request_is_rejected_and_a_large_one_clipped():
+    lim = L.Limiter(LIMITS, T1)
+    clipped = lim.limit([50 * STEP] + [0.0] * 5, 0.0)  # a large error: the limits clip it
+    assert clipped.flags & L.SPEED and not clipped.flags & L.REJECTED and clipped.correction[0] > 0
+    absurd = lim.limit([0.0] * 5 + [-101 * STEP], 0.0)  # a controller gone wrong: nothing of it moves
+    assert absurd.flags & L.REJECTED and absurd.correction[5] == 0
+    assert np.abs(absurd.correction[0] - clipped.correction[0]) <= DSTEP + EPS  # x ramps, it does not jump
+
+
 def test_a_request_that_is_not_six_finite_numbers_is_rejected_not_sent():
     lim = L.Limiter(LIMITS, T1)
     for bad in ([math.nan] * 6, [0.001] * 5, "0.001", None, [True] * 6):
@@ -76,7 +85,7 @@ def test_the_workspace_box_latches_and_the_arm_stops_inside_it():
 
 def test_a_fast_request_is_clipped_to_the_speed_and_the_acceleration_limits():
     lim = L.Limiter(LIMITS, T1)
-    out = lim.limit([1.0] + [0.0] * 5, 0.0)
+    out = lim.limit([0.1] + [0.0] * 5, 0.0)  # 18 times the step: large, not absurd
     assert out.flags & L.SPEED and out.flags & L.ACCEL and out.correction[0] == pytest.approx(DSTEP)
 
 

@@ -179,3 +179,31 @@ def test_a_second_driver_cannot_open_the_same_pty():
             first.close()
     finally:
         server.close()
+
+
+def test_answers_with_latency_jitter_still_arrive_within_their_tick():
+    e = em.Emulator()
+    server = EmulatorServer(e, transport="tcp", jitter=0.008, rng=np.random.default_rng(4)).start()
+    d = AlterDriver(SerialLink(server.url), limits=LIMITS)
+    try:
+        with d:
+            flags = [d.step([1e-5] + [0.0] * 5).flags for _ in range(60)]
+        assert sum(bool(f & MISSED) for f in flags) <= 3 and e.state == em.IDLE
+    finally:
+        d.close()
+        server.close()
+
+
+def test_a_connection_cut_by_the_controller_is_a_fault():
+    e = em.Emulator()
+    server = EmulatorServer(e, transport="tcp", disconnect=0.05, rng=np.random.default_rng(1)).start()
+    d = AlterDriver(SerialLink(server.url), limits=LIMITS)
+    try:
+        with pytest.raises(AlterFault, match="link failed"):
+            with d:
+                for _ in range(300):
+                    d.step([1e-5] + [0.0] * 5)
+        assert server.disconnects >= 1 and not d.running and "link failed" in d.fault
+    finally:
+        d.close()
+        server.close()

@@ -472,6 +472,10 @@ CASES += [
     case(serial_link.SerialLink, "loop://", 0.0, raises=V, match=r"T1 must be > 0 s"),
     case(server.EmulatorServer, "emulator", raises=T, match=r"emulator must be"),
     case(server.EmulatorServer, emulator.Emulator(), transport="udp", raises=V, match=r"transport must be one of"),
+    case(server.EmulatorProcess, 3, raises=T, match=r"options must be a string"),
+    # the timeout is checked before the process is touched: no process is started for these
+    case(server.EmulatorProcess.stop, None, "5", raises=T, match=r"timeout must be a number"),
+    case(server.EmulatorProcess.stop, None, -1.0, raises=V, match=r"timeout must be >= 0 s"),
     case(_TCP_SERVER.serve, "3", raises=T, match=r"cycles must be an integer"),
     case(_TCP_SERVER.serve, 0, raises=V, match=r"cycles must be >= 1"),
     case(experiment.visual_loop, "robot", 0.01, 0.04, raises=T, match=r"arm must be an arm"),
@@ -508,6 +512,7 @@ ONE_KIND = {
     "labkit.alter.limits.Limiter.begin_stop": "any text is a reason",
     "labkit.alter.serial_link.SerialLink.write": "any bytes go to the controller",
     "labkit.alter.driver.InProcessLink.tick": "its one argument is the driver's own callback",
+    "labkit.alter.server.EmulatorProcess": "its options are emulate's, which refuses a bad one (an OSError here)",
     "labkit.alter.serial_link.SerialLink.tick": "likewise",
     "labkit.alter.commands.add_emulate": "argparse glue: registers the command's options",
     "labkit.alter.commands.add_run": "likewise",

@@ -19,7 +19,6 @@ import contextlib
 import math
 import os
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -215,6 +214,7 @@ def describe_limits(limits) -> list[str]:
         f"  workspace     {box} (m, rad, from the start; latching)",
         f"  vision age    zero correction after {limits.stale_after:g} s, controlled stop after "
         f"{limits.stop_after:g} s",
+        f"  rejected      anything not six finite numbers, or over {limits.absurd:g} times the speed limit",
     ]
 
 
@@ -281,10 +281,10 @@ def _terminate_as_interrupt():
 def _lifeline(server) -> None:
     """Close ``server`` when standard input reaches its end: the process that started it has gone."""
     def watch():
-        try:
-            while sys.stdin.buffer.read(4096):
+        try:  # os.read, not sys.stdin: a buffered reader's lock would stop the interpreter's exit
+            while os.read(0, 4096):
                 pass
-        except (OSError, ValueError):
+        except OSError:
             pass
         server.close()
 
@@ -328,6 +328,7 @@ def run(args, out) -> int:
     from labkit.alter.arm import AlterFault, open_arm
     from labkit.alter.driver import AlterDriver
     from labkit.alter.serial_link import SerialLink
+    from labkit.alter.server import EmulatorProcess
     from labkit.experiment import visual_loop
     from labkit.models import check_n
 
@@ -342,12 +343,13 @@ def run(args, out) -> int:
             emulator = _emulator(args)
             meta["emulator"] = emulator.describe()
         if port is None and args.realtime:
-            server, url = _emulate_in_a_process(args)
-            arm = AlterDriver(SerialLink(url), max_missed=args.max_missed)
+            server = EmulatorProcess(*_emulator_options(args))
+            arm = AlterDriver(SerialLink(server.url), max_missed=args.max_missed)
         else:
             arm = open_arm(port, emulator=None if port else emulator, max_missed=args.max_missed)
     except OSError as exc:
-        _stop_process(server)
+        if server is not None:
+            server.stop()
         raise ValueError(f"cannot open the link: {exc.strerror or exc}") from None
     where = getattr(getattr(arm, "link", None), "url", None) or "the in-process emulator (virtual clock)"
     out(f"arm: {where}")
@@ -370,7 +372,8 @@ def run(args, out) -> int:
         status = 4
     finally:
         arm.close()
-        _stop_process(server)
+        if server is not None:
+            server.stop()
     if loop is not None:
         out(f"source: {loop.source}; final position {loop.x_c[-1] * 1e3:.3f} mm on {args.axis} "
             f"(step {args.step * 1e3:g} mm)")
@@ -384,25 +387,8 @@ def run(args, out) -> int:
     return status
 
 
-def _emulate_in_a_process(args):
-    """Start ``python -m labkit emulate`` with the run's fault options; its process and URL."""
-    cmd = [sys.executable, "-m", "labkit", "emulate", "--lifeline", "--seed", str(args.seed),
-           "--faults", str(args.faults), "--stall", str(args.stall), "--restart", str(args.restart),
-           "--noise", str(args.noise), "--quantum", str(args.quantum), "--true-spread", str(args.true_spread)]
-    # its standard input is a pipe from here: if this process dies, even by SIGKILL, it ends
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True)
-    url = proc.stdout.readline().strip()
-    if not url:
-        proc.wait()
-        raise OSError(f"the emulator did not start (exit status {proc.returncode})")
-    return proc, url
-
-
-def _stop_process(proc) -> None:
-    if proc is not None and proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+def _emulator_options(args) -> list[str]:
+    """The emulator's options of ``run``, for ``emulate`` in a process of its own."""
+    return ["--seed", str(args.seed), "--faults", str(args.faults), "--stall", str(args.stall),
+            "--restart", str(args.restart), "--noise", str(args.noise), "--quantum", str(args.quantum),
+            "--true-spread", str(args.true_spread)]

@@ -6,7 +6,9 @@ industrial arms from outside, KUKA's RSI, ABB's EGM, Universal Robots' external 
 all do). :class:`Limiter` turns what a controller asks for into what may be sent, one
 T1 tick at a time, on six axes (x, y, z in m; rx, ry, rz in rad):
 
-1. a command that is not a finite number is **rejected**: nothing of it is sent;
+1. a command that is not a finite number, or that is absurd (more than ``absurd`` times
+   the speed limit's step on an axis: a controller gone wrong, not a large error), is
+   **rejected**: nothing of it is sent;
 2. the **vision watchdog**: a measurement older than ``stale_after`` gives a zero
    correction; older than ``stop_after``, a controlled stop;
 3. the **speed limit** clips each axis to ``±max_speed·T1`` per tick;
@@ -62,6 +64,9 @@ class Limits:
         for the next.
     stop_after : float
         Age past which the arm is brought to a controlled stop, s (>= ``stale_after``).
+    absurd : float
+        A request more than this many times the speed limit's step on any axis is
+        rejected rather than clipped (>= 1).
 
     Raises
     ------
@@ -77,6 +82,7 @@ class Limits:
     upper: object = (0.5, 0.5, 0.5, 1.0, 1.0, 1.0)
     stale_after: float = 0.6
     stop_after: float = 1.5
+    absurd: float = 100.0
 
     def __post_init__(self):
         object.__setattr__(self, "max_speed", _six("max_speed", self.max_speed, "m/s"))
@@ -91,6 +97,7 @@ class Limits:
         stop = _checks.number("stop_after", self.stop_after, minimum=stale, unit="s")
         object.__setattr__(self, "stale_after", stale)
         object.__setattr__(self, "stop_after", stop)
+        object.__setattr__(self, "absurd", _checks.number("absurd", self.absurd, minimum=1.0))
 
 
 @dataclass(frozen=True)
@@ -200,7 +207,7 @@ class Limiter:
         age = _checks.number("vision_age", vision_age, minimum=0.0, unit="s")
         flags = 0
         want = _requested(requested)
-        if want is None:
+        if want is None or np.any(np.abs(want) > self.limits.absurd * self._step):
             want, flags = np.zeros(6), REJECTED
         if age > self.limits.stop_after:
             self.begin_stop(f"the vision measurement was {age:.3g} s old (more than {self.limits.stop_after:g} s)")

@@ -26,10 +26,12 @@ import time
 
 from labkit import _checks, params
 
-__all__ = ["SerialLink", "POLL", "LATE", "GUARD", "MAX_SLEW"]
+__all__ = ["SerialLink", "POLL", "SPIN", "LATE", "GUARD", "MAX_SLEW"]
 
 #: The read timeout, s, set once: the longest a read waits for the first byte.
 POLL = 0.001
+#: The last part of the wait before a send spent awake rather than asleep, s.
+SPIN = 0.001
 #: A send more than this after its time on the grid is an overrun, s.
 LATE = 0.001
 #: Fraction of T1 before the next send at which :meth:`SerialLink.tick` stops waiting
@@ -109,14 +111,17 @@ class SerialLink:
         if self._next is None:
             self._next = now
         late = now - self._next
-        self._on_time = late <= LATE
-        self.overruns += not self._on_time
         if late > self.T1 * (0.5 - GUARD):  # after the controller's cycle: the next point, in phase
             self._next += math.ceil(late / self.T1 - (0.5 - GUARD)) * self.T1
         wait = self._next - time.monotonic()
-        if wait > 0:
-            time.sleep(wait)
+        if wait > SPIN:
+            time.sleep(wait - SPIN)
+        while time.monotonic() < self._next:  # the last SPIN s awake: a sleep can wake a millisecond late
+            pass
         self.port.write(data)
+        # late: the caller was, or the sleep woke late (a busy machine); either way it left late
+        self._on_time = time.monotonic() - self._next <= LATE and late <= LATE
+        self.overruns += not self._on_time
         self._sent, self._next = self._next, self._next + self.T1
 
     def read(self) -> bytes:

@@ -12,14 +12,19 @@ Faults of the link itself, on top of the emulator's own (:class:`~labkit.alter.e
 dropped and a new one accepted; pty: the device is closed and a new one opened, with a
 new path). A controller that loses its link leaves ALTER.
 
-``python -m labkit emulate`` starts one and prints its URL.
+``python -m labkit emulate`` starts one and prints its URL; :class:`EmulatorProcess`
+runs that command in a process of its own (so that the emulator and a driver do not
+share an interpreter lock), which ends when the process that started it ends.
 """
 
 from __future__ import annotations
 
 import os
 import select
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 
@@ -28,7 +33,7 @@ import numpy as np
 from labkit import _checks
 from labkit.alter.emulator import Emulator
 
-__all__ = ["EmulatorServer"]
+__all__ = ["EmulatorServer", "EmulatorProcess"]
 
 
 class EmulatorServer:
@@ -250,3 +255,80 @@ class EmulatorServer:
 
     def __repr__(self) -> str:
         return f"EmulatorServer({self.url!r}, T1={self.T1})"
+
+
+class EmulatorProcess:
+    """``python -m labkit emulate`` in a process of its own, ended with this one.
+
+    Its standard input is a pipe from this process (``--lifeline``): when this process
+    ends, even by SIGKILL, the emulator ends too.
+
+    Parameters
+    ----------
+    *options : str
+        More options of ``python -m labkit emulate`` (``"--faults", "0.1"``, ``"--tcp"``).
+
+    Attributes
+    ----------
+    url : str
+        What a driver opens.
+    process : subprocess.Popen
+        The emulator's process.
+
+    Raises
+    ------
+    TypeError
+        If an option is not a string.
+    OSError
+        If the emulator does not start (its error is in the message).
+    """
+
+    def __init__(self, *options: str):
+        for option in options:
+            _checks.text("options", option)
+        self._err = None
+        self.process = subprocess.Popen([sys.executable, "-m", "labkit", "emulate", "--lifeline", *options],
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        text=True)
+        self.url = self.process.stdout.readline().strip()
+        if not self.url:
+            err = self.stop()
+            raise OSError(f"the emulator did not start (exit status {self.process.returncode}): "
+                          f"{' '.join(err.split())[-300:]}")
+
+    def stop(self, timeout: float = 5.0) -> str:
+        """Stop it as Ctrl-C does (a kill after ``timeout`` s); what it wrote on standard error.
+
+        Parameters
+        ----------
+        timeout : float
+            How long it has to stop, s.
+
+        Returns
+        -------
+        str
+            Its standard error: the line it starts with and the summary it ends with.
+
+        Raises
+        ------
+        TypeError, ValueError
+            For a bad ``timeout``.
+        """
+        timeout = _checks.number("timeout", timeout, minimum=0.0, unit="s")
+        if self._err is not None:  # stopped before
+            return self._err
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        try:
+            _, err = self.process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            _, err = self.process.communicate()
+        self._err = err or ""
+        return self._err
+
+    def __enter__(self) -> "EmulatorProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()

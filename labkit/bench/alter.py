@@ -31,8 +31,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -52,9 +50,6 @@ DEFAULT_CYCLES = 10_000
 LATE_MARGIN = 0.001
 #: The loop run: the object's step (m), the proportional gain ((m/tick)/m) and T2/T1.
 STEP, GAIN, N = 0.01, 0.04, 5
-#: How long the emulator has to stop after SIGINT before it is killed, s.
-STOP_TIMEOUT = 5.0
-
 _SUMMARY = re.compile(r"served (\d+) cycles: .*?(\d+) late cycles")
 
 
@@ -83,33 +78,6 @@ def cycles_to_run() -> int:
     if not 3 <= cycles <= MAX_TICKS:
         raise ValueError(f"{CYCLES_VARIABLE} must be from 3 to {MAX_TICKS} cycles, got {cycles}")
     return cycles
-
-
-def _start_emulator() -> subprocess.Popen:
-    """``python -m labkit emulate`` in its own process (its pty's path is the first line it prints)."""
-    return subprocess.Popen([sys.executable, "-m", "labkit", "emulate"], stdin=subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _emulator_url(proc: subprocess.Popen) -> str:
-    """The pty the emulator serves, once it has started."""
-    url = proc.stdout.readline().strip()
-    if not url:
-        _stop_emulator(proc)
-        raise RuntimeError(f"the emulator did not start (exit status {proc.returncode})")
-    return url
-
-
-def _stop_emulator(proc: subprocess.Popen) -> str:
-    """SIGINT (it stops as on Ctrl-C and prints its summary), a kill after a timeout; its standard error."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        _, err = proc.communicate(timeout=STOP_TIMEOUT)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        _, err = proc.communicate()
-    return err or ""
 
 
 def _record_checks(rec, cycles: int) -> list[Measurement]:
@@ -189,7 +157,7 @@ def alter() -> list[Measurement]:
     ------
     ValueError
         If :data:`CYCLES_VARIABLE` is not a usable number of cycles.
-    RuntimeError
+    OSError
         If the emulator does not start.
     labkit.alter.arm.AlterFault
         If the link fails during the run (the emulator is stopped all the same).
@@ -199,24 +167,29 @@ def alter() -> list[Measurement]:
     # the benchmark's lines are printed when it returns: what it is about to do, now
     print(f"alter: {cycles} T1 cycles of {T1 * 1e3:g} ms against the emulator in its own process, "
           f"about {cycles * T1:.0f} s ({CYCLES_VARIABLE} sets the count)", file=sys.stderr, flush=True)
+    from labkit.alter.commands import Progress
+    from labkit.alter.driver import AlterDriver
+    from labkit.alter.serial_link import SerialLink
+    from labkit.alter.server import EmulatorProcess
+    from labkit.experiment import visual_loop
+    from labkit.recording import load
+
     folder = tempfile.mkdtemp(prefix="labkit-bench-alter-")
     proc, arm, err = None, None, ""
     try:
-        proc = _start_emulator()
-        # imported while the emulator starts: both sides load the same seconds of modules
-        from labkit.alter.commands import Progress
-        from labkit.alter.driver import AlterDriver
-        from labkit.alter.serial_link import SerialLink
-        from labkit.experiment import visual_loop
-        from labkit.recording import load
-
-        url = _emulator_url(proc)
+        proc = EmulatorProcess()
+        url = proc.url
         # with the emulator serving, as during the run; about 1 % of the run's time
         machine = _sleep_reference(min(max(cycles * T1 / 100, 0.2), 5.0))
         arm = AlterDriver(SerialLink(url))
         began = time.monotonic()
-        loop = visual_loop(arm, STEP, GAIN, n=N, cycles=cycles, out=os.path.join(folder, "run.txt"),
-                           progress=Progress("alter (emulator)"))
+        try:
+            loop = visual_loop(arm, STEP, GAIN, n=N, cycles=cycles, out=os.path.join(folder, "run.txt"),
+                               progress=Progress("alter (emulator)"))
+        except BaseException:
+            # what the emulator saw is the other half of the story
+            print(f"alter: the run failed; the emulator said: {proc.stop()}", file=sys.stderr, flush=True)
+            raise
         took = time.monotonic() - began
         rec = load(loop.recording)
     finally:
@@ -225,7 +198,7 @@ def alter() -> list[Measurement]:
                 arm.close()
         finally:
             if proc is not None:
-                err = _stop_emulator(proc)
+                err = proc.stop()
             shutil.rmtree(folder, ignore_errors=True)
     counters = ", ".join(f"{k} {v}" for k, v in loop.counters.items())
     return [
