@@ -5,6 +5,8 @@ the driver runs on the T1 clock through :class:`SerialLink`, so these runs take 
 time: they are kept to a few hundred cycles.
 """
 
+import contextlib
+
 import control
 import numpy as np
 import pytest
@@ -139,12 +141,21 @@ def test_a_stalled_controller_starts_a_controlled_stop(rig, transport):
     assert e.state == em.IDLE
 
 
-def test_a_disconnect_is_a_fault_and_the_driver_stops_sending():
+@contextlib.contextmanager
+def over_tcp(**server_options):
+    """(emulator, server, driver) over a localhost TCP link; all closed afterwards."""
     e = em.Emulator()
-    server = EmulatorServer(e, transport="tcp").start()
-    link = SerialLink(server.url)
-    d = AlterDriver(link, limits=LIMITS)
+    server = EmulatorServer(e, transport="tcp", **server_options).start()
+    d = AlterDriver(SerialLink(server.url), limits=LIMITS)
     try:
+        yield e, server, d
+    finally:
+        d.close()
+        server.close()
+
+
+def test_a_disconnect_is_a_fault_and_the_driver_stops_sending():
+    with over_tcp() as (e, server, d):
         d.start()
         for _ in range(10):
             d.step([1e-5] + [0.0] * 5)
@@ -155,9 +166,6 @@ def test_a_disconnect_is_a_fault_and_the_driver_stops_sending():
         assert not d.running
         with pytest.raises(AlterFault):
             d.step(np.zeros(6))
-    finally:
-        d.close()
-        server.close()
 
 
 def test_the_tcp_server_listens_on_localhost_only_by_default():
@@ -182,28 +190,16 @@ def test_a_second_driver_cannot_open_the_same_pty():
 
 
 def test_answers_with_latency_jitter_still_arrive_within_their_tick():
-    e = em.Emulator()
-    server = EmulatorServer(e, transport="tcp", jitter=0.008, rng=np.random.default_rng(4)).start()
-    d = AlterDriver(SerialLink(server.url), limits=LIMITS)
-    try:
+    with over_tcp(jitter=0.008, rng=np.random.default_rng(4)) as (e, server, d):
         with d:
             flags = [d.step([1e-5] + [0.0] * 5).flags for _ in range(60)]
         assert sum(bool(f & MISSED) for f in flags) <= 3 and e.state == em.IDLE
-    finally:
-        d.close()
-        server.close()
 
 
 def test_a_connection_cut_by_the_controller_is_a_fault():
-    e = em.Emulator()
-    server = EmulatorServer(e, transport="tcp", disconnect=0.05, rng=np.random.default_rng(1)).start()
-    d = AlterDriver(SerialLink(server.url), limits=LIMITS)
-    try:
+    with over_tcp(disconnect=0.05, rng=np.random.default_rng(1)) as (e, server, d):
         with pytest.raises(AlterFault, match="link failed"):
             with d:
                 for _ in range(300):
                     d.step([1e-5] + [0.0] * 5)
         assert server.disconnects >= 1 and not d.running and "link failed" in d.fault
-    finally:
-        d.close()
-        server.close()
