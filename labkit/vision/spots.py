@@ -505,6 +505,9 @@ def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds
         for _ in range(rounds):
             lam = np.maximum(cur.axes[0], 0.0)
             a, b = 2 * np.sqrt(lam)
+            if not (np.isfinite(cur.centroids[0]).all() and np.isfinite(a) and np.isfinite(b)):
+                cur.mass[0] = np.nan  # an empty window: nothing to fit, and the final test drops it
+                break
             new = ellipse_moments(image, cur.centroids[0], a + margin, max(b, 1.0) + margin,
                                   float(cur.angle[0]), dark)
             if new is None:
