@@ -34,7 +34,7 @@ import labkit  # noqa: E402
 from labkit import analysis, batch, bench, cli, controllers, design, lab, metrics, report, reproduce, sim, start  # noqa: E402
 from labkit import models, motion, params, plots, polynomials  # noqa: E402
 from labkit import vision  # noqa: E402
-from labkit.vision import grid, moments  # noqa: E402
+from labkit.vision import grid, moments, scenes  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_docstrings import MODULES, OBJECTS, _is_record, _parameters  # noqa: E402
@@ -211,6 +211,17 @@ CASES = [
     case(vision.crop_to_target, PAL, GRID, POSE, margin=1.5, raises=T, match=r"margin must be an integer in px"),
     case(vision.crop_to_target, PAL, GRID, POSE, margin=-1, raises=V, match=r"margin must be >= 0 px"),
     case(vision.crop_to_target, PAL, GRID, BEHIND, raises=V, match=r"not wholly in front of the camera"),
+    # labkit.vision.scenes
+    case(scenes.cluttered_scene, PAL, GRID, POSE, IMG, rng=1, raises=T, match=r"rng must be a numpy.random.Generator"),
+    case(scenes.cluttered_scene, PAL, GRID, POSE, IMG, rng=np.random.default_rng(0), sheet_margin=0.1, raises=V,
+         match=r"sheet_margin must be >= 0.5 spot spacings"),
+    case(scenes.fit_background, IMG.astype(float), PAL, raises=T, match=r"background must be 8-bit grey"),
+    case(scenes.fit_background, np.zeros((0, 5), np.uint8), PAL, raises=V, match=r"background must be a non-empty 2-D"),
+    case(scenes.scene_set, PAL, 2.0, np.random.default_rng(0), raises=T, match=r"n must be an integer"),
+    case(scenes.scene_set, PAL, 1, np.random.default_rng(0), distance=(1.0, 0.5), raises=V,
+         match=r"distance\[1\] must be >= 1 m"),
+    case(scenes.scene_set, PAL, 1, np.random.default_rng(0), [IMG], distance=(0.05, 0.05), raises=V,
+         match=r"no pose of 200 drawn kept the whole grid 24 px inside"),
     # labkit.vision.exposure, centre_correction
     case(vision.image_velocity, PAL, GRID, POSE, np.zeros(6), dt="x", raises=T, match=r"dt must be a number in s"),
     case(vision.image_velocity, PAL, GRID, POSE, np.zeros(6), dt=0.0, raises=V, match=r"dt must be > 0 s"),

@@ -67,6 +67,7 @@ MODULES = [
     "labkit.vision.moments",
     "labkit.vision.poses",
     "labkit.vision.render",
+    "labkit.vision.scenes",
     "labkit.vision.spots",
     "labkit.vision.target",
     "labkit.vision.tracking",
