@@ -22,7 +22,7 @@ __all__ = ["Measurement", "benchmark", "best_time", "run", "MODULES"]
 
 #: Modules that register benchmarks when imported; a module that is not built yet is
 #: simply not listed.
-MODULES: list[str] = ["labkit.bench.sim", "labkit.bench.vision", "labkit.bench.alter"]
+MODULES: list[str] = ["labkit.bench.sim", "labkit.bench.vision", "labkit.bench.alter", "labkit.bench.clutter"]
 
 _REGISTRY: dict[str, Callable[[], list["Measurement"]]] = {}
 
