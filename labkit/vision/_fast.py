@@ -212,11 +212,73 @@ def label_blobs(small, threshold, dark, row_lo, row_hi):
         stats[k, 3] = hi[k, 1] - lo[k, 1] + 1
         centres[k, 0] = sums[k, 0] / stats[k, 4]
         centres[k, 1] = sums[k, 1] / stats[k, 4]
-    return stats, centres
+    return stats, centres, (rrow[:n].copy(), rx0[:n].copy(), rx1[:n].copy(), label)
 
 
 @njit(cache=True, error_model="numpy")
-def windows(stats, blob_centres, f, width, height, min_area, max_area, margin, ring):
+def runs_of(labels):
+    """The runs of a label image (0 background): each run's row, first and last column
+    and blob (``label - 1``, the index of ``cv2.connectedComponentsWithStats``'s stats
+    without the background), as :func:`label_blobs` gives them."""
+    height, width = labels.shape
+    n = 0
+    for y in range(height):
+        for x in range(width):
+            if labels[y, x] != 0 and (x == 0 or labels[y, x - 1] != labels[y, x]):
+                n += 1
+    rrow = np.empty(n, np.int32)
+    rx0 = np.empty(n, np.int32)
+    rx1 = np.empty(n, np.int32)
+    rlabel = np.empty(n, np.int32)
+    k = -1
+    for y in range(height):
+        for x in range(width):
+            b = labels[y, x]
+            if b == 0:
+                continue
+            if x == 0 or labels[y, x - 1] != b:
+                k += 1
+                rrow[k], rx0[k], rlabel[k] = y, x, b - 1
+            rx1[k] = x
+    return rrow, rx0, rx1, rlabel
+
+
+@njit(cache=True, error_model="numpy")
+def room(centre, extent, own, runs, f):
+    """Distance, px, from each spot's centre to the nearest other blob's edge, less a
+    pixel and a half for that edge's blur (1e6 when there is none).
+
+    Two measures of a neighbour's edge, the nearer one counting. A neighbour about the
+    spot's size (at most twice its extent) is a disc of its coarse extent around its
+    centre: that covers its blur on every side, as a tilted grid's spots need. Any blob
+    at all, of any size, is its pixels: ``runs`` of the shrunk image (:func:`label_blobs`,
+    :func:`runs_of`), each covering full-resolution pixels ``f·x0 .. f·(x1 + 1) - 1`` of
+    rows ``f·y .. f·y + f - 1``, so that a long blob nearby (a cable, a sheet's edge, a
+    shadow) leaves a spot the room its pixels leave, not that of a disc as wide as the
+    blob is long. ``own`` is each spot's blob.
+    """
+    rrow, rx0, rx1, rlabel = runs
+    n = centre.shape[0]
+    out = np.full(n, 1e6)
+    for j in range(n):
+        d2 = np.inf
+        for r in range(rrow.size):
+            if rlabel[r] != own[j]:
+                du = max(rx0[r] * f - centre[j, 0], 0.0, centre[j, 0] - ((rx1[r] + 1) * f - 1))
+                dv = max(rrow[r] * f - centre[j, 1], 0.0, centre[j, 1] - (rrow[r] * f + f - 1))
+                d2 = min(d2, du * du + dv * dv)
+        dmin = np.sqrt(d2)
+        for q in range(n):
+            if q != j and extent[q] <= 2 * extent[j]:
+                d = np.sqrt((centre[j, 0] - centre[q, 0]) ** 2 + (centre[j, 1] - centre[q, 1]) ** 2) - extent[q]
+                dmin = min(dmin, d)
+        if dmin < np.inf:
+            out[j] = np.floor(dmin - 1.5)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def windows(stats, blob_centres, runs, f, width, height, min_area, max_area, margin, ring):
     """From the shrunk image's blobs to the windows that measure them, as
     :func:`labkit.vision.spots.detect_spots` and ``_measure`` choose them.
 
@@ -260,20 +322,12 @@ def windows(stats, blob_centres, f, width, height, min_area, max_area, margin, r
         return at_border, ic, outer, extent
     emax = extent.max()
     want = int(np.ceil(emax + f + margin))
+    rooms = room(centre, extent, idx.astype(np.int32), runs, f)
     for j in range(n):
-        # _room: distance to the nearest neighbour's edge, less 1.5 px for its blur.
-        room = 1e6
-        if n >= 2:
-            dmin = np.inf
-            for q in range(n):
-                if q != j:
-                    d = np.sqrt((centre[j, 0] - centre[q, 0]) ** 2 + (centre[j, 1] - centre[q, 1]) ** 2) - extent[q]
-                    dmin = min(dmin, d)
-            room = np.floor(dmin - 1.5)
         u, v = np.rint(centre[j, 0]), np.rint(centre[j, 1])
         ic[j, 0], ic[j, 1] = int(u), int(v)
         border = min(min(ic[j, 0], width - 1 - ic[j, 0]), min(ic[j, 1], height - 1 - ic[j, 1]))
-        outer[j] = int(min(float(want), min(room, float(border)) - ring))
+        outer[j] = int(min(float(want), min(rooms[j], float(border)) - ring))
     return at_border, ic, outer, extent
 
 
@@ -288,9 +342,9 @@ def find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area,
     lo, hi = row_lo.min(), row_hi.max()
     if hi - lo < min_contrast:
         return lo, hi, 0, np.empty((0, 2), np.intp), np.empty(0, np.intp)
-    stats, centres = label_blobs(small, (lo + hi) / 2, dark, row_lo, row_hi)
-    at_border, ic, outer, _ = windows(stats, centres, 1 << halvings, width, height, min_area, max_area, margin,
-                                      ring)
+    stats, centres, runs = label_blobs(small, (lo + hi) / 2, dark, row_lo, row_hi)
+    at_border, ic, outer, _ = windows(stats, centres, runs, 1 << halvings, width, height, min_area, max_area,
+                                      margin, ring)
     return lo, hi, at_border, ic, outer
 
 

@@ -21,7 +21,6 @@ from typing import NamedTuple
 
 import cv2
 import numpy as np
-from scipy.spatial.distance import cdist
 
 from labkit._checks import number
 from labkit.vision import _fast
@@ -385,7 +384,8 @@ def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
         return _empty(0, hi - lo, np.nan)
     threshold = (lo + hi) / 2
     _, binary = cv2.threshold(small, threshold, 255, cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY)
-    _, _, stats, blob_centres = cv2.connectedComponentsWithStatsWithAlgorithm(binary, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    _, labels, stats, blob_centres = cv2.connectedComponentsWithStatsWithAlgorithm(binary, 8, cv2.CV_32S,
+                                                                                    cv2.CCL_BBDT)
     x, y, w, hgt, area = stats[1:].T
     sh, sw = small.shape
     keep = (area * (f * f) >= 0.25 * min_area) & (area * (f * f) <= max_area)
@@ -399,7 +399,7 @@ def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
     # A shrunk pixel i covers full-resolution pixels f·i .. f·i + f - 1.
     centre = blob_centres[1:][keep] * f + (f - 1) / 2
     extent = np.maximum(w, hgt)[keep] * (f / 2)
-    room = _room(centre, extent)
+    room = _fast.room(centre, extent, np.flatnonzero(keep).astype(np.int32), _fast.runs_of(labels), f)
 
     # Empty or odd windows give NaNs here, which the final test drops.
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -519,14 +519,5 @@ def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds
         semi[i] = 2 * np.sqrt(max(cur.axes[0, 0], 0.0))
     return WindowMoments(cen, mass, cov), semi, inside
 
-
-def _room(centre: np.ndarray, size: np.ndarray) -> np.ndarray:
-    """Distance, px, from each spot's centre to the nearest neighbour's edge, less a
-    pixel and a half for that edge's blur (a large number for a lone spot)."""
-    if len(centre) < 2:
-        return np.full(len(centre), 1e6)
-    d = cdist(centre, centre) - size[None, :]
-    d.flat[:: len(centre) + 1] = np.inf
-    return np.floor(d.min(axis=1) - 1.5)
 
 
