@@ -20,6 +20,7 @@ from labkit.vision.exposure import compensate_exposure, exposure_shift, image_ve
 from labkit.vision.grid import GridNotFound, detect_grid, grid_rotations, grid_spots, order_grid
 from labkit.vision.poses import random_target_pose, target_pose, tilt_of, twist_motion
 from labkit.vision.render import Frame, crop_to_target, render, spot_coverage
+from labkit.vision.spot_tracker import SpotTracker
 from labkit.vision.spots import Spots, detect_spots
 from labkit.vision.target import DotGrid
 from labkit.vision.tracking import GridTracker, TrackEvent, TrackUpdate
@@ -30,6 +31,7 @@ __all__ = [
     "Frame",
     "GridNotFound",
     "GridTracker",
+    "SpotTracker",
     "Spots",
     "TrackEvent",
     "TrackUpdate",

@@ -1,0 +1,521 @@
+"""Tracking spots started from given positions, each in a window of its own size.
+
+Where :class:`~labkit.vision.GridTracker` finds a whole grid by itself, a
+:class:`SpotTracker` is told roughly where its spots are (a click, as ViSP's
+``vpDot2::initTracking``), and follows any set of them: spots of different sizes,
+on any background.
+
+*Start.* Around each given position the image is thresholded half-way between the
+local background (the median of a square patch's border) and the most extreme pixel
+within ``search`` of the position; the connected blob nearest the position is the
+spot (the patch grows until the blob fits in it). Its area at half contrast gives its
+edge radius ``a``; its measuring disc has radius ``ceil(a + margin)``, so that a
+small dot beside a large disc gets a small window and clutter a few pixels from a
+spot stays out of it.
+
+*Each frame.* Every tracked spot is measured in a disc around its predicted position
+(last position plus last motion) with the background-corrected moments of
+:mod:`labkit.vision.moments`; the window is re-centred on the centroid until it stays
+(a mean shift, a few passes at most). The measurement is accepted only if the spot
+still looks like itself against its running values: its mass (contrast × area), its
+spread (the trace of its second moments) and its anisotropy; if it moved no further
+than ``search`` from the prediction; and if no other spot lies within its window.
+Otherwise the spot is lost (``tracked`` False, its point NaN, an event saying why):
+losing a spot is better than reporting one that is off. A lost spot is searched for,
+frame after frame, near its last position moved by the tracked spots' median motion,
+with the start's threshold, and taken back when it again looks like itself.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from labkit import _checks
+from labkit.vision.moments import (
+    RING,
+    _centroids_from_sums as centroids_from_sums,
+    _gather as gather,
+    _moment_matrix as moment_matrix,
+)
+from labkit.vision.spots import MIN_CONTRAST
+from labkit.vision.tracking import TrackEvent, TrackUpdate
+
+__all__ = ["SpotTracker", "DEFAULT_SEARCH", "SPOT_MARGIN", "MASS_RANGE", "SPREAD_TOLERANCE",
+           "ANISOTROPY_TOLERANCE", "MAX_SPOTS", "MAX_SEARCH"]
+
+#: How far, px, a given position may be from its spot's edge, and a spot from where its
+#: motion put it: the ±1–3 px of a click, and a pixel to spare.
+DEFAULT_SEARCH = 4.0
+#: Largest ``search``, px.
+MAX_SEARCH = 100.0
+#: Pixels between a spot's edge (its radius at half contrast) and the edge of the disc
+#: it is measured over, for the blur's tail. On ViSP's cube sequence (white dots of
+#: 3.3 to 4.1 px radius, a face edge 6 px from some of them) 1 to 1.5 px keep every
+#: centroid within 0.3 px of an Otsu threshold's, 2.5 px lets the edge in (1.4 px).
+SPOT_MARGIN = 1.5
+#: Range of a spot's mass (the sum of its weights, contrast × area) over its running
+#: mean, relative to the ratio the tracked spots share (their median: an approach, a
+#: lighting change), for the window to hold the spot and nothing else. ±25 %: the cube
+#: sequence's dots vary by up to 8 % a frame; a fifth of a spot hidden, or a blob of a
+#: quarter its area in its window, is outside.
+MASS_RANGE = (0.75, 1.25)
+#: Largest relative change of a spot's spread (trace of its second moments) against its
+#: running mean, relative to the tracked spots' shared ratio. A blob touching a spot
+#: spreads it (a blob of a tenth its area at its edge adds about a third).
+SPREAD_TOLERANCE = 0.2
+#: Largest change of a spot's anisotropy (``((uu - vv)/2, uv)`` over the trace)
+#: against its running mean: a circle's is 0, an ellipse of axes ratio 0.8 reads 0.1.
+ANISOTROPY_TOLERANCE = 0.1
+#: Most spots one tracker follows (the neighbour test compares every pair).
+MAX_SPOTS = 1000
+# The shared ratio of masses (and of spreads) counts only within this range; beyond it
+# (most windows empty after a jump, a blank frame) each spot is judged on its own.
+_SHARED_RANGE = (0.5, 2.0)
+# Running-mean rate of a spot's mass, spread, anisotropy and size: follows an approach
+# over a few frames without absorbing a blob that arrives in one.
+_RATE = 0.3  # per frame
+# Re-centre a window when the centroid is further than this from its centre, px: past
+# half a pixel (so that a centroid on a pixel's edge settles), and as far as the disc's
+# margin allows without cutting the spot's tail (on the cube sequence, 0.6 and 1.0 give
+# the same centroids to 0.001 px rms; 0.8 re-centres one window in seven instead of
+# one in three, 0.6's share).
+_RECENTRE = 0.8
+# Most measuring passes in a frame: the first at the prediction, then re-centred.
+_PASSES = 4
+# A window whose spot's contrast fell below this fraction of its running contrast
+# holds no spot (the background's texture), as opposed to part of one.
+_EMPTY_WINDOW = 0.5
+# Largest patch half-size, px, the start grows to when looking for a blob's edge.
+_MAX_PATCH = 256
+
+
+@lru_cache(maxsize=64)
+def _disc_index(radius: int) -> np.ndarray:
+    """Indices, in a window of :func:`labkit.vision.moments.gather`, of its disc's pixels."""
+    h = radius + RING
+    y, x = np.mgrid[-h:h + 1, -h:h + 1]
+    return np.flatnonzero((x * x + y * y).ravel() <= radius**2)
+
+
+def _measure(image, ic, radii, dark):
+    """Moments of spots in windows around integer centres ``ic`` (every window inside
+    the image), disc radii ``radii``: an (n, 8) array of ``u, v`` (px), then the
+    columns of ``SpotTracker._ref``: mass, spread, anisotropy ``e1, e2``, contrast and
+    edge radius (the radius of the disc's area beyond half contrast)."""
+    out = np.empty((len(ic), 8))
+    groups = [radii[0]] if (radii == radii[0]).all() else np.unique(radii)
+    for r in groups:
+        sel = slice(None) if len(groups) == 1 else np.flatnonzero(radii == r)
+        r = int(r)
+        W = gather(image, ic[sel], r)
+        S = W @ moment_matrix(r, dark)
+        with np.errstate(all="ignore"):
+            cen, mass, shape = centroids_from_sums(S, ic[sel])
+        disc = W[:, _disc_index(r)]
+        bg = S[:, 6].astype(np.float64)
+        if dark:
+            ext = disc.min(axis=1).astype(np.float64)
+            area = (disc < np.ceil((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]).sum(axis=1)
+        else:
+            ext = disc.max(axis=1).astype(np.float64)
+            area = (disc > np.floor((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]).sum(axis=1)
+        out[sel, :2], out[sel, 2], out[sel, 3:6] = cen, mass, shape
+        out[sel, 6] = bg - ext if dark else ext - bg
+        out[sel, 7] = np.sqrt(area / np.pi)
+    return out
+
+
+def _inside(ic, radii, shape) -> np.ndarray:
+    h = radii + RING
+    return (ic[:, 0] >= h) & (ic[:, 0] < shape[1] - h) & (ic[:, 1] >= h) & (ic[:, 1] < shape[0] - h)
+
+
+def _look(image, centres, radii, dark):
+    """Measure spots around ``centres`` (px), re-centring each window on its centroid
+    until it stays (at most ``_PASSES`` passes).
+
+    Returns ``inside`` (the window stayed inside the image), ``settled`` (the last
+    centroid lies within ``_RECENTRE`` of its window's centre) and the (n, 8)
+    measurements of :func:`_measure` (NaN where not measured).
+    """
+    n = len(centres)
+    ic = np.rint(np.clip(centres, -1e9, 1e9)).astype(np.intp)  # (finite: positions, predictions)
+    inside = _inside(ic, radii, image.shape)
+    out = np.full((n, 8), np.nan)
+    todo = np.flatnonzero(inside)
+    for _ in range(_PASSES):
+        if not len(todo):
+            break
+        m = _measure(image, ic[todo], radii[todo], dark)
+        out[todo] = m
+        with np.errstate(invalid="ignore"):
+            moved = ~(np.abs(m[:, :2] - ic[todo]).max(axis=1) <= _RECENTRE)
+        bad = moved & ~np.isfinite(m[:, :2]).all(axis=1)
+        todo = todo[moved & ~bad]
+        if len(todo):
+            ic[todo] = np.rint(out[todo, :2]).astype(np.intp)
+            gone = ~_inside(ic[todo], radii[todo], image.shape)
+            inside[todo[gone]] = False
+            todo = todo[~gone]
+    settled = np.isfinite(out[:, :2]).all(axis=1)
+    settled[todo] = False
+    return inside, settled, out
+
+
+def _find(image, p, search, dark, min_contrast, max_half=_MAX_PATCH):
+    """The blob nearest ``p`` (px) within ``search``: ``(centre, edge radius)`` from its
+    threshold at half contrast, or a string saying why there is none."""
+    height, width = image.shape
+    if not (-search <= p[0] <= width - 1 + search and -search <= p[1] <= height - 1 + search):
+        return "its position is outside the image"
+    u, v = int(round(min(max(p[0], 0), width - 1))), int(round(min(max(p[1], 0), height - 1)))
+    h = int(np.ceil(search)) + 4
+    sign = -1.0 if dark else 1.0
+    while True:
+        u0, u1, v0, v1 = max(u - h, 0), min(u + h, width - 1), max(v - h, 0), min(v + h, height - 1)
+        patch = image[v0:v1 + 1, u0:u1 + 1].astype(np.float64) * sign
+        y, x = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+        d2 = (x - p[0]) ** 2 + (y - p[1]) ** 2
+        near = d2 <= search**2
+        if not near.any():
+            return "its position is outside the image"
+        border = np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]])
+        bg, ext = float(np.median(border)), float(patch[near].max())
+        if ext - bg < min_contrast:
+            return (f"no spot within {search:g} px of its position (contrast {ext - bg:.0f} grey levels, "
+                    f"less than {min_contrast:g})")
+        mask = (patch > (bg + ext) / 2).astype(np.uint8)
+        _, labels = cv2.connectedComponents(mask, connectivity=8)
+        pick = np.where(near & (mask > 0), d2, np.inf)
+        blob = labels == labels.flat[int(np.argmin(pick))]
+        sides = blob[0].any(), blob[-1].any(), blob[:, 0].any(), blob[:, -1].any()
+        if not any(sides):
+            break
+        if (sides[0] and v0 == 0) or (sides[1] and v1 == height - 1) or (sides[2] and u0 == 0) or \
+                (sides[3] and u1 == width - 1):
+            return "its blob reaches the image border"
+        if h >= max_half:
+            return f"its blob is larger than {2 * max_half + 1} px, or joins a larger region"
+        h *= 2
+    area = float(blob.sum())
+    return np.array([x[blob].mean(), y[blob].mean()]), float(np.sqrt(area / np.pi))
+
+
+class SpotTracker:
+    """Follow spots, started from given positions, through a sequence of images.
+
+    Parameters
+    ----------
+    polarity : {"dark", "bright"}
+        Black spots on a bright background, or white spots on a dark one.
+    search : float
+        How far, px, a given position may be from its spot, and a spot may move
+        between frames beyond its predicted motion, from 0.5 to :data:`MAX_SEARCH`.
+    margin : float
+        Pixels between a spot's edge (its radius at half contrast) and the edge of the
+        disc it is measured over, for the blur's tail, from 0.5 to :data:`MAX_SEARCH`.
+    min_contrast : float
+        Smallest depth (height, for bright spots) of a spot below (above) its local
+        background, grey levels, for a start or a search to take it, from 1 to 255.
+    predict : bool
+        Predict each spot's position from its last motion (constant velocity in the
+        image); without it, windows open at the last positions.
+
+    Raises
+    ------
+    TypeError
+        If ``polarity`` is not a string, ``search``, ``margin`` or ``min_contrast``
+        not a number, or ``predict`` not a bool.
+    ValueError
+        If ``polarity`` is unknown, or a number is out of its range.
+
+    Examples
+    --------
+    >>> tracker = SpotTracker("bright")            # doctest: +SKIP
+    >>> update = tracker.start(frames[0], clicks)  # doctest: +SKIP
+    >>> for image in frames[1:]:                   # doctest: +SKIP
+    ...     update = tracker.update(image)
+    ...     use(update.points[update.tracked])
+    """
+
+    def __init__(self, polarity: str = "dark", *, search: float = DEFAULT_SEARCH, margin: float = SPOT_MARGIN,
+                 min_contrast: float = MIN_CONTRAST, predict: bool = True):
+        self._dark = _checks.polarity(polarity)
+        self.polarity = polarity
+        self.search = _checks.number("search", search, minimum=0.5, maximum=MAX_SEARCH, unit="px")
+        self.margin = _checks.number("margin", margin, minimum=0.5, maximum=MAX_SEARCH, unit="px")
+        self.min_contrast = _checks.number("min_contrast", min_contrast, minimum=1.0, maximum=255.0,
+                                           unit="grey levels")
+        self.predict = _checks.flag("predict", predict)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the spots: the next call must be :meth:`start`."""
+        self._size = None
+        self._frame = -1
+        self._set_spots(0)
+
+    def _set_spots(self, n: int) -> None:
+        self._pos = np.full((n, 2), np.nan)  # last measured (or, lost, searched) positions
+        self._vel = np.zeros((n, 2))
+        self._tracked = np.zeros(n, dtype=bool)
+        self._known = np.zeros(n, dtype=bool)  # measured once: its running values hold
+        # Running values, the columns of _measure after (u, v): mass (grey levels × px²),
+        # spread (px²), anisotropy e1, e2, contrast (grey levels), edge radius (px).
+        self._ref = np.zeros((n, 6))
+        self._radius = np.ones(n, dtype=np.intp)  # measuring disc, px
+
+    @property
+    def points(self) -> np.ndarray:
+        """Last measured positions, shape (n, 2), px; NaN for spots not tracked."""
+        return np.where(self._tracked[:, None], self._pos, np.nan)
+
+    @property
+    def radii(self) -> np.ndarray:
+        """Each spot's radius at half contrast, shape (n,), px (NaN until it is measured)."""
+        return np.where(self._known, self._ref[:, 5], np.nan)
+
+    # --- the start ------------------------------------------------------------------
+    def start(self, image, points) -> TrackUpdate:
+        """Take the spots nearest ``points`` in ``image``, and track them from there.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (height, width), uint8
+            The first frame (frame 0); later frames must have its size.
+        points : array_like, shape (n, 2)
+            Rough positions ``(u, v)`` of the spots, px, each within ``search`` of its
+            spot's edge and nearer to it than to any other; 1 to :data:`MAX_SPOTS`.
+
+        Returns
+        -------
+        TrackUpdate
+            Frame 0: each spot's centroid, and a ``"lost"`` event saying why for each
+            spot that was not found; an ``"acquired"`` event (spot -1) if any was.
+
+        Raises
+        ------
+        TypeError
+            If ``image`` is not a uint8 numpy array or ``points`` not real numbers.
+        ValueError
+            If ``image`` is not 2-D or is empty, or ``points`` is not of shape (n, 2),
+            not finite, empty or longer than :data:`MAX_SPOTS`.
+        """
+        image = _checks.image(image)
+        pts = _checks.points("points", points, max_count=MAX_SPOTS)
+        if not len(pts):
+            raise ValueError("points must hold at least one position (u, v), px")
+        self.reset()
+        self._size = image.shape
+        self._frame = 0
+        self._set_spots(len(pts))
+        self._pos[:] = pts
+        events: list[TrackEvent] = []
+        found = np.zeros(len(pts), dtype=bool)
+        centres = pts.copy()
+        for i, p in enumerate(pts):
+            got = _find(image, p, self.search, self._dark, self.min_contrast)
+            if isinstance(got, str):
+                events.append(TrackEvent("lost", i, 0, got))
+            else:
+                centres[i], found[i] = got[0], True
+                self._radius[i] = self._disc(got[1])
+        self._accept(image, centres, found, events, "start")
+        if self._tracked.any():
+            events.insert(0, TrackEvent("acquired", -1, 0))
+        return self._answer(events)
+
+    def _disc(self, edge):
+        """Measuring disc radius, px, for a spot of edge radius ``edge``."""
+        return np.maximum(np.ceil(edge + self.margin), 1).astype(np.intp)
+
+    def _accept(self, image, centres, which, events, mode: str, origin=None) -> None:
+        """Measure spots ``which`` around ``centres`` and take those that pass the tests
+        (among them: the spot lies within ``search`` of ``origin``, default ``centres``;
+        within ``search`` of its edge, for a search).
+
+        ``mode``: ``"start"`` (a spot needs only to be measurable and uncrowded; a loss
+        is an event), ``"track"`` (it must also look like itself) or ``"search"`` (as
+        ``"track"`` for a spot measured before, as ``"start"`` for one never measured;
+        a failure is not news, a success is an event).
+        """
+        idx = np.flatnonzero(which)
+        if not len(idx):
+            return
+        inside, settled, m = _look(image, centres[idx], self._radius[idx], self._dark)
+        reach = np.full(len(idx), self.search)
+        if mode == "search":
+            reach += self._ref[idx, 5]
+        judged = self._known[idx] if mode != "start" else np.zeros(len(idx), dtype=bool)
+        origin = centres if origin is None else origin
+        reasons = self._judge(idx, origin[idx], inside, settled, m, reach, judged)
+        if not reasons:
+            self._take(idx, m)
+            return
+        good = np.ones(len(idx), dtype=bool)
+        good[list(reasons)] = False
+        if mode != "search":
+            events.extend(TrackEvent("lost", int(idx[k]), self._frame, why) for k, why in sorted(reasons.items()))
+        else:
+            events.extend(TrackEvent("recovered", int(i), self._frame) for i in idx[good])
+        self._tracked[idx[~good]] = False
+        self._take(idx[good], m[good])
+
+    def _judge(self, idx, pred, inside, settled, m, reach, judged) -> dict:
+        """Why measurements ``m`` of spots ``idx`` are not those spots, ``{row: reason}``
+        for those that are not: against each spot's running values where ``judged``,
+        and against its neighbours."""
+        ref = self._ref[idx]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            usable = inside & settled & (m[:, 2] > 0) & (m[:, 6] > 0)
+            ratio = m[:, 2:4] / ref[:, :2]
+            ratio /= _shared(ratio, usable & judged)
+            contrast = m[:, 6] / ref[:, 4]
+            aniso = np.sqrt(((m[:, 4:6] - ref[:, 2:4]) ** 2).sum(axis=1))
+            jump = np.sqrt(((m[:, :2] - pred) ** 2).sum(axis=1))
+            odd = judged & ~((contrast >= _EMPTY_WINDOW) & (ratio[:, 0] >= MASS_RANGE[0])
+                             & (ratio[:, 0] <= MASS_RANGE[1]) & (np.abs(ratio[:, 1] - 1) <= SPREAD_TOLERANCE)
+                             & (aniso <= ANISOTROPY_TOLERANCE))
+            bad = np.flatnonzero(~usable | odd | ~(jump <= reach))
+        reasons = {int(k): _why(inside[k], usable[k], judged[k], ratio[k], contrast[k], aniso[k], jump[k], reach[k])
+                   for k in bad}
+        return self._crowded(idx, m, reasons)
+
+    def _crowded(self, idx, m, reasons) -> dict:
+        """``reasons`` with, for each spot still good, another spot within its window."""
+        if len(self._pos) < 2 or len(reasons) == len(idx):
+            return reasons
+        pos = np.where(self._tracked[:, None], self._pos, np.nan)
+        good = np.ones(len(idx), dtype=bool)
+        good[list(reasons)] = False
+        pos[idx] = np.where(good[:, None], m[:, :2], np.nan)
+        rows = np.flatnonzero(good)
+        with np.errstate(invalid="ignore"):
+            d = np.sqrt(((pos[idx[rows]][:, None] - pos[None]) ** 2).sum(axis=2))
+            d[np.arange(len(rows)), idx[rows]] = np.inf
+            edge = self._ref[:, 5].copy()
+            edge[idx] = m[:, 7]
+            room = d - (self._radius[idx[rows]] + RING)[:, None] - edge[None, :]
+            near = np.flatnonzero((room < 0).any(axis=1))
+        for r in near:
+            j = int(np.nanargmin(room[r]))
+            reasons[int(rows[r])] = (f"spot {j} lies within its window ({d[r, j]:.1f} px away): the two cannot "
+                                     "be measured apart")
+        return reasons
+
+    def _take(self, idx, m) -> None:
+        """Accept measurements ``m`` (rows of :func:`_measure`) of spots ``idx``."""
+        back = ~self._tracked[idx]
+        if back.any():
+            new = ~self._known[idx]
+            self._vel[idx] = np.where(back[:, None], 0.0, m[:, :2] - self._pos[idx])
+            ref = self._ref[idx]
+            self._ref[idx] = np.where(new[:, None], m[:, 2:], ref + _RATE * (m[:, 2:] - ref))
+        else:
+            self._vel[idx] = m[:, :2] - self._pos[idx]
+            self._ref[idx] += _RATE * (m[:, 2:] - self._ref[idx])
+        self._pos[idx] = m[:, :2]
+        self._radius[idx] = self._disc(self._ref[idx, 5])
+        self._known[idx] = True
+        self._tracked[idx] = True
+
+    # --- each frame -----------------------------------------------------------------
+    def update(self, image) -> TrackUpdate:
+        """Measure the spots in the next image.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (height, width), uint8
+            The next frame, of the size of the one the tracker was started on.
+
+        Returns
+        -------
+        TrackUpdate
+            The spots' centroids (NaN where not tracked), ``"lost"`` events saying
+            why, ``"recovered"`` events for lost spots found again.
+
+        Raises
+        ------
+        TypeError
+            If ``image`` is not a uint8 numpy array.
+        ValueError
+            If it is not 2-D, is empty, or is not of the size of the first frame.
+        RuntimeError
+            If the tracker has not been started (:meth:`start`).
+        """
+        image = _checks.image(image)
+        if self._size is None:
+            raise RuntimeError("the tracker has no spots: call start(image, points) first")
+        if image.shape != self._size:
+            raise ValueError(f"image must be {self._size[1]}x{self._size[0]} px (width x height), as the frame "
+                             f"the tracker was started on, got {image.shape[1]}x{image.shape[0]}")
+        self._frame += 1
+        events: list[TrackEvent] = []
+        before = self._tracked.copy()
+        old = self._ref[:, :2].copy()
+        pred = self._pos + self._vel if self.predict else self._pos.copy()
+        self._accept(image, pred, before, events, "track")
+        self._follow(before, old)
+        lost = ~before
+        if lost.any():
+            centres = self._pos.copy()
+            for i in np.flatnonzero(lost):
+                got = _find(image, self._pos[i], self.search, self._dark, self.min_contrast,
+                            max(16, 4 * int(self._radius[i])))
+                if isinstance(got, str):
+                    lost[i] = False
+                    continue
+                centres[i] = got[0]
+                if not self._known[i]:
+                    self._radius[i] = self._disc(got[1])
+            self._accept(image, centres, lost, events, "search", self._pos)
+        return self._answer(events)
+
+    def _follow(self, before, old) -> None:
+        """Move the lost spots' search positions and running mass and spread with the
+        tracked spots' shared motion and changes (their medians) in this frame."""
+        kept = before & self._tracked
+        lost = ~self._tracked
+        if not kept.any() or not lost.any():
+            return
+        self._pos[lost] += _median(self._vel[kept])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self._ref[lost, :2] *= _shared(self._ref[kept, :2] / old[kept], np.ones(int(kept.sum()), dtype=bool))
+
+    def _answer(self, events) -> TrackUpdate:
+        return TrackUpdate(self._frame, self.points, self._tracked.copy(), tuple(events), False)
+
+
+def _median(values) -> np.ndarray:
+    """Median of each column of a 2-D array."""
+    v = np.sort(values, axis=0)
+    return (v[len(v) // 2] + v[(len(v) - 1) // 2]) / 2
+
+
+def _shared(ratio, usable) -> np.ndarray:
+    """The ratios (columns of ``ratio``) the ``usable`` spots share, their medians, when
+    at least three tell; 1 for those outside ``_SHARED_RANGE`` or with fewer to tell."""
+    if usable.sum() < 3:
+        return np.ones(ratio.shape[1])
+    common = _median(ratio[usable])
+    return np.where((common > _SHARED_RANGE[0]) & (common < _SHARED_RANGE[1]), common, 1.0)
+
+
+def _why(inside, usable, judged, ratio, contrast, aniso, jump, reach) -> str:
+    """The reason for a spot's loss, from the tests of ``SpotTracker._judge``."""
+    if not inside:
+        return "its window left the image"
+    if not usable or (judged and not contrast >= _EMPTY_WINDOW):
+        return "no spot in its window (hidden, or moved out of it)"
+    if not jump <= reach:
+        return f"it moved {jump:.1f} px from where its motion put it (more than {reach:.1f} px)"
+    if not MASS_RANGE[0] <= ratio[0] <= MASS_RANGE[1]:
+        return f"its window holds {ratio[0]:.0%} of its mass (partly hidden, or something else in its window)"
+    if not abs(ratio[1] - 1) <= SPREAD_TOLERANCE:
+        return (f"its spread changed by {ratio[1] - 1:+.0%} (tolerance {SPREAD_TOLERANCE:.0%}): a blob touching "
+                "it, or partly hidden")
+    return (f"its shape changed by {aniso:.2f} (tolerance {ANISOTROPY_TOLERANCE}): a blob touching it, or "
+            "partly hidden")
