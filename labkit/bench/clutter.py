@@ -9,11 +9,11 @@ as many as the environment variable ``LABKIT_BENCH_CLUTTER_SCENES`` says (1 to
 :data:`~labkit.vision.scenes.MAX_SCENES`), drawn from the seed :data:`SEED`.
 
 On each scene, :func:`labkit.vision.detect_grid` and ``cv2.findCirclesGrid`` (symmetric
-grid, OpenCV on one thread) are run and timed, each call on its own. Before the timed
-calls, an untimed pass of each side over all the scenes records the answers (and
-compiles or loads detect_grid's kernels, and fills both sides' caches); then, in each of
-:data:`ROUNDS` rounds, each side makes an untimed pass and a timed one, as
-:mod:`labkit.bench.vision` does, and each frame keeps its best time.
+grid, OpenCV on one thread) are run and timed, each call on its own. In each of
+:data:`ROUNDS` rounds, each side makes an untimed pass over all the scenes (which records
+its answers, compiles or loads detect_grid's kernels and fills the caches the other side
+evicted), then a timed one, as :mod:`labkit.bench.vision` does; each frame keeps its
+best time. The default run takes about a minute.
 
 A grid found is *right* when every point is within :data:`TOLERANCE` of the true centre
 of the same spot, up to the grid's symmetry: for detect_grid, one of the square's four
@@ -180,16 +180,16 @@ def _opencv(image):
     return centres.reshape(-1, 2).astype(np.float64) if ok else None
 
 
-def _timed(detect, images) -> np.ndarray:
-    """Time of each call, s, after an untimed pass over the same images."""
-    for image in images:
-        detect(image)
+def _timed(detect, images) -> tuple[list, np.ndarray]:
+    """The answers of an untimed pass over ``images``, then the time of each call, s,
+    in a second pass over the same images."""
+    answers = [detect(image) for image in images]
     times = np.empty(len(images))
     for k, image in enumerate(images):
         start = time.perf_counter()
         detect(image)
         times[k] = time.perf_counter() - start
-    return times
+    return answers, times
 
 
 def measure(scenes, rounds: int = ROUNDS) -> ClutterRun:
@@ -222,13 +222,15 @@ def measure(scenes, rounds: int = ROUNDS) -> ClutterRun:
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
     try:
-        # The untimed pass: the answers, the detector's kernels compiled, the caches filled.
-        lk = [_labkit(image) for image in images]
-        cv = [_opencv(image) for image in images]
         t_lk = t_cv = np.full(len(images), np.inf)
         for _ in range(rounds):
-            t_cv = np.minimum(t_cv, _timed(_opencv, images))
-            t_lk = np.minimum(t_lk, _timed(_labkit, images))
+            # Each timed pass follows an untimed one of the same side (its answers, kept:
+            # they are the same every round), which compiles or loads detect_grid's
+            # kernels and fills the caches the other side's pass evicted.
+            cv, times = _timed(_opencv, images)
+            t_cv = np.minimum(t_cv, times)
+            lk, times = _timed(_labkit, images)
+            t_lk = np.minimum(t_lk, times)
     finally:
         cv2.setNumThreads(threads)
     rotations, square = _symmetries()
