@@ -44,7 +44,7 @@ from labkit.vision.spots import MIN_CONTRAST
 from labkit.vision.tracking import TrackEvent, TrackUpdate
 
 __all__ = ["SpotTracker", "DEFAULT_SEARCH", "SPOT_MARGIN", "MASS_RANGE", "SPREAD_TOLERANCE",
-           "ANISOTROPY_TOLERANCE", "MAX_SPOTS", "MAX_SEARCH"]
+           "ANISOTROPY_TOLERANCE", "RING_PIXELS", "MAX_SPOTS", "MAX_SEARCH"]
 
 #: How far, px, a given position may be from its spot's edge, and a spot from where its
 #: motion put it: the ±1–3 px of a click, and a pixel to spare.
@@ -61,22 +61,38 @@ SPOT_MARGIN = 1.5
 #: lighting change), for the window to hold the spot and nothing else. ±25 %: the cube
 #: sequence's dots vary by up to 8 % a frame; a fifth of a spot hidden, or a blob of a
 #: quarter its area in its window, is outside.
-MASS_RANGE = (0.75, 1.25)
+MASS_RANGE = (0.85, 1.15)
 #: Largest relative change of a spot's spread (trace of its second moments) against its
 #: running mean, relative to the tracked spots' shared ratio. A blob touching a spot
 #: spreads it (a blob of a tenth its area at its edge adds about a third).
-SPREAD_TOLERANCE = 0.2
+SPREAD_TOLERANCE = 0.15
 #: Largest change of a spot's anisotropy (``((uu - vv)/2, uv)`` over the trace)
 #: against its running mean: a circle's is 0, an ellipse of axes ratio 0.8 reads 0.1.
-ANISOTROPY_TOLERANCE = 0.1
+ANISOTROPY_TOLERANCE = 0.06
+#: Pixels of a window's background annulus beyond half the spot's contrast for the
+#: window to count as touched by something (a blob, an edge, a neighbour not tracked),
+#: whose light would enter the background fit and soon the disc. A clean spot's annulus
+#: holds none (its edge at half contrast lies ``margin`` inside the disc); on the cube
+#: sequence, one pixel at most, in two frames; a blurred blob of 1 px radius, three.
+RING_PIXELS = 3
 #: Most spots one tracker follows (the neighbour test compares every pair).
 MAX_SPOTS = 1000
 # The shared ratio of masses (and of spreads) counts only within this range; beyond it
 # (most windows empty after a jump, a blank frame) each spot is judged on its own.
 _SHARED_RANGE = (0.5, 2.0)
-# Running-mean rate of a spot's mass, spread, anisotropy and size: follows an approach
-# over a few frames without absorbing a blob that arrives in one.
-_RATE = 0.3  # per frame
+# Running-mean rates of a spot's values, per frame. With three or more spots tracked,
+# their shared change (the median ratio of mass and of spread, the median change of
+# anisotropy) moves every spot's values at once (an approach, a tilt, a lighting
+# change), and each spot's own difference from it is followed slowly: a blob that
+# creeps onto one spot, or an edge that slowly hides it, is not absorbed. With fewer,
+# a spot's values follow it faster. Contrast and edge radius, which size the window
+# and say whether it is empty, always follow fast.
+_SLOW_RATE = 0.05
+_RATE = 0.3
+# Rates by column of SpotTracker._ref, without and with a shared change to follow.
+_RATES = (np.full(6, _RATE), np.array([_SLOW_RATE] * 4 + [_RATE] * 2))
+# The shared change of _shared when fewer than three spots tell it.
+_NO_CHANGE = np.array([1.0, 1.0, 0.0, 0.0, 0.0])
 # Re-centre a window when the centroid is further than this from its centre, px: past
 # half a pixel (so that a centroid on a pixel's edge settles), and as far as the disc's
 # margin allows without cutting the spot's tail (on the cube sequence, 0.6 and 1.0 give
@@ -93,19 +109,23 @@ _MAX_PATCH = 256
 
 
 @lru_cache(maxsize=64)
-def _disc_index(radius: int) -> np.ndarray:
-    """Indices, in a window of :func:`labkit.vision.moments.gather`, of its disc's pixels."""
+def _window_index(radius: int) -> tuple:
+    """Indices, in a window of :func:`labkit.vision.moments.gather`, of its disc's
+    pixels then of its annulus's, and the number of the disc's."""
     h = radius + RING
     y, x = np.mgrid[-h:h + 1, -h:h + 1]
-    return np.flatnonzero((x * x + y * y).ravel() <= radius**2)
+    r2 = (x * x + y * y).ravel()
+    disc = np.flatnonzero(r2 <= radius**2)
+    return np.concatenate([disc, np.flatnonzero((r2 > radius**2) & (r2 <= (radius + RING) ** 2))]), len(disc)
 
 
 def _measure(image, ic, radii, dark):
     """Moments of spots in windows around integer centres ``ic`` (every window inside
-    the image), disc radii ``radii``: an (n, 8) array of ``u, v`` (px), then the
-    columns of ``SpotTracker._ref``: mass, spread, anisotropy ``e1, e2``, contrast and
-    edge radius (the radius of the disc's area beyond half contrast)."""
-    out = np.empty((len(ic), 8))
+    the image), disc radii ``radii``: an (n, 9) array of ``u, v`` (px), then the
+    columns of ``SpotTracker._ref`` (mass, spread, anisotropy ``e1, e2``, contrast,
+    edge radius: the radius of the disc's area beyond half contrast), then the number
+    of the annulus's pixels beyond half contrast."""
+    out = np.empty((len(ic), 9))
     groups = [radii[0]] if (radii == radii[0]).all() else np.unique(radii)
     for r in groups:
         sel = slice(None) if len(groups) == 1 else np.flatnonzero(radii == r)
@@ -114,17 +134,19 @@ def _measure(image, ic, radii, dark):
         S = W @ moment_matrix(r, dark)
         with np.errstate(all="ignore"):
             cen, mass, shape = centroids_from_sums(S, ic[sel])
-        disc = W[:, _disc_index(r)]
+        index, nd = _window_index(r)
+        pix = W[:, index]
         bg = S[:, 6].astype(np.float64)
         if dark:
-            ext = disc.min(axis=1).astype(np.float64)
-            area = (disc < np.ceil((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]).sum(axis=1)
+            ext = pix[:, :nd].min(axis=1).astype(np.float64)
+            beyond = pix < np.ceil((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]
         else:
-            ext = disc.max(axis=1).astype(np.float64)
-            area = (disc > np.floor((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]).sum(axis=1)
+            ext = pix[:, :nd].max(axis=1).astype(np.float64)
+            beyond = pix > np.floor((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]
         out[sel, :2], out[sel, 2], out[sel, 3:6] = cen, mass, shape
         out[sel, 6] = bg - ext if dark else ext - bg
-        out[sel, 7] = np.sqrt(area / np.pi)
+        out[sel, 7] = np.sqrt(beyond[:, :nd].sum(axis=1) / np.pi)
+        out[sel, 8] = beyond[:, nd:].sum(axis=1)
     return out
 
 
@@ -138,13 +160,13 @@ def _look(image, centres, radii, dark):
     until it stays (at most ``_PASSES`` passes).
 
     Returns ``inside`` (the window stayed inside the image), ``settled`` (the last
-    centroid lies within ``_RECENTRE`` of its window's centre) and the (n, 8)
+    centroid lies within ``_RECENTRE`` of its window's centre) and the (n, 9)
     measurements of :func:`_measure` (NaN where not measured).
     """
     n = len(centres)
     ic = np.rint(np.clip(centres, -1e9, 1e9)).astype(np.intp)  # (finite: positions, predictions)
     inside = _inside(ic, radii, image.shape)
-    out = np.full((n, 8), np.nan)
+    out = np.full((n, 9), np.nan)
     todo = np.flatnonzero(inside)
     for _ in range(_PASSES):
         if not len(todo):
@@ -351,38 +373,43 @@ class SpotTracker:
             reach += self._ref[idx, 5]
         judged = self._known[idx] if mode != "start" else np.zeros(len(idx), dtype=bool)
         origin = centres if origin is None else origin
-        reasons = self._judge(idx, origin[idx], inside, settled, m, reach, judged)
-        if not reasons:
-            self._take(idx, m)
-            return
+        reasons, common = self._judge(idx, origin[idx], inside, settled, m, reach, judged, mode == "track")
+        if mode == "track":
+            self._common = common
         good = np.ones(len(idx), dtype=bool)
-        good[list(reasons)] = False
+        if reasons:
+            good[list(reasons)] = False
+            self._tracked[idx[~good]] = False
         if mode != "search":
             events.extend(TrackEvent("lost", int(idx[k]), self._frame, why) for k, why in sorted(reasons.items()))
         else:
             events.extend(TrackEvent("recovered", int(i), self._frame) for i in idx[good])
-        self._tracked[idx[~good]] = False
-        self._take(idx[good], m[good])
+        self._take(idx[good], m[good], common)
 
-    def _judge(self, idx, pred, inside, settled, m, reach, judged) -> dict:
+    def _judge(self, idx, pred, inside, settled, m, reach, judged, shared) -> tuple:
         """Why measurements ``m`` of spots ``idx`` are not those spots, ``{row: reason}``
-        for those that are not: against each spot's running values where ``judged``,
-        and against its neighbours."""
+        for those that are not: against each spot's running values where ``judged``
+        (and, if ``shared``, relative to the change they share), and against its
+        neighbours. Also the shared change: mass and spread ratios, anisotropy change,
+        and whether three spots or more told it."""
         ref = self._ref[idx]
         with np.errstate(divide="ignore", invalid="ignore"):
-            usable = inside & settled & (m[:, 2] > 0) & (m[:, 6] > 0)
+            usable = inside & settled & (m[:, 2] > 0) & (m[:, 3] > 0) & (m[:, 6] > 0)
             ratio = m[:, 2:4] / ref[:, :2]
-            ratio /= _shared(ratio, usable & judged)
+            change = m[:, 4:6] - ref[:, 2:4]
+            common = _shared(ratio, change, usable & judged) if shared else _NO_CHANGE
+            ratio /= common[:2]
+            change -= common[2:4]
             contrast = m[:, 6] / ref[:, 4]
-            aniso = np.sqrt(((m[:, 4:6] - ref[:, 2:4]) ** 2).sum(axis=1))
+            aniso = np.sqrt((change**2).sum(axis=1))
             jump = np.sqrt(((m[:, :2] - pred) ** 2).sum(axis=1))
             odd = judged & ~((contrast >= _EMPTY_WINDOW) & (ratio[:, 0] >= MASS_RANGE[0])
                              & (ratio[:, 0] <= MASS_RANGE[1]) & (np.abs(ratio[:, 1] - 1) <= SPREAD_TOLERANCE)
                              & (aniso <= ANISOTROPY_TOLERANCE))
-            bad = np.flatnonzero(~usable | odd | ~(jump <= reach))
-        reasons = {int(k): _why(inside[k], usable[k], judged[k], ratio[k], contrast[k], aniso[k], jump[k], reach[k])
-                   for k in bad}
-        return self._crowded(idx, m, reasons)
+            bad = np.flatnonzero(~usable | odd | ~(jump <= reach) | (m[:, 8] >= RING_PIXELS))
+        reasons = {int(k): _why(inside[k], usable[k], judged[k], ratio[k], contrast[k], aniso[k], jump[k], reach[k],
+                                m[k, 8]) for k in bad}
+        return self._crowded(idx, m, reasons), common
 
     def _crowded(self, idx, m, reasons) -> dict:
         """``reasons`` with, for each spot still good, another spot within its window."""
@@ -406,19 +433,23 @@ class SpotTracker:
                                      "be measured apart")
         return reasons
 
-    def _take(self, idx, m) -> None:
-        """Accept measurements ``m`` (rows of :func:`_measure`) of spots ``idx``."""
+    def _take(self, idx, m, common) -> None:
+        """Accept measurements ``m`` (rows of :func:`_measure`) of spots ``idx``, whose
+        running values first move by the ``common`` change of :func:`_shared`."""
+        ref = self._ref[idx]
+        ref[:, :2] *= common[:2]
+        ref[:, 2:4] += common[2:4]
+        rate = _RATES[bool(common[4])]
+        ref += rate * (m[:, 2:8] - ref)
         back = ~self._tracked[idx]
         if back.any():
-            new = ~self._known[idx]
+            ref = np.where(self._known[idx][:, None], ref, m[:, 2:8])
             self._vel[idx] = np.where(back[:, None], 0.0, m[:, :2] - self._pos[idx])
-            ref = self._ref[idx]
-            self._ref[idx] = np.where(new[:, None], m[:, 2:], ref + _RATE * (m[:, 2:] - ref))
         else:
             self._vel[idx] = m[:, :2] - self._pos[idx]
-            self._ref[idx] += _RATE * (m[:, 2:] - self._ref[idx])
+        self._ref[idx] = ref
         self._pos[idx] = m[:, :2]
-        self._radius[idx] = self._disc(self._ref[idx, 5])
+        self._radius[idx] = self._disc(ref[:, 5])
         self._known[idx] = True
         self._tracked[idx] = True
 
@@ -455,10 +486,10 @@ class SpotTracker:
         self._frame += 1
         events: list[TrackEvent] = []
         before = self._tracked.copy()
-        old = self._ref[:, :2].copy()
+        self._common = _NO_CHANGE
         pred = self._pos + self._vel if self.predict else self._pos.copy()
         self._accept(image, pred, before, events, "track")
-        self._follow(before, old)
+        self._follow(before)
         lost = ~before
         if lost.any():
             centres = self._pos.copy()
@@ -474,16 +505,16 @@ class SpotTracker:
             self._accept(image, centres, lost, events, "search", self._pos)
         return self._answer(events)
 
-    def _follow(self, before, old) -> None:
-        """Move the lost spots' search positions and running mass and spread with the
-        tracked spots' shared motion and changes (their medians) in this frame."""
+    def _follow(self, before) -> None:
+        """Move the lost spots' search positions by the tracked spots' median motion in
+        this frame, and their running values by the change those share."""
         kept = before & self._tracked
         lost = ~self._tracked
         if not kept.any() or not lost.any():
             return
         self._pos[lost] += _median(self._vel[kept])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            self._ref[lost, :2] *= _shared(self._ref[kept, :2] / old[kept], np.ones(int(kept.sum()), dtype=bool))
+        self._ref[lost, :2] *= self._common[:2]
+        self._ref[lost, 2:4] += self._common[2:4]
 
     def _answer(self, events) -> TrackUpdate:
         return TrackUpdate(self._frame, self.points, self._tracked.copy(), tuple(events), False)
@@ -495,16 +526,18 @@ def _median(values) -> np.ndarray:
     return (v[len(v) // 2] + v[(len(v) - 1) // 2]) / 2
 
 
-def _shared(ratio, usable) -> np.ndarray:
-    """The ratios (columns of ``ratio``) the ``usable`` spots share, their medians, when
-    at least three tell; 1 for those outside ``_SHARED_RANGE`` or with fewer to tell."""
+def _shared(ratio, change, usable) -> np.ndarray:
+    """The change the ``usable`` spots share: their median mass and spread ratios
+    (columns of ``ratio``; 1 for one outside ``_SHARED_RANGE``) and anisotropy changes,
+    then 1 (three or more spots told it); or ``_NO_CHANGE`` with fewer."""
     if usable.sum() < 3:
-        return np.ones(ratio.shape[1])
+        return _NO_CHANGE
     common = _median(ratio[usable])
-    return np.where((common > _SHARED_RANGE[0]) & (common < _SHARED_RANGE[1]), common, 1.0)
+    common = np.where((common > _SHARED_RANGE[0]) & (common < _SHARED_RANGE[1]), common, 1.0)
+    return np.concatenate([common, _median(change[usable]), [1.0]])
 
 
-def _why(inside, usable, judged, ratio, contrast, aniso, jump, reach) -> str:
+def _why(inside, usable, judged, ratio, contrast, aniso, jump, reach, ring) -> str:
     """The reason for a spot's loss, from the tests of ``SpotTracker._judge``."""
     if not inside:
         return "its window left the image"
@@ -512,6 +545,9 @@ def _why(inside, usable, judged, ratio, contrast, aniso, jump, reach) -> str:
         return "no spot in its window (hidden, or moved out of it)"
     if not jump <= reach:
         return f"it moved {jump:.1f} px from where its motion put it (more than {reach:.1f} px)"
+    if ring >= RING_PIXELS:
+        return (f"{ring:.0f} px of its window's background ring are beyond half its contrast: a blob or an edge "
+                "touching it")
     if not MASS_RANGE[0] <= ratio[0] <= MASS_RANGE[1]:
         return f"its window holds {ratio[0]:.0%} of its mass (partly hidden, or something else in its window)"
     if not abs(ratio[1] - 1) <= SPREAD_TOLERANCE:
