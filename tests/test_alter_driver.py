@@ -112,3 +112,70 @@ def test_no_answer_to_start_is_a_fault():
 def test_bad_arguments(make, exc, match):
     with pytest.raises(exc, match=match):
         make()
+
+
+class Refusing(em.Emulator):
+    """A controller that refuses every correction towards -x (a NAK): sent, never applied."""
+
+    def _handle(self, seq, message, answers, newest):
+        if isinstance(message, p.Correction) and message.delta[0] < 0 and self.state == em.ALTER:
+            answers.append(p.Nak(seq, em.OUT_OF_ORDER))
+            return newest
+        return super()._handle(seq, message, answers, newest)
+
+
+def test_the_box_holds_for_what_the_controller_applied_not_only_for_what_was_sent():
+    # Back and forth: the sum sent stays near zero, the sum applied only grows. The box
+    # must hold for what the controller applied.
+    e = Refusing()
+    quick = Limits(max_speed=0.2, max_accel=1e3, lower=[-0.2] * 6, upper=[0.2] * 6)  # sent as asked
+    d = AlterDriver(InProcessLink(e), limits=quick, max_missed=10**6)  # a refusal is no acknowledgement
+    with d:
+        for k in range(400):
+            d.step([STEP * (1 if k % 2 else -1)] + [0.0] * 5)
+            assert e.offset[0] <= 0.2 + 1e-12
+    assert d.limiter.latched and e.offset[0] > 0.15  # it went as far as the box allows, and stopped
+
+
+def test_stalls_do_not_break_the_box_either():
+    e, d = rig(faults=em.Faults(stall=0.05, stall_cycles=8), rng=np.random.default_rng(4))
+    d.max_missed = 10**6  # count, do not stop
+    with d:
+        for k in range(1500):
+            d.step([STEP * (1.0 if k % 3 else -0.9)] + [0.0] * 5)  # outward, with steps back
+            assert -0.2 - 1e-12 <= e.offset[0] <= 0.2 + 1e-12
+    assert d.limiter.latched
+
+
+def test_an_arm_starts_again_after_a_clean_stop_but_not_after_a_controlled_one():
+    e, d = rig()
+    for _ in range(2):
+        with d:
+            assert d.step([1e-4] + [0.0] * 5).sent[0] > 0
+        assert d.stopped_cleanly and e.state == em.IDLE
+    d.start()
+    d.limiter.begin_stop("the vision measurement was too old")
+    d.stop()
+    with pytest.raises(AlterFault, match="too old.*rearm"):
+        d.start()
+    d.rearm()
+    with d:
+        assert d.step([1e-4] + [0.0] * 5).sent[0] > 0
+
+
+def test_a_start_whose_answers_are_lost_leaves_the_controller_out_of_alter():
+    e = em.Emulator(faults=em.Faults(drop=1.0), rng=np.random.default_rng(0))
+    d = AlterDriver(InProcessLink(e), limits=LIMITS)
+    with pytest.raises(AlterFault, match="no answer to START"):
+        d.start()
+    assert e.state == em.IDLE  # it heard START and, after it, STOP
+
+
+def test_a_stop_the_controller_does_not_confirm_is_not_clean():
+    e, d = rig()
+    d.start()
+    d.step([1e-4] + [0.0] * 5)
+    e.faults = em.Faults(drop=1.0)
+    e._rng = np.random.default_rng(0)
+    d.stop()
+    assert d.stopped_cleanly is False

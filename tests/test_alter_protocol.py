@@ -23,14 +23,15 @@ def reference_crc16(data: bytes) -> int:
 
 MESSAGES = [
     p.Start(0.028), p.Stop(), p.Correction([0.001, -0.002, 0.0, 1e-4, 0.0, -1e-4]),
-    p.Ack(255, [0.5, 0.1, -0.2, 0.0, 0.01, 3.1]), p.Nak(3, 2), p.Status(1, 0xBEEF, [0.1, 0.2, 0.3, -0.1, 0.0, 1.5]), p.Fault(9, "speed limit: 0.8 m/s"),
+    p.Ack(255, [0.5, 0.1, -0.2, 0.0, 0.01, 3.1], [0.01, 0.0, -0.02, 0.0, 0.0, 0.1]), p.Nak(3, 2), p.Status(1, 0xBEEF, [0.1, 0.2, 0.3, -0.1, 0.0, 1.5]), p.Fault(9, "speed limit: 0.8 m/s"),
 ]
 
 messages = st.one_of(
     st.builds(p.Start, st.floats(1e-6, 1.0)),
     st.just(p.Stop()),
     st.builds(p.Correction, st.lists(st.floats(-1, 1), min_size=6, max_size=6)),
-    st.builds(p.Ack, st.integers(0, 255), st.lists(st.floats(-10, 10), min_size=6, max_size=6)),
+    st.builds(p.Ack, st.integers(0, 255), st.lists(st.floats(-10, 10), min_size=6, max_size=6),
+              st.lists(st.floats(-10, 10), min_size=6, max_size=6)),
     st.builds(p.Nak, st.integers(0, 255), st.integers(0, 255)),
     st.builds(p.Status, st.integers(0, 255), st.integers(0, 0xFFFF),
               st.lists(st.floats(-10, 10), min_size=6, max_size=6)),
@@ -124,7 +125,8 @@ def test_a_frame_truncated_by_a_restart_costs_only_itself():
 
 @pytest.mark.parametrize("frame, match", [
     (p.Frame(p.MessageType.CORRECTION, 1, b"\x00" * 47), "carries 48 bytes, this one 47"),
-    (p.Frame(p.MessageType.ACK, 1, b"\x00" + struct.pack("<6d", 0, 0, math.nan, 0, 0, 0)), "non-finite"),
+    (p.Frame(p.MessageType.ACK, 1, b"\x00" + struct.pack("<12d", 0, 0, math.nan, *[0] * 9)), "non-finite"),
+    (p.Frame(p.MessageType.ACK, 1, b"\x00" + struct.pack("<6d", 0, 0, 0, 0, 0, 0)), "carries 97 bytes"),
     (p.Frame(p.MessageType.START, 1, struct.pack("<d", -0.028)), "period of -0.028 s"),
     (p.Frame(p.MessageType.FAULT, 1, b"\x01\xff\xfe"), "not UTF-8"),
     (p.Frame(p.MessageType.FAULT, 1, b""), "at least its code"),

@@ -32,7 +32,7 @@ from labkit import _checks, params
 from labkit.alter.limits import Limiter, Limits, _requested
 from labkit.models import AlterLowLevel
 
-__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "deferred_interrupts", "MISSED", "OVERRUN", "MAX_STOP_TICKS",
+__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "deferred_interrupts", "MISSED", "OVERRUN", "LINK_FAILED", "MAX_STOP_TICKS",
            "PORT_VARIABLE"]
 
 #: Flag of a :class:`Cycle` whose correction was not acknowledged within its tick (the
@@ -40,6 +40,8 @@ __all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "deferred_i
 MISSED = 64
 #: Flag of a :class:`Cycle` whose tick began late (the computer was busy).
 OVERRUN = 128
+#: Flag of a :class:`Cycle` whose correction was sent and then the link failed.
+LINK_FAILED = 256
 
 #: Ticks a controlled stop may take: enough to ramp any correction the limits allow.
 MAX_STOP_TICKS = 10_000
@@ -133,6 +135,10 @@ class ArmBase:
     observers : list of callable
         Each is called with every :class:`Cycle` the arm runs, the stop's ramp
         included (a recorder, a live plot).
+    stopped_cleanly : bool or None
+        After :meth:`stop`: whether the ramp reached rest and the controller confirmed
+        it left (None before any stop). False means the controller may still hold the
+        last correction, or still be in ALTER: look at it before anything else.
     start_position : ndarray, shape (6,)
         Where the arm was at the start, m and rad (NaN before).
 
@@ -154,6 +160,8 @@ class ArmBase:
         self._position = np.full(6, np.nan)
         self._count = 0
         self.observers: list = []  # called with every Cycle, the stop's ramp included
+        self.stopped_cleanly: bool | None = None
+        self._observer_errors: list = []
 
     @property
     def limits(self) -> Limits:
@@ -166,10 +174,14 @@ class ArmBase:
         Raises
         ------
         AlterFault
-            If the arm is in a fault, or the controller does not answer.
+            If the arm is in a fault or held by a controlled stop or the workspace latch
+            (:meth:`rearm` first), or the controller does not answer.
         """
         if self.fault is not None:
             raise AlterFault(f"the arm is in a fault ({self.fault}); rearm() first")
+        if self.limiter.stopping or self.limiter.latched:
+            raise AlterFault(f"the arm is held ({self.limiter.reason}); rearm() first")
+        self.stopped_cleanly = None
         with deferred_interrupts():  # in ALTER and running, or neither
             self._enter()
             self.start_position = self._position.copy()
@@ -185,10 +197,15 @@ class ArmBase:
         if not self.running:
             return
         with deferred_interrupts():  # a second Ctrl-C does not cut the ramp short
+            asked = not self.limiter.stopping and not self.limiter.latched
             self.limiter.begin_stop("stop() was called")
+            ramped = False
             try:
                 for _ in range(MAX_STOP_TICKS):
-                    if self.fault is not None or self.limiter.at_rest():
+                    if self.fault is not None:
+                        break
+                    if self.limiter.at_rest():
+                        ramped = True
                         break
                     self.step(np.zeros(6), 0.0)
             except AlterFault:
@@ -196,9 +213,12 @@ class ArmBase:
             finally:
                 self.limiter.halted()
                 try:
-                    self._leave()
+                    left = self._leave()
                 finally:
                     self.running = False
+            self.stopped_cleanly = bool(ramped and left and self.fault is None)
+            if asked and self.stopped_cleanly:
+                self.limiter.rearm()  # a stop asked for and done holds nothing: start() may follow
 
     def rearm(self) -> None:
         """Clear a fault or a controlled stop once the arm is at rest; :meth:`start` again after it.
@@ -257,13 +277,30 @@ class ArmBase:
             raise AlterFault("the arm is not running: start() first (or use it as a context manager)")
         with deferred_interrupts():  # sent, answered and recorded as a whole
             limited = self.limiter.limit(correction, vision_age)
-            count, t, flags = self._cycle(limited.correction)
             requested = _requested(correction)
             requested = np.full(6, np.nan) if requested is None else requested
+            try:
+                count, t, flags = self._cycle(limited.correction)
+            except AlterFault as exc:
+                if getattr(exc, "cycle", None) is not None:  # it was sent: the record says so
+                    count, t, flags = exc.cycle
+                    self._observe(Cycle(count, t, requested, limited.correction, limited.flags | flags,
+                                        self._position.copy()))
+                raise
             cycle = Cycle(count, t, requested, limited.correction, limited.flags | flags, self._position.copy())
-            for observer in self.observers:
-                observer(cycle)
+            self._observe(cycle)
         return cycle
+
+    def _observe(self, cycle: Cycle) -> None:
+        """Hand ``cycle`` to every observer; while stopping, one that fails does not cut the ramp short."""
+        for observer in self.observers:
+            if not self.limiter.stopping:
+                observer(cycle)
+                continue
+            try:
+                observer(cycle)
+            except Exception:  # a full disk, say: the ramp goes on, the error is kept for after it
+                self._observer_errors.append(observer)
 
     def now(self) -> float:  # pragma: no cover - every kind has its own clock
         """The arm's clock, s."""
@@ -272,7 +309,8 @@ class ArmBase:
     def _enter(self) -> None:  # pragma: no cover
         raise NotImplementedError
 
-    def _leave(self) -> None:  # pragma: no cover
+    def _leave(self) -> bool:  # pragma: no cover
+        """Leave; whether the far end confirmed it."""
         raise NotImplementedError
 
     def _cycle(self, u: np.ndarray) -> tuple[int, float, int]:  # pragma: no cover
@@ -318,8 +356,8 @@ class ModelArm(ArmBase):
     def _enter(self) -> None:
         self._position = self._C @ self._X
 
-    def _leave(self) -> None:
-        pass
+    def _leave(self) -> bool:
+        return True
 
     def _cycle(self, u):
         t = self.now()

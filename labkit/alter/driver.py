@@ -29,7 +29,7 @@ import numpy as np
 from labkit import _checks, params
 from labkit.alter import emulator as _em
 from labkit.alter import protocol as p
-from labkit.alter.arm import MISSED, OVERRUN, AlterFault, ArmBase, Cycle
+from labkit.alter.arm import LINK_FAILED, MISSED, OVERRUN, AlterFault, ArmBase, Cycle
 
 __all__ = ["AlterFault", "Cycle", "InProcessLink", "AlterDriver", "MISSED", "OVERRUN", "LINK_METHODS",
            "HANDSHAKE_TICKS"]
@@ -168,6 +168,8 @@ class AlterDriver(ArmBase):
         self._leaving = False
         self._parser = p.Parser()
         self._inbox: list = []  # the messages of this tick
+        self._in_flight: dict = {}  # corrections sent, neither acknowledged nor refused, by number
+        self._applied = np.zeros(6)  # the controller's sum of what it applied since START
         self._unacked: set[int] = set()
         self._acked: list[int] = []  # the last 128 acknowledged, to tell duplicates
         self._in_a_row = 0
@@ -223,18 +225,27 @@ class AlterDriver(ArmBase):
         reply = self._handshake(p.Start(self.T1), _em.ALTER)
         if reply is None:
             self.fault = f"no answer to START within {HANDSHAKE_TICKS} ticks"
+            try:  # an answer lost on the way may have left the controller in ALTER: out again
+                self._leaving = True
+                self._handshake(p.Stop(), _em.IDLE)
+            except AlterFault:
+                pass
+            finally:
+                self._leaving = False
             raise AlterFault(self.fault)
         self.source = "emulator" if reply.flags & _em.EMULATED else "robot"
+        self._in_flight.clear()
+        self._applied = np.zeros(6)
+        self.limiter.destination = np.zeros(6)
         self._io(self.link.sync)
 
-    def _leave(self) -> None:
-        """Leave ALTER: STOP, and wait for the controller's STATUS (a link that is gone is left as it is)."""
+    def _leave(self) -> bool:
+        """Leave ALTER: STOP, and wait for the controller's STATUS; whether it came."""
         self._leaving = True
         try:
-            if self.running:
-                self._handshake(p.Stop(), _em.IDLE)
+            return self.running and self._handshake(p.Stop(), _em.IDLE) is not None
         except AlterFault:
-            pass  # the link is gone: the controller leaves ALTER on its own
+            return False  # the link is gone: nothing can confirm the controller left ALTER
         finally:
             self._leaving = False
 
@@ -256,11 +267,22 @@ class AlterDriver(ArmBase):
         seq = count % 256
         self.counters["sent"] += 1
         self._unacked.add(seq)
-        flags = 0 if self._tick(lambda m: isinstance(m, p.Ack) and m.acked == seq) else OVERRUN
+        if seq in self._acked:  # this number comes round again: an answer to it is new
+            self._acked.remove(seq)
+        self._in_flight[count] = u
+        try:
+            flags = 0 if self._tick(lambda m: isinstance(m, p.Ack) and m.acked == seq) else OVERRUN
+        except AlterFault as exc:
+            exc.cycle = (count, t, MISSED | LINK_FAILED)  # sent, then the link failed: still a cycle
+            raise
         acked_now = False
         for message in self._read():
             if isinstance(message, p.Ack):
                 acked_now |= self._count_ack(message, seq)
+            elif isinstance(message, p.Nak):
+                self._refused(message.refused)
+        # the box is checked against what the controller says it applied, plus what is on its way
+        self.limiter.destination = self._applied + sum(self._in_flight.values(), np.zeros(6))
         if not acked_now:
             flags |= MISSED
             self.counters["missing"] += 1
@@ -280,12 +302,30 @@ class AlterDriver(ArmBase):
         self._unacked.discard(ack.acked)
         self._acked = (self._acked + [ack.acked])[-128:]
         self.counters["acked"] += 1
+        count = self._count_of(ack.acked)
+        if count is not None:  # the controller's sum covers this correction and every one before it
+            for c in [c for c in self._in_flight if c <= count]:
+                del self._in_flight[c]
+            self._applied = np.asarray(ack.applied, float)
         self._position = np.asarray(ack.position, float)
         if ack.acked == seq:
             self._in_a_row = 0
             return True
         self.counters["late"] += 1
         return False
+
+    def _count_of(self, seq: int):
+        """The newest correction in flight sent with wire number ``seq`` (None: none)."""
+        for count in reversed(self._in_flight):
+            if count % 256 == seq:
+                return count
+        return None
+
+    def _refused(self, seq: int) -> None:
+        """A correction the controller refused (NAK) will not be applied: no longer in flight."""
+        count = self._count_of(seq)
+        if count is not None:
+            del self._in_flight[count]
 
     def _read(self) -> list:
         """The messages of this tick."""

@@ -175,6 +175,8 @@ class Emulator:
         Sequence numbers of the corrections applied, in order.
     destination : ndarray, shape (6,)
         Sum of the corrections applied (after the speed limit), per axis.
+    offset : ndarray, shape (6,)
+        The same sum since the last START: what each ACK reports as ``applied``.
 
     Raises
     ------
@@ -214,6 +216,7 @@ class Emulator:
         self.state = IDLE
         self.applied: list[int] = []
         self.destination = np.zeros(6)
+        self.offset = np.zeros(6)
         self.restarts = 0
 
     def describe(self) -> dict:
@@ -288,9 +291,10 @@ class Emulator:
             self._last = seq
             self.applied.append(seq)
             self.destination += u
+            self.offset += u
         self._X = self._A @ self._X + np.outer(self._B, u)
         if newest is not None:
-            answers.append(p.Ack(newest[0], self._reported()))
+            answers.append(p.Ack(newest[0], self._reported(), tuple(self.offset)))
         return self._send(answers)
 
     def _handle(self, seq, message, answers, newest):
@@ -301,6 +305,7 @@ class Emulator:
             else:
                 self.state = ALTER
                 self._last = None
+                self.offset = np.zeros(6)
                 answers.append(p.Status(ALTER, EMULATED, self._reported()))
         elif isinstance(message, p.Stop):
             self.state = IDLE
@@ -310,7 +315,7 @@ class Emulator:
             if self.state != ALTER:
                 answers.append(p.Nak(seq, NOT_IN_ALTER))
             elif seq == self._last or (newest is not None and seq == newest[0]):
-                answers.append(p.Ack(seq, self._reported()))  # a retransmission: acknowledged again only
+                answers.append(p.Ack(seq, self._reported(), tuple(self.offset)))  # a retransmission: again only
             elif ref is not None and (seq - ref) % 256 >= 128:
                 answers.append(p.Nak(seq, OUT_OF_ORDER))
             else:

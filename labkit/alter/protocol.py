@@ -32,7 +32,9 @@ message        payload                                 meaning
 START          period (float64, s)                     PC → robot: enter ALTER at T1
 STOP           —                                       PC → robot: leave ALTER
 CORRECTION     six float64                             PC → robot: this tick's increment
-ACK            acknowledged seq (uint8), six float64  robot → PC: applied; position now
+ACK            acknowledged seq (uint8), six float64  robot → PC: applied; position now,
+               position, six float64 applied sum       and the corrections applied since
+                                                       START, summed
 NAK            refused seq (uint8), reason (uint8)     robot → PC: not applied, and why
 STATUS         state (uint8), flags (uint16), six      robot → PC: the controller's state
                float64                                 and the arm's position
@@ -358,7 +360,12 @@ class Correction:
 
 @dataclass(frozen=True)
 class Ack:
-    """Robot → PC: correction ``acked`` applied; the arm's position now (m and rad).
+    """Robot → PC: correction ``acked`` applied; the arm's position now, and the sum of
+    the corrections the controller has applied since START (m and rad).
+
+    The sum is what the PC's workspace box is checked against: the controller's own
+    account of what it applied, not the PC's of what it sent (a refused or superseded
+    correction is sent but never applied).
 
     Parameters
     ----------
@@ -366,19 +373,24 @@ class Ack:
         The sequence number of the correction acknowledged, 0…255.
     position : sequence of six float
         x, y, z in m; rx, ry, rz in rad.
+    applied : sequence of six float
+        The corrections applied since START, summed, per axis (default zeros).
 
     Raises
     ------
     TypeError, ValueError
-        If ``acked`` is not an integer in 0…255 or ``position`` not six finite numbers.
+        If ``acked`` is not an integer in 0…255, or ``position`` or ``applied`` not six
+        finite numbers.
     """
 
     acked: int
     position: tuple
+    applied: tuple = (0.0,) * 6
 
     def __post_init__(self):
         object.__setattr__(self, "acked", _checks.integer("acked", self.acked, minimum=0, maximum=255))
         object.__setattr__(self, "position", _six("position", self.position))
+        object.__setattr__(self, "applied", _six("applied", self.applied))
 
 
 @dataclass(frozen=True)
@@ -476,7 +488,8 @@ def _payload(message) -> tuple[MessageType, bytes]:
     if isinstance(message, Correction):
         return MessageType.CORRECTION, _SIX.pack(*message.delta)
     if isinstance(message, Ack):
-        return MessageType.ACK, struct.pack("<B", message.acked) + _SIX.pack(*message.position)
+        return MessageType.ACK, struct.pack("<B", message.acked) + _SIX.pack(*message.position) + \
+            _SIX.pack(*message.applied)
     if isinstance(message, Nak):
         return MessageType.NAK, struct.pack("<BB", message.refused, message.reason)
     if isinstance(message, Status):
@@ -558,8 +571,8 @@ def unpack(frame: Frame):
     if kind == MessageType.CORRECTION:
         return Correction(_finite(frame, _SIX.unpack(_exact(frame, 48))))
     if kind == MessageType.ACK:
-        data = _exact(frame, 49)
-        return Ack(data[0], _finite(frame, _SIX.unpack(data[1:])))
+        data = _exact(frame, 97)
+        return Ack(data[0], _finite(frame, _SIX.unpack(data[1:49])), _finite(frame, _SIX.unpack(data[49:])))
     if kind == MessageType.NAK:
         return Nak(*struct.unpack("<BB", _exact(frame, 2)))
     if kind == MessageType.STATUS:
