@@ -56,6 +56,8 @@ RAGGED_RUN = types.SimpleNamespace(**{**vars(RUN), "x_c": np.zeros(4)})
 SLOW_ARM = models.AlterLowLevel(tau1=100.0, tau2=200.0)
 _, AX = plt.subplots()
 IMG = np.full((100, 100), 200, np.uint8)
+SPOT_TRACKER = vision.SpotTracker("bright")
+SPOT_TRACKER.start(IMG, [[50.0, 50.0]])  # started (on a blank image: the spot is lost)
 
 
 def case(func, *args, raises, match, **kwargs):
@@ -272,6 +274,18 @@ CASES = [
     case(vision.GridTracker, downsample=0, raises=V, match=r"downsample must be >= 1"),
     case(TRACKER.update, np.zeros((10, 10)), raises=T, match=r"image must be 8-bit grey \(dtype uint8\)"),
     case(TRACKER.update, np.zeros((0, 10), np.uint8), raises=V, match=r"image is empty"),
+    case(vision.SpotTracker, 1, raises=T, match=r"polarity must be a string"),
+    case(vision.SpotTracker, search="4", raises=T, match=r"search must be a number in px"),
+    case(vision.SpotTracker, predict=0, raises=T, match=r"predict must be True or False"),
+    case(vision.SpotTracker, "grey", raises=V, match=r"polarity must be one of"),
+    case(vision.SpotTracker, search=0.0, raises=V, match=r"search must be >= 0.5 px"),
+    case(vision.SpotTracker, margin=1e3, raises=V, match=r"margin must be <= 100 px"),
+    case(vision.SpotTracker, min_contrast=0.0, raises=V, match=r"min_contrast must be >= 1 grey levels"),
+    case(SPOT_TRACKER.start, IMG, [["a", "b"]], raises=T, match=r"points must hold real numbers \(a number in px\)"),
+    case(SPOT_TRACKER.start, IMG, [[1.0, nan]], raises=V, match=r"points must be finite \(a number in px\)"),
+    case(SPOT_TRACKER.start, IMG, np.zeros((3, 3)), raises=V, match=r"points must have shape \(N, 2\)"),
+    case(SPOT_TRACKER.update, IMG.astype(np.int16), raises=T, match=r"image must be 8-bit grey \(dtype uint8\)"),
+    case(SPOT_TRACKER.update, np.zeros((10, 10), np.uint8), raises=V, match=r"image must be 100x100 px"),
     # labkit.vision.moments
     case(moments.half_size, 1.5, raises=T, match=r"radius must be an integer in px"),
     case(moments.half_size, 0, raises=V, match=r"radius must be >= 1 px"),
@@ -503,6 +517,7 @@ CASES += [
     case(recording.RecordingWriter, "/nonexistent-labkit/x.txt", ["t"], _REC_UNITS, "robot data", raises=V,
          match=r"source must be one of"),
     case(recording.load, 3, raises=T, match=r"path must be a path"),
+    case(recording.check_new, 3, raises=T, match=r"path must be a path"),
 ]
 
 #: Callables that take arguments but can only be wrong in one way, with why.
@@ -539,6 +554,7 @@ ONE_KIND = {
     "labkit.alter.emulator.Emulator.exchange": "any bytes are taken: garbage is skipped, never refused",
     "labkit.recording.Recording": "made by load, which has checked what it holds",
     "labkit.recording.load": "a bad file is a RecordingError (a ValueError), case by case in test_recording.py",
+    "labkit.recording.check_new": "a path that cannot take a recording is an OSError (test_experiment.py)",
     "labkit.recording.RecordingWriter.append": "tested in test_recording.py: it needs an open writer",
     "labkit.alter.protocol.crc16": "any bytes have a CRC",
     "labkit.alter.protocol.encode": "a Frame is checked when it is made",

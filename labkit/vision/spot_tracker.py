@@ -18,12 +18,16 @@ spot stays out of it.
 :mod:`labkit.vision.moments`; the window is re-centred on the centroid until it stays
 (a mean shift, a few passes at most). The measurement is accepted only if the spot
 still looks like itself against its running values: its mass (contrast × area), its
-spread (the trace of its second moments) and its anisotropy; if it moved no further
+spread (the trace of its second moments) and its anisotropy, each relative to the
+change the tracked spots share (an approach, a tilt, a lighting change); if it moved no further
 than ``search`` from the prediction; and if no other spot lies within its window.
 Otherwise the spot is lost (``tracked`` False, its point NaN, an event saying why):
-losing a spot is better than reporting one that is off. A lost spot is searched for,
-frame after frame, near its last position moved by the tracked spots' median motion,
-with the start's threshold, and taken back when it again looks like itself.
+losing a spot is better than reporting one that is off. Its window's background
+annulus must also be free of anything beyond half the spot's contrast (a blob or an
+edge touching it). A lost spot is searched for, frame after frame, near its last
+position moved by the tracked spots' median motion, with the start's threshold, and
+taken back when it again looks like itself (a spot not found at the start is not
+searched for: start again to take it).
 """
 
 from __future__ import annotations
@@ -57,17 +61,20 @@ MAX_SEARCH = 100.0
 #: centroid within 0.3 px of an Otsu threshold's, 2.5 px lets the edge in (1.4 px).
 SPOT_MARGIN = 1.5
 #: Range of a spot's mass (the sum of its weights, contrast × area) over its running
-#: mean, relative to the ratio the tracked spots share (their median: an approach, a
-#: lighting change), for the window to hold the spot and nothing else. ±25 %: the cube
-#: sequence's dots vary by up to 8 % a frame; a fifth of a spot hidden, or a blob of a
-#: quarter its area in its window, is outside.
+#: value, relative to the ratio the tracked spots share (their median: an approach, a
+#: lighting change), for the window to hold the spot and nothing else. On the cube
+#: sequence the dots' ratios stay within 0.92 to 1.07 (a clean synthetic grid's within
+#: 0.99 to 1.01); a spot 15 % hidden from one frame to the next is outside.
 MASS_RANGE = (0.85, 1.15)
 #: Largest relative change of a spot's spread (trace of its second moments) against its
-#: running mean, relative to the tracked spots' shared ratio. A blob touching a spot
-#: spreads it (a blob of a tenth its area at its edge adds about a third).
+#: running value, relative to the tracked spots' shared ratio: on the cube sequence,
+#: 0.92 to 1.05 (synthetic, 0.99 to 1.01).
 SPREAD_TOLERANCE = 0.15
 #: Largest change of a spot's anisotropy (``((uu - vv)/2, uv)`` over the trace)
-#: against its running mean: a circle's is 0, an ellipse of axes ratio 0.8 reads 0.1.
+#: against its running value, less the change the tracked spots share: a circle's is 0,
+#: an ellipse of axes ratio 0.8 reads 0.1. On the cube sequence, 0.032 at most
+#: (synthetic, 0.005); a blob or an edge that has moved a spot's centroid by 0.5 to
+#: 0.9 px, 0.06 to 0.1.
 ANISOTROPY_TOLERANCE = 0.06
 #: Pixels of a window's background annulus beyond half the spot's contrast for the
 #: window to count as touched by something (a blob, an edge, a neighbour not tracked),
@@ -94,10 +101,10 @@ _RATES = (np.full(6, _RATE), np.array([_SLOW_RATE] * 4 + [_RATE] * 2))
 # The shared change of _shared when fewer than three spots tell it.
 _NO_CHANGE = np.array([1.0, 1.0, 0.0, 0.0, 0.0])
 # Re-centre a window when the centroid is further than this from its centre, px: past
-# half a pixel (so that a centroid on a pixel's edge settles), and as far as the disc's
-# margin allows without cutting the spot's tail (on the cube sequence, 0.6 and 1.0 give
-# the same centroids to 0.001 px rms; 0.8 re-centres one window in seven instead of
-# one in three, 0.6's share).
+# half a pixel, so that a centroid on a pixel's edge settles, and within what the
+# disc's margin allows without cutting the spot's tail (0.5 and 1.0 give the same
+# centroids to 0.001 px rms on synthetic grids). On the cube sequence 0.8 measures 1.04
+# windows a spot and frame, 0.6 1.12.
 _RECENTRE = 0.8
 # Most measuring passes in a frame: the first at the prediction, then re-centred.
 _PASSES = 4
@@ -189,16 +196,19 @@ def _look(image, centres, radii, dark):
 
 def _find(image, p, search, dark, min_contrast, max_half=_MAX_PATCH):
     """The blob nearest ``p`` (px) within ``search``: ``(centre, edge radius)`` from its
-    threshold at half contrast, or a string saying why there is none."""
+    threshold at half contrast, or a string saying why there is none.
+
+    The patch around ``p`` grows (to ``max_half``) until its border is background, which
+    the blob's contrast shows (a position inside a large spot first sees only the spot),
+    and the blob does not reach the border."""
     height, width = image.shape
     if not (-search <= p[0] <= width - 1 + search and -search <= p[1] <= height - 1 + search):
         return "its position is outside the image"
     u, v = int(round(min(max(p[0], 0), width - 1))), int(round(min(max(p[1], 0), height - 1)))
     h = int(np.ceil(search)) + 4
-    sign = -1.0 if dark else 1.0
     while True:
         u0, u1, v0, v1 = max(u - h, 0), min(u + h, width - 1), max(v - h, 0), min(v + h, height - 1)
-        patch = image[v0:v1 + 1, u0:u1 + 1].astype(np.float64) * sign
+        patch = image[v0:v1 + 1, u0:u1 + 1].astype(np.float64) * (-1.0 if dark else 1.0)
         y, x = np.mgrid[v0:v1 + 1, u0:u1 + 1]
         d2 = (x - p[0]) ** 2 + (y - p[1]) ** 2
         near = d2 <= search**2
@@ -206,24 +216,22 @@ def _find(image, p, search, dark, min_contrast, max_half=_MAX_PATCH):
             return "its position is outside the image"
         border = np.concatenate([patch[0], patch[-1], patch[1:-1, 0], patch[1:-1, -1]])
         bg, ext = float(np.median(border)), float(patch[near].max())
-        if ext - bg < min_contrast:
+        if ext - bg >= min_contrast:
+            mask = (patch > (bg + ext) / 2).astype(np.uint8)
+            _, labels = cv2.connectedComponents(mask, connectivity=8)
+            blob = labels == labels.flat[int(np.argmin(np.where(near & (mask > 0), d2, np.inf)))]
+            sides = blob[0].any(), blob[-1].any(), blob[:, 0].any(), blob[:, -1].any()
+            if not any(sides):
+                return np.array([x[blob].mean(), y[blob].mean()]), float(np.sqrt(blob.sum() / np.pi))
+            if (sides[0] and v0 == 0) or (sides[1] and v1 == height - 1) or (sides[2] and u0 == 0) or \
+                    (sides[3] and u1 == width - 1):
+                return "its blob reaches the image border"
+        if h >= max_half:
+            if ext - bg >= min_contrast:
+                return f"its blob is larger than {2 * max_half + 1} px, or joins a larger region"
             return (f"no spot within {search:g} px of its position (contrast {ext - bg:.0f} grey levels, "
                     f"less than {min_contrast:g})")
-        mask = (patch > (bg + ext) / 2).astype(np.uint8)
-        _, labels = cv2.connectedComponents(mask, connectivity=8)
-        pick = np.where(near & (mask > 0), d2, np.inf)
-        blob = labels == labels.flat[int(np.argmin(pick))]
-        sides = blob[0].any(), blob[-1].any(), blob[:, 0].any(), blob[:, -1].any()
-        if not any(sides):
-            break
-        if (sides[0] and v0 == 0) or (sides[1] and v1 == height - 1) or (sides[2] and u0 == 0) or \
-                (sides[3] and u1 == width - 1):
-            return "its blob reaches the image border"
-        if h >= max_half:
-            return f"its blob is larger than {2 * max_half + 1} px, or joins a larger region"
-        h *= 2
-    area = float(blob.sum())
-    return np.array([x[blob].mean(), y[blob].mean()]), float(np.sqrt(area / np.pi))
+        h = min(2 * h, max_half)
 
 
 class SpotTracker:
@@ -361,8 +369,7 @@ class SpotTracker:
 
         ``mode``: ``"start"`` (a spot needs only to be measurable and uncrowded; a loss
         is an event), ``"track"`` (it must also look like itself) or ``"search"`` (as
-        ``"track"`` for a spot measured before, as ``"start"`` for one never measured;
-        a failure is not news, a success is an event).
+        ``"track"``, but a failure is not news and a success is an event).
         """
         idx = np.flatnonzero(which)
         if not len(idx):
@@ -371,7 +378,7 @@ class SpotTracker:
         reach = np.full(len(idx), self.search)
         if mode == "search":
             reach += self._ref[idx, 5]
-        judged = self._known[idx] if mode != "start" else np.zeros(len(idx), dtype=bool)
+        judged = np.full(len(idx), mode != "start")
         origin = centres if origin is None else origin
         reasons, common = self._judge(idx, origin[idx], inside, settled, m, reach, judged, mode == "track")
         if mode == "track":
@@ -490,7 +497,7 @@ class SpotTracker:
         pred = self._pos + self._vel if self.predict else self._pos.copy()
         self._accept(image, pred, before, events, "track")
         self._follow(before)
-        lost = ~before
+        lost = ~before & self._known  # (a spot never measured is not searched for)
         if lost.any():
             centres = self._pos.copy()
             for i in np.flatnonzero(lost):
@@ -498,10 +505,8 @@ class SpotTracker:
                             max(16, 4 * int(self._radius[i])))
                 if isinstance(got, str):
                     lost[i] = False
-                    continue
-                centres[i] = got[0]
-                if not self._known[i]:
-                    self._radius[i] = self._disc(got[1])
+                else:
+                    centres[i] = got[0]
             self._accept(image, centres, lost, events, "search", self._pos)
         return self._answer(events)
 
