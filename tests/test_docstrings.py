@@ -68,6 +68,7 @@ MODULES = [
     "labkit.vision.poses",
     "labkit.vision.render",
     "labkit.vision.scenes",
+    "labkit.vision.spot_tracker",
     "labkit.vision.spots",
     "labkit.vision.target",
     "labkit.vision.tracking",
