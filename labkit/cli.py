@@ -65,6 +65,7 @@ EXIT_TARGET_MISSED = 1
 EXIT_USAGE = 2
 EXIT_OUTPUT = 3
 EXIT_BROKEN_PIPE = 128 + 13  # 13 = SIGPIPE
+EXIT_INTERRUPTED = 128 + 2  # 2 = SIGINT
 
 PROG = "python -m labkit"
 
@@ -211,7 +212,10 @@ def _cmd_bench(args) -> int:
     if unknown:
         raise _CommandError(f"unknown benchmark(s) {', '.join(map(repr, unknown))}; available: "
                             f"{', '.join(known) or 'none'}", EXIT_USAGE)
-    results = bench.run(args.names, out=_out)
+    try:
+        results = bench.run(args.names, out=_out)
+    except ValueError as exc:  # a benchmark's setting (an environment variable) is unusable
+        raise _CommandError(str(exc), EXIT_USAGE) from None
     if not results:
         _out("no benchmarks registered")
     missed = [m.name for m in results if m.met is False]
@@ -382,6 +386,9 @@ def main(argv: list[str] | None = None) -> int:
         status = args.func(args)
         _flush()
         return status
+    except KeyboardInterrupt:  # before anything could move, or in a command that holds nothing
+        _error(args.command, "interrupted")
+        return EXIT_INTERRUPTED
     except _CommandError as exc:
         _error(args.command, str(exc))
         return exc.status

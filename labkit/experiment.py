@@ -195,14 +195,16 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
     Raises
     ------
     TypeError, ValueError
-        For arguments of the wrong type or value, or an arm already running.
-    FileExistsError
-        If ``out`` exists.
+        For arguments of the wrong type or value, an arm already running, or ``meta``
+        setting an entry the loop writes (``T1``, ``limits``, ``source``…).
+    FileExistsError, FileNotFoundError, PermissionError
+        If ``out`` exists, or its folder does not or cannot be written into (checked
+        before the arm starts).
     labkit.alter.arm.AlterFault
         If the arm faults (a disconnect, the controller's FAULT): it is stopped, and
         the recording holds every cycle up to then.
     """
-    from labkit.recording import RecordingWriter
+    from labkit.recording import RecordingWriter, check_new
 
     _checks.instance("arm", arm, ArmBase, "an arm of labkit.alter.arm (ModelArm, AlterDriver)")
     if arm.running:
@@ -220,6 +222,11 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
     if noise_px > 0 and not isinstance(rng, np.random.Generator):
         raise TypeError(f"pixel noise needs rng, a numpy.random.Generator; got {type(rng).__name__}")
     meta = {} if meta is None else _checks.instance("meta", meta, dict, "a dict of header entries")
+    clash = sorted(set(meta) & set(_HEADER_KEYS))
+    if clash:
+        raise ValueError(f"meta may not set {', '.join(clash)}: the loop writes them itself")
+    if out is not None:
+        check_new(out)  # before anything moves
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable, got {type(progress).__name__}")
 
@@ -232,10 +239,7 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
     arm.start()
     try:
         if out is not None:
-            header = dict(T1=T1, n=n, T2=T2, axis=AXES[k_axis], controller=type(controller).__name__,
-                          lens_gain=K_l, lens_gain_estimate=K_hat, noise_px=noise_px,
-                          limits=_limits_meta(arm.limits), labkit=_version(),
-                          date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
+            header = _header(arm, n, AXES[k_axis], controller, K_l, K_hat, noise_px)
             writer = RecordingWriter(out, COLUMNS, UNITS, arm.source, **{**header, **meta})
             mine_observers.append(lambda c: writer.append(cycle_row(c, seen["vision"], seen["age"])))
         arm.observers.extend(mine_observers)
@@ -277,6 +281,19 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
         asked=np.array([c.requested[k_axis] for c in mine]), sent=np.array([c.sent[k_axis] for c in mine]),
         flags=np.array([c.flags for c in mine]), counters=dict(arm.counters), source=arm.source,
         recording=None if writer is None else str(writer.path), stop_reason=reason)
+
+
+#: The header entries :func:`visual_loop` writes itself (``meta`` may add others, and say
+#: more of the controller than its class name).
+_HEADER_KEYS = ("source", "columns", "units", "T1", "n", "T2", "axis", "lens_gain", "lens_gain_estimate",
+                "noise_px", "limits", "labkit", "date")
+
+
+def _header(arm, n, axis, controller, K_l, K_hat, noise_px) -> dict:
+    """The recording's header entries that :func:`visual_loop` writes itself."""
+    return dict(T1=arm.T1, n=n, T2=n * arm.T1, axis=axis, controller=type(controller).__name__,
+                lens_gain=K_l, lens_gain_estimate=K_hat, noise_px=noise_px, limits=_limits_meta(arm.limits),
+                labkit=_version(), date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
 
 
 def _limits_meta(limits) -> dict:

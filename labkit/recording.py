@@ -37,7 +37,7 @@ import numpy as np
 
 from labkit import _checks
 
-__all__ = ["MAGIC", "SOURCES", "MAX_ROWS", "RecordingError", "Recording", "RecordingWriter", "load"]
+__all__ = ["MAGIC", "SOURCES", "MAX_ROWS", "RecordingError", "Recording", "RecordingWriter", "load", "check_new"]
 
 #: The first line of every recording: the format and its version.
 MAGIC = "# labkit-recording 1"
@@ -83,6 +83,45 @@ def _check_columns(columns, units) -> tuple[list[str], dict]:
             not all(isinstance(u, str) for u in units.values()):
         raise ValueError(f"units must give a unit (a string) for each of the columns {list(columns)}, got {units!r}")
     return list(columns), dict(units)
+
+
+def check_new(path) -> Path:
+    """A path a recording can be created at: new, in a folder that exists and can be written into.
+
+    Checked before an experiment starts, so that it does not move the arm and then
+    fail to record (the writer itself still never overwrites a file).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Where the recording is to go.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    TypeError
+        If ``path`` is not a path.
+    FileExistsError
+        If something is there already (a dangling link included).
+    FileNotFoundError
+        If its folder does not exist.
+    PermissionError
+        If its folder cannot be written into.
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a path (str or os.PathLike), got {type(path).__name__}")
+    path = Path(path)
+    if os.path.lexists(path):
+        raise FileExistsError(f"{path} exists: a recording is never overwritten")
+    folder = path.absolute().parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise PermissionError(f"{path}: the folder {folder} cannot be written into")
+    return path
 
 
 class Recording:

@@ -76,6 +76,23 @@ def test_a_recording_is_never_overwritten(tmp_path):
     assert out.read_text() == "precious\n"
 
 
+def test_nothing_moves_when_the_recording_cannot_be_made_or_its_header_would_be_rewritten(tmp_path):
+    arm = open_arm()
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        visual_loop(arm, 0.01, 0.04, cycles=10, out=tmp_path / "no" / "run.txt")
+    with pytest.raises(ValueError, match="meta may not set T1, limits"):
+        visual_loop(arm, 0.01, 0.04, cycles=10, out=tmp_path / "run.txt", meta={"T1": 1.0, "limits": "none"})
+    assert arm.counters["sent"] == 0 and not (tmp_path / "run.txt").exists()
+
+
+def test_the_loop_runs_twice_on_one_arm():
+    arm = ModelArm(limits=WIDE)
+    first = visual_loop(arm, 0.01, 0.04, cycles=200)
+    second = visual_loop(arm, 0.01, 0.04, cycles=200)
+    assert second.stop_reason is None and np.allclose(second.x_c - second.x_c[0], first.x_c - first.x_c[0],
+                                                      atol=1e-9)
+
+
 def test_the_loop_stops_the_arm_on_a_fault_and_keeps_every_cycle(tmp_path):
     out = tmp_path / "run.txt"
     arm = open_arm(emulator=em.Emulator(faults=em.Faults(restart=0.05), rng=np.random.default_rng(2)))

@@ -11,3 +11,7 @@ cycle: :class:`~labkit.alter.driver.AlterDriver` over a link (the emulator in-pr
 a virtual clock, :class:`~labkit.alter.driver.InProcessLink`), counting what the link
 does wrong and leaving ALTER on every way out.
 """
+
+#: The environment variable that names the robot's port, for ``python -m labkit run`` and
+#: the live-experiment notebook (read there explicitly, never by ``open_arm``).
+PORT_VARIABLE = "LABKIT_PORT"

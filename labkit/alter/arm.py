@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from labkit import _checks, params
+from labkit.alter import PORT_VARIABLE
 from labkit.alter.limits import Limiter, Limits, _requested
 from labkit.models import AlterLowLevel
 
@@ -46,9 +47,6 @@ LINK_FAILED = 256
 #: Ticks a controlled stop may take: enough to ramp any correction the limits allow.
 MAX_STOP_TICKS = 10_000
 
-#: The environment variable that names the robot's port, for ``python -m labkit run``
-#: and the live-experiment notebook (read there explicitly, never by :func:`open_arm`).
-PORT_VARIABLE = "LABKIT_PORT"
 
 
 @contextlib.contextmanager

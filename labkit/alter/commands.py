@@ -27,6 +27,13 @@ import numpy as np
 
 __all__ = ["add_emulate", "add_run", "emulate", "run", "describe_limits", "Progress"]
 
+from labkit.alter import PORT_VARIABLE  # noqa: E402
+
+
+#: ``run``'s options that configure the emulator, and their defaults (from the parser).
+_EMULATOR_OPTIONS = ("faults", "stall", "restart", "noise", "quantum", "true_spread", "seed")
+_DEFAULTS = dict(faults=0.0, stall=0.0, restart=0.0, noise=0.0, quantum=0.0, true_spread=0.0, seed=0)
+
 
 def add_faults(p) -> None:
     """The emulator's fault options, shared by ``emulate`` and ``run``."""
@@ -325,47 +332,24 @@ def run(args, out) -> int:
         be opened.
     """
     from labkit import params
-    from labkit.alter.arm import AlterFault, open_arm
-    from labkit.alter.driver import AlterDriver
-    from labkit.alter.serial_link import SerialLink
-    from labkit.alter.server import EmulatorProcess
+    from labkit.alter.arm import AlterFault
     from labkit.experiment import visual_loop
-    from labkit.models import check_n
 
-    n = check_n(args.n)
-    controller, meta = _controller(args, n * params.T1)
-    if args.out is not None and os.path.exists(args.out):
-        raise ValueError(f"--out {args.out!r} exists: a recording is never overwritten")
-    server = None
-    try:
-        port = args.port or os.environ.get("LABKIT_PORT") or None
-        if port is None:  # the emulator, configured here: its configuration goes into the recording
-            emulator = _emulator(args)
-            meta["emulator"] = emulator.describe()
-        if port is None and args.realtime:
-            server = EmulatorProcess(*_emulator_options(args))
-            arm = AlterDriver(SerialLink(server.url), max_missed=args.max_missed)
-        else:
-            arm = open_arm(port, emulator=None if port else emulator, max_missed=args.max_missed)
-    except OSError as exc:
-        if server is not None:
-            server.stop()
-        raise ValueError(f"cannot open the link: {exc.strerror or exc}") from None
+    n, controller, meta, port = _checked_run(args)
+    arm, server = _open_run(args, port, meta)
     where = getattr(getattr(arm, "link", None), "url", None) or "the in-process emulator (virtual clock)"
-    out(f"arm: {where}")
+    out(f"arm: {where}" + (f" (from ${PORT_VARIABLE})" if port and not args.port else ""))
     for line in describe_limits(arm.limits):
         out(line)
     out(f"experiment: {meta['controller']} gain {args.gain:g}, n = {n} (T2 = {n * params.T1 * 1e3:g} ms), "
         f"step {args.step:g} m on {args.axis}, {args.cycles} cycles")
     sys.stdout.flush()
-    status = 0
-    loop = None
+    status, loop = 0, None
     try:
         with _terminate_as_interrupt():
             loop = visual_loop(arm, args.step, controller, n, args.cycles, axis=args.axis, out=args.out,
                                meta=meta, progress=Progress("run"))
     except KeyboardInterrupt:
-        out("interrupted: the corrections were ramped to zero and ALTER was left")
         status = 130
     except AlterFault as exc:
         out(f"stopped on a fault: {exc}")
@@ -374,21 +358,122 @@ def run(args, out) -> int:
         arm.close()
         if server is not None:
             server.stop()
+    return _summary(args, arm, loop, status, out)
+
+
+def _checked_run(args):
+    """``run``'s options, checked before anything is opened, each error naming its flag."""
+    from labkit import params
+    from labkit.models import check_n
+
+    def flag(name, check):
+        try:
+            return check()
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"--{name}: {exc}") from None
+
+    n = flag("n", lambda: check_n(args.n))
+    flag("cycles", lambda: _checks_integer("cycles", args.cycles, 1))
+    flag("max-missed", lambda: _checks_integer("max_missed", args.max_missed, 1))
+    flag("step", lambda: _finite_within("step", args.step, 1.0, "m"))
+    controller, meta = flag("gain", lambda: _controller(args, n * params.T1))
+    port = args.port or os.environ.get(PORT_VARIABLE) or None
+    if port is None:
+        flag("faults", lambda: _faults(args))
+        flag("seed", lambda: _checks_integer("seed", args.seed, 0))
+        flag("true-spread", lambda: _emulator(args))
+    else:
+        source = "--port" if args.port else f"${PORT_VARIABLE} ({port})"
+        given = [f"--{k.replace('_', '-')}" for k in _EMULATOR_OPTIONS if getattr(args, k) != _DEFAULTS[k]]
+        if args.realtime:
+            given.insert(0, "--realtime")
+        if given:
+            raise ValueError(f"{', '.join(given)} set the emulator, and {source} names a port: the robot, or an "
+                             "emulator that has its own options; give one or the other")
+    if args.out is not None:
+        _check_out(args.out)
+    meta.update(step=args.step, cycles=args.cycles, seed=args.seed)
+    return n, controller, meta, port
+
+
+def _open_run(args, port, meta):
+    """The arm ``run`` runs on, and the emulator's process when it starts one."""
+    from labkit.alter.arm import open_arm
+    from labkit.alter.driver import AlterDriver
+    from labkit.alter.serial_link import SerialLink
+    from labkit.alter.server import EmulatorProcess
+
+    server = None
+    try:
+        if port is None:  # the emulator, configured here: its configuration goes into the recording
+            emulator = _emulator(args)
+            meta["emulator"] = emulator.describe()
+            if args.realtime:
+                server = EmulatorProcess(*_emulator_options(args))
+                return AlterDriver(SerialLink(server.url), max_missed=args.max_missed), server
+            return open_arm(emulator=emulator, max_missed=args.max_missed), None
+        return open_arm(port, max_missed=args.max_missed), None
+    except OSError as exc:
+        if server is not None:
+            server.stop()
+        raise ValueError(f"cannot open the link: {exc.strerror or exc}") from None
+
+
+def _summary(args, arm, loop, status, out) -> int:
+    """What the run did, the counters, and the exit status (4 when the stop was not clean)."""
+    if status == 130:
+        if arm.stopped_cleanly:
+            out("interrupted: the corrections were ramped to zero and the controller left ALTER")
+        else:
+            out("interrupted, and the stop was not clean: " + _unclean(arm))
+            status = 4
+    elif status == 0 and arm.stopped_cleanly is False:
+        out("the stop was not clean: " + _unclean(arm))
+        status = 4
     if loop is not None:
         out(f"source: {loop.source}; final position {loop.x_c[-1] * 1e3:.3f} mm on {args.axis} "
             f"(step {args.step * 1e3:g} mm)")
         if loop.stopped_at is not None:
             k = loop.stopped_at
             out(f"controlled stop from cycle {k} (t = {loop.t[k]:.2f} s): {loop.stop_reason}")
-    c = arm.counters
-    out("counters: " + ", ".join(f"{k} {v}" for k, v in c.items()))
+        from labkit.alter.limits import ACCEL, REJECTED, SPEED
+
+        limited = [(name, int(np.count_nonzero(loop.flags & bit)))
+                   for name, bit in (("rejected", REJECTED), ("speed-limited", SPEED), ("accel-limited", ACCEL))]
+        out("cycles " + ", ".join(f"{name} {count}" for name, count in limited))
+    out("counters: " + ", ".join(f"{k} {v}" for k, v in arm.counters.items()))
     if args.out is not None and os.path.exists(args.out):
         out(f"recording: {args.out}")
     return status
 
 
+def _unclean(arm) -> str:
+    why = arm.fault or "the controller did not confirm it left ALTER"
+    return f"{why}; check the controller before anything else"
+
+
+def _checks_integer(name, value, minimum):
+    from labkit import _checks
+
+    return _checks.integer(name, value, minimum=minimum)
+
+
+def _finite_within(name, value, bound, unit):
+    from labkit import _checks
+
+    return _checks.number(name, value, minimum=-bound, maximum=bound, unit=unit)
+
+
+def _check_out(path: str) -> None:
+    """``--out``, before anything moves: a new file in a folder that can be written into."""
+    from labkit.recording import check_new
+
+    try:
+        check_new(path)
+    except OSError as exc:
+        raise ValueError(f"--out: {exc}") from None
+
+
 def _emulator_options(args) -> list[str]:
     """The emulator's options of ``run``, for ``emulate`` in a process of its own."""
-    return ["--seed", str(args.seed), "--faults", str(args.faults), "--stall", str(args.stall),
-            "--restart", str(args.restart), "--noise", str(args.noise), "--quantum", str(args.quantum),
-            "--true-spread", str(args.true_spread)]
+    return [item for k in _EMULATOR_OPTIONS for item in (f"--{k.replace('_', '-')}", str(getattr(args, k)))]

@@ -287,9 +287,11 @@ class EmulatorProcess:
         for option in options:
             _checks.text("options", option)
         self._err = None
+        # a session of its own: a Ctrl-C at the terminal reaches the driver, which ramps to
+        # zero and leaves ALTER, not the emulator it is talking to
         self.process = subprocess.Popen([sys.executable, "-m", "labkit", "emulate", "--lifeline", *options],
                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        text=True)
+                                        text=True, start_new_session=True)
         self.url = self.process.stdout.readline().strip()
         if not self.url:
             err = self.stop()
