@@ -367,7 +367,7 @@ class ModelArm(ArmBase):
 
 
 def open_arm(port: str | None = None, *, model: bool = False, emulator=None, limits=None, T1: float = params.T1,
-             max_missed: int = 5):
+             max_missed: int = 5, baudrate: int = 230_400):
     """The arm an experiment runs on, from one argument.
 
     Parameters
@@ -387,6 +387,8 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
         The cycle, s (a real port only; the emulator and the model have their own).
     max_missed : int
         A driver's acknowledgements missing in a row that start a controlled stop.
+    baudrate : int
+        A real serial line's rate, bit/s (see :class:`~labkit.alter.serial_link.SerialLink`).
 
     Returns
     -------
@@ -415,4 +417,9 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
         raise ValueError("give either a port or an in-process emulator, not both")
     from labkit.alter.serial_link import SerialLink
 
-    return AlterDriver(SerialLink(port, T1), limits=limits, T1=T1, max_missed=max_missed)
+    link = SerialLink(port, T1, baudrate=baudrate)
+    try:
+        return AlterDriver(link, limits=limits, T1=T1, max_missed=max_missed)
+    except (TypeError, ValueError):
+        link.close()  # a bad option of the driver: the port is not left open
+        raise

@@ -118,6 +118,8 @@ def add_run(sub, func) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="without --port: run the emulator in real time on a pty and the driver on the T1 clock")
     p.add_argument("--out", default=None, metavar="FILE", help="write the recording to FILE (never overwritten)")
+    p.add_argument("--baud", type=int, default=230_400, metavar="BIT/S",
+                   help="a serial line's baud rate (default 230400; a cycle's frames need 116429 at least)")
     p.add_argument("--max-missed", type=int, default=5, metavar="K",
                    help="acknowledgements missing in a row that start a controlled stop (default 5)")
     add_faults(p)
@@ -164,7 +166,7 @@ def emulate(args, out) -> int:
     try:
         server = EmulatorServer(_emulator(args), transport="tcp" if args.tcp else "pty", host=args.host,
                                 port=args.port, jitter=args.jitter, disconnect=args.disconnect,
-                                rng=np.random.default_rng(args.seed + 1))
+                                rng=np.random.default_rng(args.seed + 1), announce=_announce)
     except OSError as exc:
         raise ValueError(f"cannot serve: {exc.strerror or exc}") from None
     out(server.url)
@@ -184,6 +186,11 @@ def emulate(args, out) -> int:
         print(f"served {server.cycles} cycles: {len(e.applied)} corrections applied, {e.restarts} restarts, "
               f"{server.disconnects} disconnects, {server.overruns} late cycles", file=sys.stderr, flush=True)
     return 0
+
+
+def _announce(url: str) -> None:
+    """A cut pty was replaced: its path, for the user to reconnect to."""
+    print(f"the connection was cut; now at {url}", file=sys.stderr, flush=True)
 
 
 def describe_limits(limits) -> list[str]:
@@ -412,11 +419,11 @@ def _open_run(args, port, meta):
                 server = EmulatorProcess(*_emulator_options(args))
                 return AlterDriver(SerialLink(server.url), max_missed=args.max_missed), server
             return open_arm(emulator=emulator, max_missed=args.max_missed), None
-        return open_arm(port, max_missed=args.max_missed), None
-    except OSError as exc:
+        return open_arm(port, max_missed=args.max_missed, baudrate=args.baud), None
+    except (OSError, ValueError) as exc:
         if server is not None:
             server.stop()
-        raise ValueError(f"cannot open the link: {exc.strerror or exc}") from None
+        raise ValueError(f"cannot open the link: {getattr(exc, 'strerror', None) or exc}") from None
 
 
 def _summary(args, arm, loop, status, out) -> int:

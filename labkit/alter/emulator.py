@@ -326,12 +326,16 @@ class Emulator:
 
     def restart(self) -> None:
         """Restart the controller: out of ALTER, the link's state forgotten, the arm where it is."""
+        self.link_lost()
+        self.restarts += 1
+
+    def link_lost(self) -> None:
+        """The link went down: the controller leaves ALTER and forgets the link's state."""
         self.state = IDLE
         self._parser.reset()
         self._held.clear()
         self._stalled, self._stalled_in = 0, bytearray()
         self._last = None
-        self.restarts += 1
 
     def _reported(self) -> tuple:
         x = self.position

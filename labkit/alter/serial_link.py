@@ -26,7 +26,7 @@ import time
 
 from labkit import _checks, params
 
-__all__ = ["SerialLink", "POLL", "SPIN", "LATE", "GUARD", "MAX_SLEW"]
+__all__ = ["SerialLink", "POLL", "SPIN", "LATE", "GUARD", "MAX_SLEW", "EXCHANGE_BITS"]
 
 #: The read timeout, s, set once: the longest a read waits for the first byte.
 POLL = 0.001
@@ -41,6 +41,16 @@ GUARD = 0.125
 MAX_SLEW = 0.0002
 
 
+#: Bits on the line for one cycle: a CORRECTION frame (57 bytes) and its ACK (106), ten
+#: bits a byte (start, eight, stop).
+EXCHANGE_BITS = (57 + 106) * 10
+
+
+def _is_serial_line(url: str) -> bool:
+    """A real serial line (baud rate matters), not a pty, a socket or a loop."""
+    return "://" not in url and not url.startswith("/dev/pts/") and "/dev/ptmx" not in url
+
+
 class SerialLink:
     """The controller at the end of a serial line, a pty or a TCP socket, on the T1 clock.
 
@@ -51,7 +61,8 @@ class SerialLink:
     T1 : float
         The tick, s (default the paper's 28 ms).
     baudrate : int
-        For a real serial line, bits/s (ignored by ptys and sockets).
+        For a real serial line, bits/s (ignored by ptys and sockets; default 230,400:
+        a cycle's frames take 7 ms of the 28).
 
     Attributes
     ----------
@@ -65,18 +76,25 @@ class SerialLink:
     TypeError
         If ``url`` is not a string or a number is not one.
     ValueError
-        If ``T1`` or ``baudrate`` is out of range.
+        If ``T1`` or ``baudrate`` is out of range, or a serial line's baud rate too slow
+        for a correction and its acknowledgement to fit in half of T1
+        (:data:`EXCHANGE_BITS`).
     OSError
         If the port cannot be opened (``serial.SerialException``), or another process
         holds it.
     """
 
-    def __init__(self, url: str, T1: float = params.T1, *, baudrate: int = 115_200):
+    def __init__(self, url: str, T1: float = params.T1, *, baudrate: int = 230_400):
         import serial  # pyserial: only a real-time link needs it
 
         url = _checks.text("url", url)
         self.T1 = _checks.number("T1", T1, minimum=0.0, strict=True, unit="s")
         baudrate = _checks.integer("baudrate", baudrate, minimum=50, maximum=10_000_000)
+        if _is_serial_line(url) and EXCHANGE_BITS / baudrate > self.T1 / 2:
+            raise ValueError(f"baudrate {baudrate} bit/s is too slow for the T1 cycle: a correction and its "
+                             f"acknowledgement take {EXCHANGE_BITS / baudrate * 1e3:.1f} ms on the line, more than "
+                             f"half of T1 = {self.T1 * 1e3:g} ms (at least "
+                             f"{math.ceil(2 * EXCHANGE_BITS / self.T1)} bit/s)")
         options = dict(baudrate=baudrate, timeout=POLL, write_timeout=self.T1)
         if not url.startswith(("socket://", "loop://", "rfc2217://", "spy://")):
             options["exclusive"] = True  # a second driver on the same port is refused

@@ -56,6 +56,8 @@ class EmulatorServer:
         Rate per cycle at which the connection is cut, 0…1 (needs ``rng``).
     rng : numpy.random.Generator, optional
         Source of the jitter and the disconnects.
+    announce : callable, optional
+        Called with the new :attr:`url` when a cut pty is replaced by a new one.
 
     Attributes
     ----------
@@ -79,7 +81,7 @@ class EmulatorServer:
     """
 
     def __init__(self, emulator, *, transport: str = "pty", host: str = "127.0.0.1", port: int = 0,
-                 jitter: float = 0.0, disconnect: float = 0.0, rng=None):
+                 jitter: float = 0.0, disconnect: float = 0.0, rng=None, announce=None):
         if not isinstance(emulator, Emulator):
             raise TypeError(f"emulator must be a labkit.alter.emulator.Emulator, got {type(emulator).__name__}")
         self.emulator = emulator
@@ -90,6 +92,9 @@ class EmulatorServer:
         if (self.jitter or self.disconnect) and not isinstance(rng, np.random.Generator):
             raise TypeError(f"jitter and disconnect need rng, a numpy.random.Generator; got {type(rng).__name__}")
         self._rng = rng
+        if announce is not None and not callable(announce):
+            raise TypeError(f"announce must be callable, got {type(announce).__name__}")
+        self._announce = announce
         self.cycles = self.overruns = self.disconnects = 0
         self._stop = threading.Event()
         self._idle = threading.Event()  # set while no serve() loop runs
@@ -168,10 +173,12 @@ class EmulatorServer:
 
     def _hang_up(self) -> None:
         """The connection is gone: the controller leaves ALTER; a new one can come."""
-        self.emulator.restart()
+        self.emulator.link_lost()
         if self.transport == "pty":
             self._close_pty()
             self._open_pty()
+            if self._announce is not None:
+                self._announce(self.url)
         elif self._client is not None:
             self._client.close()
             self._client = None
