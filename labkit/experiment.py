@@ -146,8 +146,10 @@ class LoopRun:
             _, ax = plt.subplots(figsize=(7, 3.5))
         ax.step(self.t + self.T1, self.x_o * 1e3, where="post", color="0.5", lw=1, label="object")
         if model is not None:
-            ax.plot(model.t, model.x_c * 1e3, lw=1.5, label="model (labkit.sim)")
-        ax.plot(self.t + self.T1, self.x_c * 1e3, ".", ms=3, label=f"acknowledged ({self.source})")
+            ax.plot(model.t, model.x_c * 1e3, lw=1, label="model (labkit.sim)")
+        # hollow markers over the line: where they agree, both stay visible
+        ax.plot(self.t + self.T1, self.x_c * 1e3, "o", ms=4, mfc="none", mew=0.8,
+                label=f"acknowledged ({self.source})")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("camera position (mm)")
         ax.legend(loc="lower right")
