@@ -107,6 +107,25 @@ def test_cube_dots_followed_within_half_a_pixel_of_an_independent_measurement(cu
 
 
 @needs_cube
+@pytest.mark.parametrize("stride, search", [(2, 4.0), (3, 4.0), (3, 8.0), (6, 8.0)])
+def test_cube_dots_seen_every_few_frames_are_lost_rather_than_taken_for_others(cube, stride, search):
+    # Every third frame the dots move by up to 8 px and their motion changes by up to
+    # 6 px when the camera starts (more than their windows' radius: most are empty);
+    # every sixth, by 16 and 13 px, about their spacing (15 px): a window may meet
+    # another dot than its own. Followed through the first, lost in the second.
+    frames, ref = cube
+    keep = np.arange(0, CUBE_FRAMES, stride)
+    tracker = SpotTracker("bright", search=search)
+    updates = [tracker.start(frames[0], TOP_FACE)] + [tracker.update(frames[k]) for k in keep[1:]]
+    tracked = np.array([u.tracked for u in updates])
+    err = np.linalg.norm(np.array([u.points for u in updates]) - ref[keep], axis=2)
+    assert not (tracked & ~(err <= 2.0)).any()
+    assert (err[tracked] <= 0.5).all()
+    if stride <= 3:
+        assert tracked.all()
+
+
+@needs_cube
 def test_cube_clicks_3_px_off_find_the_same_dots(cube):
     frames, _ = cube
     exact = SpotTracker("bright").start(frames[0], TOP_FACE)

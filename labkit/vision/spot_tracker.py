@@ -6,12 +6,11 @@ Where :class:`~labkit.vision.GridTracker` finds a whole grid by itself, a
 on any background.
 
 *Start.* Around each given position the image is thresholded half-way between the
-local background (the median of a square patch's border) and the most extreme pixel
-within ``search`` of the position; the connected blob nearest the position is the
-spot (the patch grows until the blob fits in it). Its area at half contrast gives its
-edge radius ``a``; its measuring disc has radius ``ceil(a + margin)``, so that a
-small dot beside a large disc gets a small window and clutter a few pixels from a
-spot stays out of it.
+local background (the median of a square patch's border; the patch grows until the
+blob fits in it) and the most extreme pixel within ``search`` of the position; the
+connected blob nearest the position is the spot. Its area at half contrast gives its
+edge radius ``a``, and its measuring disc the radius ``ceil(a + margin)``: a small
+dot beside a large disc gets a small window, clutter near a spot stays out of it.
 
 *Each frame.* Every tracked spot is measured in a disc around its predicted position
 (last position plus last motion) with the background-corrected moments of
@@ -48,7 +47,7 @@ from labkit.vision.spots import MIN_CONTRAST
 from labkit.vision.tracking import TrackEvent, TrackUpdate
 
 __all__ = ["SpotTracker", "DEFAULT_SEARCH", "SPOT_MARGIN", "MASS_RANGE", "SPREAD_TOLERANCE",
-           "ANISOTROPY_TOLERANCE", "RING_PIXELS", "MAX_SPOTS", "MAX_SEARCH"]
+           "ANISOTROPY_TOLERANCE", "RING_PIXELS", "AGREEMENT", "MAX_SPOTS", "MAX_SEARCH"]
 
 #: How far, px, a given position may be from its spot's edge, and a spot from where its
 #: motion put it: the ±1–3 px of a click, and a pixel to spare.
@@ -82,23 +81,24 @@ ANISOTROPY_TOLERANCE = 0.06
 #: holds none (its edge at half contrast lies ``margin`` inside the disc); on the cube
 #: sequence, one pixel at most, in two frames; a blurred blob of 1 px radius, three.
 RING_PIXELS = 3
+#: Largest distance, px, between a spot's offset from its prediction and the median
+#: offset of the others, for spots looked for together after a jerk left most windows
+#: empty. On the cube sequence seen every 1 to 6 frames, the dots' prediction errors lie
+#: within 1.6 px of their median (up to 13 px); a dot taken for another, a spacing.
+AGREEMENT = 2.0
 #: Most spots one tracker follows (the neighbour test compares every pair).
 MAX_SPOTS = 1000
 # The shared ratio of masses (and of spreads) counts only within this range; beyond it
 # (most windows empty after a jump, a blank frame) each spot is judged on its own.
 _SHARED_RANGE = (0.5, 2.0)
-# Running-mean rates of a spot's values, per frame. With three or more spots tracked,
-# their shared change (the median ratio of mass and of spread, the median change of
-# anisotropy) moves every spot's values at once (an approach, a tilt, a lighting
-# change), and each spot's own difference from it is followed slowly: a blob that
-# creeps onto one spot, or an edge that slowly hides it, is not absorbed. With fewer,
-# a spot's values follow it faster. Contrast and edge radius, which size the window
-# and say whether it is empty, always follow fast.
-_SLOW_RATE = 0.05
-_RATE = 0.3
-# Rates by column of SpotTracker._ref, without and with a shared change to follow.
+# Running-mean rates of a spot's values, per frame. With three spots or more tracked,
+# the change they share (an approach, a tilt, a lighting change) moves every spot's
+# values, and each spot's own difference is followed slowly: a blob creeping onto a
+# spot, or an edge slowly hiding it, is not absorbed. With fewer, and for contrast and
+# edge radius (the window's size), fast. By column of SpotTracker._ref, without and
+# with a shared change; _NO_CHANGE is the shared change of fewer than three spots.
+_SLOW_RATE, _RATE = 0.05, 0.3
 _RATES = (np.full(6, _RATE), np.array([_SLOW_RATE] * 4 + [_RATE] * 2))
-# The shared change of _shared when fewer than three spots tell it.
 _NO_CHANGE = np.array([1.0, 1.0, 0.0, 0.0, 0.0])
 # Re-centre a window when the centroid is further than this from its centre, px: past
 # half a pixel, so that a centroid on a pixel's edge settles, and within what the
@@ -106,13 +106,12 @@ _NO_CHANGE = np.array([1.0, 1.0, 0.0, 0.0, 0.0])
 # centroids to 0.001 px rms on synthetic grids). On the cube sequence 0.8 measures 1.04
 # windows a spot and frame, 0.6 1.12.
 _RECENTRE = 0.8
-# Most measuring passes in a frame: the first at the prediction, then re-centred.
-_PASSES = 4
+_PASSES = 4  # measuring passes in a frame at most: at the prediction, then re-centred
 # A window whose spot's contrast fell below this fraction of its running contrast
-# holds no spot (the background's texture), as opposed to part of one.
+# holds no spot (the background's texture), as opposed to part of one: _NO_SPOT.
 _EMPTY_WINDOW = 0.5
-# Largest patch half-size, px, the start grows to when looking for a blob's edge.
-_MAX_PATCH = 256
+_NO_SPOT = "no spot in its window (hidden, or moved out of it)"
+_MAX_PATCH = 256  # largest patch half-size, px, the start grows to around a position
 
 
 @lru_cache(maxsize=64)
@@ -144,12 +143,9 @@ def _measure(image, ic, radii, dark):
         index, nd = _window_index(r)
         pix = W[:, index]
         bg = S[:, 6].astype(np.float64)
-        if dark:
-            ext = pix[:, :nd].min(axis=1).astype(np.float64)
-            beyond = pix < np.ceil((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]
-        else:
-            ext = pix[:, :nd].max(axis=1).astype(np.float64)
-            beyond = pix > np.floor((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]
+        ext = (pix[:, :nd].min(axis=1) if dark else pix[:, :nd].max(axis=1)).astype(np.float64)
+        level = (np.ceil if dark else np.floor)((bg + ext) / 2).clip(0, 255).astype(np.uint8)[:, None]
+        beyond = pix < level if dark else pix > level
         out[sel, :2], out[sel, 2], out[sel, 3:6] = cen, mass, shape
         out[sel, 6] = bg - ext if dark else ext - bg
         out[sel, 7] = np.sqrt(beyond[:, :nd].sum(axis=1) / np.pi)
@@ -164,12 +160,9 @@ def _inside(ic, radii, shape) -> np.ndarray:
 
 def _look(image, centres, radii, dark):
     """Measure spots around ``centres`` (px), re-centring each window on its centroid
-    until it stays (at most ``_PASSES`` passes).
-
-    Returns ``inside`` (the window stayed inside the image), ``settled`` (the last
-    centroid lies within ``_RECENTRE`` of its window's centre) and the (n, 9)
-    measurements of :func:`_measure` (NaN where not measured).
-    """
+    until it stays (``_PASSES`` at most): ``inside`` (the window stayed inside the
+    image), ``settled`` (the last centroid lies within ``_RECENTRE`` of its window's
+    centre) and the (n, 9) measurements of :func:`_measure` (NaN where none)."""
     n = len(centres)
     ic = np.rint(np.clip(centres, -1e9, 1e9)).astype(np.intp)  # (finite: positions, predictions)
     inside = _inside(ic, radii, image.shape)
@@ -181,26 +174,26 @@ def _look(image, centres, radii, dark):
         m = _measure(image, ic[todo], radii[todo], dark)
         out[todo] = m
         with np.errstate(invalid="ignore"):
-            moved = ~(np.abs(m[:, :2] - ic[todo]).max(axis=1) <= _RECENTRE)
-        bad = moved & ~np.isfinite(m[:, :2]).all(axis=1)
-        todo = todo[moved & ~bad]
+            offset = np.abs(m[:, :2] - ic[todo]).max(axis=1)
+        moved = ~(offset <= _RECENTRE)
+        # A centroid outside its disc is not that of a spot's part (an empty window's
+        # noise, a negative mass): the window does not follow it.
+        todo = todo[moved & (offset <= radii[todo])]
         if len(todo):
             ic[todo] = np.rint(out[todo, :2]).astype(np.intp)
             gone = ~_inside(ic[todo], radii[todo], image.shape)
             inside[todo[gone]] = False
             todo = todo[~gone]
-    settled = np.isfinite(out[:, :2]).all(axis=1)
-    settled[todo] = False
+    with np.errstate(invalid="ignore"):
+        settled = np.abs(out[:, :2] - ic).max(axis=1) <= _RECENTRE
     return inside, settled, out
 
 
 def _find(image, p, search, dark, min_contrast, max_half=_MAX_PATCH):
     """The blob nearest ``p`` (px) within ``search``: ``(centre, edge radius)`` from its
-    threshold at half contrast, or a string saying why there is none.
-
-    The patch around ``p`` grows (to ``max_half``) until its border is background, which
-    the blob's contrast shows (a position inside a large spot first sees only the spot),
-    and the blob does not reach the border."""
+    threshold at half contrast, or a string saying why there is none. The patch around
+    ``p`` grows (to ``max_half``) until its border is background (the blob's contrast
+    shows it: inside a large spot, a patch first sees only the spot) and holds the blob."""
     height, width = image.shape
     if not (-search <= p[0] <= width - 1 + search and -search <= p[1] <= height - 1 + search):
         return "its position is outside the image"
@@ -343,62 +336,58 @@ class SpotTracker:
         self._frame = 0
         self._set_spots(len(pts))
         self._pos[:] = pts
-        events: list[TrackEvent] = []
+        lost = {}
         found = np.zeros(len(pts), dtype=bool)
         centres = pts.copy()
         for i, p in enumerate(pts):
             got = _find(image, p, self.search, self._dark, self.min_contrast)
             if isinstance(got, str):
-                events.append(TrackEvent("lost", i, 0, got))
+                lost[i] = got
             else:
                 centres[i], found[i] = got[0], True
                 self._radius[i] = self._disc(got[1])
-        self._accept(image, centres, found, events, "start")
-        if self._tracked.any():
-            events.insert(0, TrackEvent("acquired", -1, 0))
-        return self._answer(events)
+        lost.update(self._accept(image, centres, found, "start", pts))
+        events = [TrackEvent("acquired", -1, 0)] if self._tracked.any() else []
+        return self._answer(events + [TrackEvent("lost", i, 0, lost[i]) for i in sorted(lost)])
 
-    def _disc(self, edge):
-        """Measuring disc radius, px, for a spot of edge radius ``edge``."""
+    def _disc(self, edge):  # measuring disc radius, px, for a spot of edge radius edge
         return np.maximum(np.ceil(edge + self.margin), 1).astype(np.intp)
 
-    def _accept(self, image, centres, which, events, mode: str, origin=None) -> None:
-        """Measure spots ``which`` around ``centres`` and take those that pass the tests
-        (among them: the spot lies within ``search`` of ``origin``, default ``centres``;
-        within ``search`` of its edge, for a search).
+    def _accept(self, image, centres, which, mode: str, expected, agree=False) -> dict:
+        """Measure spots ``which`` around ``centres``, take those that pass the tests
+        and return the others' reasons, ``{spot: reason}``.
 
-        ``mode``: ``"start"`` (a spot needs only to be measurable and uncrowded; a loss
-        is an event), ``"track"`` (it must also look like itself) or ``"search"`` (as
-        ``"track"``, but a failure is not news and a success is an event).
+        Each spot must lie within ``search`` of where it is ``expected`` (of its edge,
+        for a search), nearer to there than to where any other is. ``mode``:
+        ``"start"`` (it needs only to be measurable and uncrowded), ``"track"`` (it
+        must look like itself, relative to the spots' shared change) or ``"search"``
+        (it must look like itself; if ``agree``, see :func:`_agree`).
         """
         idx = np.flatnonzero(which)
         if not len(idx):
-            return
+            return {}
         inside, settled, m = _look(image, centres[idx], self._radius[idx], self._dark)
         reach = np.full(len(idx), self.search)
         if mode == "search":
             reach += self._ref[idx, 5]
         judged = np.full(len(idx), mode != "start")
-        origin = centres if origin is None else origin
-        reasons, common = self._judge(idx, origin[idx], inside, settled, m, reach, judged, mode == "track")
+        reasons, common = self._judge(idx, expected, inside, settled, m, reach, judged, mode == "track")
         if mode == "track":
             self._common = common
-        good = np.ones(len(idx), dtype=bool)
-        if reasons:
-            good[list(reasons)] = False
-            self._tracked[idx[~good]] = False
-        if mode != "search":
-            events.extend(TrackEvent("lost", int(idx[k]), self._frame, why) for k, why in sorted(reasons.items()))
-        else:
-            events.extend(TrackEvent("recovered", int(i), self._frame) for i in idx[good])
+        if agree:
+            reasons = _agree(m[:, :2] - expected[idx], reasons)
+        good = np.array([k not in reasons for k in range(len(idx))], dtype=bool)
+        self._tracked[idx[~good]] = False
         self._take(idx[good], m[good], common)
+        return {int(idx[k]): why for k, why in reasons.items()}
 
-    def _judge(self, idx, pred, inside, settled, m, reach, judged, shared) -> tuple:
+    def _judge(self, idx, expected, inside, settled, m, reach, judged, shared) -> tuple:
         """Why measurements ``m`` of spots ``idx`` are not those spots, ``{row: reason}``
-        for those that are not: against each spot's running values where ``judged``
-        (and, if ``shared``, relative to the change they share), and against its
-        neighbours. Also the shared change: mass and spread ratios, anisotropy change,
-        and whether three spots or more told it."""
+        for those that are not: against where every spot is ``expected`` (NaN where not
+        known), each spot's running values where ``judged`` (and, if ``shared``,
+        relative to the change they share), and its neighbours. Also the shared change:
+        mass and spread ratios, anisotropy change, and whether three spots or more told
+        it."""
         ref = self._ref[idx]
         with np.errstate(divide="ignore", invalid="ignore"):
             usable = inside & settled & (m[:, 2] > 0) & (m[:, 3] > 0) & (m[:, 6] > 0)
@@ -409,35 +398,41 @@ class SpotTracker:
             change -= common[2:4]
             contrast = m[:, 6] / ref[:, 4]
             aniso = np.sqrt((change**2).sum(axis=1))
-            jump = np.sqrt(((m[:, :2] - pred) ** 2).sum(axis=1))
+            jump = np.sqrt(((m[:, :2] - expected[idx]) ** 2).sum(axis=1))
             odd = judged & ~((contrast >= _EMPTY_WINDOW) & (ratio[:, 0] >= MASS_RANGE[0])
                              & (ratio[:, 0] <= MASS_RANGE[1]) & (np.abs(ratio[:, 1] - 1) <= SPREAD_TOLERANCE)
                              & (aniso <= ANISOTROPY_TOLERANCE))
             bad = np.flatnonzero(~usable | odd | ~(jump <= reach) | (m[:, 8] >= RING_PIXELS))
         reasons = {int(k): _why(inside[k], usable[k], judged[k], ratio[k], contrast[k], aniso[k], jump[k], reach[k],
                                 m[k, 8]) for k in bad}
-        return self._crowded(idx, m, reasons), common
+        return self._crowded(idx, m, reasons, expected, jump), common
 
-    def _crowded(self, idx, m, reasons) -> dict:
-        """``reasons`` with, for each spot still good, another spot within its window."""
+    def _crowded(self, idx, m, reasons, expected, jump) -> dict:
+        """``reasons`` with, for each spot still good, another spot within its window,
+        or one expected nearer to it than it is to where it was expected (``jump``)."""
         if len(self._pos) < 2 or len(reasons) == len(idx):
             return reasons
         pos = np.where(self._tracked[:, None], self._pos, np.nan)
-        good = np.ones(len(idx), dtype=bool)
-        good[list(reasons)] = False
+        good = np.array([k not in reasons for k in range(len(idx))], dtype=bool)
         pos[idx] = np.where(good[:, None], m[:, :2], np.nan)
         rows = np.flatnonzero(good)
+        own = idx[rows]
+        edge = self._ref[:, 5].copy()
+        edge[idx] = m[:, 7]
         with np.errstate(invalid="ignore"):
-            d = np.sqrt(((pos[idx[rows]][:, None] - pos[None]) ** 2).sum(axis=2))
-            d[np.arange(len(rows)), idx[rows]] = np.inf
-            edge = self._ref[:, 5].copy()
-            edge[idx] = m[:, 7]
-            room = d - (self._radius[idx[rows]] + RING)[:, None] - edge[None, :]
-            near = np.flatnonzero((room < 0).any(axis=1))
+            d = np.sqrt(((pos[own][:, None] - pos[None]) ** 2).sum(axis=2))
+            d[np.arange(len(rows)), own] = np.inf
+            room = d - (self._radius[own] + RING)[:, None] - edge[None, :]
+            e = np.sqrt(((pos[own][:, None] - expected[None]) ** 2).sum(axis=2))
+            e[np.arange(len(rows)), own] = np.inf
+            other = e < jump[rows, None]
+            near = np.flatnonzero((room < 0).any(axis=1) | other.any(axis=1))
         for r in near:
-            j = int(np.nanargmin(room[r]))
-            reasons[int(rows[r])] = (f"spot {j} lies within its window ({d[r, j]:.1f} px away): the two cannot "
-                                     "be measured apart")
+            j = int(np.nanargmin(room[r] if (room[r] < 0).any() else e[r]))
+            reasons[int(rows[r])] = (
+                f"spot {j} lies within its window ({d[r, j]:.1f} px away): the two cannot be measured apart"
+                if room[r, j] < 0 else f"it is nearer to where spot {j} should be ({e[r, j]:.1f} px) than to "
+                f"where it should be ({jump[rows[r]]:.1f} px)")
         return reasons
 
     def _take(self, idx, m, common) -> None:
@@ -491,33 +486,64 @@ class SpotTracker:
             raise ValueError(f"image must be {self._size[1]}x{self._size[0]} px (width x height), as the frame "
                              f"the tracker was started on, got {image.shape[1]}x{image.shape[0]}")
         self._frame += 1
-        events: list[TrackEvent] = []
         before = self._tracked.copy()
         self._common = _NO_CHANGE
         pred = self._pos + self._vel if self.predict else self._pos.copy()
-        self._accept(image, pred, before, events, "track")
+        expected = np.where(before[:, None], pred, self._pos)  # (lost: where they are searched for)
+        expected[~self._known] = np.nan
+        lost = self._accept(image, pred, before, "track", expected)
+        # Spots are looked for again (an empty window's within search of its prediction,
+        # those lost before where the tracked spots' motion puts them) while that motion
+        # is known: most spots, and three, tracked (or the only spot); else a spot could
+        # be taken for another. After a jerk that emptied most windows, those found must
+        # agree on the jerk.
+        kept = int((before & self._tracked).sum())
+        known = len(before) == 1 or (kept >= min(3, int(self._known.sum())) and 2 * kept >= before.sum())
+        again = np.zeros(len(before), dtype=bool)
+        again[[i for i, why in lost.items() if why == _NO_SPOT]] = True
+        if known or again.sum() >= 3:
+            was = self._pos.copy()
+            for i in self._search(image, again, pred, np.where(self._tracked[:, None], self._pos, expected),
+                                  agree=not known):
+                self._vel[i] = self._pos[i] - was[i]
+                del lost[i]
         self._follow(before)
-        lost = ~before & self._known  # (a spot never measured is not searched for)
-        if lost.any():
-            centres = self._pos.copy()
-            for i in np.flatnonzero(lost):
-                got = _find(image, self._pos[i], self.search, self._dark, self.min_contrast,
-                            max(16, 4 * int(self._radius[i])))
-                if isinstance(got, str):
-                    lost[i] = False
-                else:
-                    centres[i] = got[0]
-            self._accept(image, centres, lost, events, "search", self._pos)
-        return self._answer(events)
+        found = []
+        if known:
+            found = self._search(image, ~self._tracked & ~before & self._known, self._pos,
+                                 np.where(self._known[:, None], self._pos, np.nan))
+        return self._answer([TrackEvent("lost", i, self._frame, lost[i]) for i in sorted(lost)]
+                            + [TrackEvent("recovered", i, self._frame) for i in found])
+
+    def _search(self, image, which, near, expected, agree=False) -> list:
+        """Look for spots ``which`` near ``near`` with the start's threshold; take those
+        that look like themselves (and, if ``agree``, agree on their offsets from
+        ``expected``) and return them."""
+        centres = near.copy()
+        for i in np.flatnonzero(which):
+            got = _find(image, near[i], self.search, self._dark, self.min_contrast, max(16, 4 * int(self._radius[i])))
+            if isinstance(got, str):
+                which[i] = False
+            else:
+                centres[i] = got[0]
+        failed = self._accept(image, centres, which, "search", expected, agree)
+        return [int(i) for i in np.flatnonzero(which) if i not in failed]
 
     def _follow(self, before) -> None:
-        """Move the lost spots' search positions by the tracked spots' median motion in
-        this frame, and their running values by the change those share."""
+        """Move the lost spots' search positions with the spots tracked in the last two
+        frames (the affine motion of three or more, or their median translation), and
+        their running values by the change those share."""
         kept = before & self._tracked
         lost = ~self._tracked
         if not kept.any() or not lost.any():
             return
-        self._pos[lost] += _median(self._vel[kept])
+        now = self._pos[kept]
+        was = np.column_stack([now - self._vel[kept], np.ones(len(now))])
+        A, _, rank, _ = np.linalg.lstsq(was, now, rcond=None) if len(now) >= 3 else (None, None, 0, None)
+        if rank == 3:
+            self._pos[lost] = np.column_stack([self._pos[lost], np.ones(int(lost.sum()))]) @ A
+        else:
+            self._pos[lost] += _median(self._vel[kept])
         self._ref[lost, :2] *= self._common[:2]
         self._ref[lost, 2:4] += self._common[2:4]
 
@@ -542,21 +568,32 @@ def _shared(ratio, change, usable) -> np.ndarray:
     return np.concatenate([common, _median(change[usable]), [1.0]])
 
 
+def _agree(offset, reasons) -> dict:
+    """``reasons`` with, if fewer than half the spots (or than three) are good, every
+    one; else each good one whose ``offset`` (px) is further than ``AGREEMENT`` from
+    the good ones' median."""
+    good = np.array([k not in reasons for k in range(len(offset))], dtype=bool)
+    if good.sum() < max(3, len(offset) / 2):
+        return {k: reasons.get(k, "too few spots found to agree on their motion") for k in range(len(offset))}
+    off = np.sqrt(((offset - _median(offset[good])) ** 2).sum(axis=1))
+    for k in np.flatnonzero(good & ~(off <= AGREEMENT)):
+        reasons[int(k)] = f"its offset disagrees with the other spots' by {off[k]:.1f} px"
+    return reasons
+
+
 def _why(inside, usable, judged, ratio, contrast, aniso, jump, reach, ring) -> str:
     """The reason for a spot's loss, from the tests of ``SpotTracker._judge``."""
     if not inside:
         return "its window left the image"
     if not usable or (judged and not contrast >= _EMPTY_WINDOW):
-        return "no spot in its window (hidden, or moved out of it)"
+        return _NO_SPOT
     if not jump <= reach:
         return f"it moved {jump:.1f} px from where its motion put it (more than {reach:.1f} px)"
     if ring >= RING_PIXELS:
-        return (f"{ring:.0f} px of its window's background ring are beyond half its contrast: a blob or an edge "
-                "touching it")
+        return f"{ring:.0f} px of its window's background ring are beyond half its contrast: a blob or an edge near it"
     if not MASS_RANGE[0] <= ratio[0] <= MASS_RANGE[1]:
         return f"its window holds {ratio[0]:.0%} of its mass (partly hidden, or something else in its window)"
-    if not abs(ratio[1] - 1) <= SPREAD_TOLERANCE:
-        return (f"its spread changed by {ratio[1] - 1:+.0%} (tolerance {SPREAD_TOLERANCE:.0%}): a blob touching "
-                "it, or partly hidden")
-    return (f"its shape changed by {aniso:.2f} (tolerance {ANISOTROPY_TOLERANCE}): a blob touching it, or "
-            "partly hidden")
+    what = (f"its spread changed by {ratio[1] - 1:+.0%} (tolerance {SPREAD_TOLERANCE:.0%})"
+            if not abs(ratio[1] - 1) <= SPREAD_TOLERANCE else
+            f"its shape changed by {aniso:.2f} (tolerance {ANISOTROPY_TOLERANCE})")
+    return what + ": a blob touching it, or partly hidden"
