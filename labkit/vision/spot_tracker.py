@@ -270,15 +270,13 @@ class SpotTracker:
         self.polarity = polarity
         self.search = _checks.number("search", search, minimum=0.5, maximum=MAX_SEARCH, unit="px")
         self.margin = _checks.number("margin", margin, minimum=0.5, maximum=MAX_SEARCH, unit="px")
-        self.min_contrast = _checks.number("min_contrast", min_contrast, minimum=1.0, maximum=255.0,
-                                           unit="grey levels")
+        self.min_contrast = _checks.number("min_contrast", min_contrast, minimum=1.0, maximum=255.0, unit="grey levels")
         self.predict = _checks.flag("predict", predict)
         self.reset()
 
     def reset(self) -> None:
         """Forget the spots: the next call must be :meth:`start`."""
-        self._size = None
-        self._frame = -1
+        self._size, self._frame = None, -1
         self._set_spots(0)
 
     def _set_spots(self, n: int) -> None:
@@ -331,9 +329,7 @@ class SpotTracker:
         pts = _checks.points("points", points, max_count=MAX_SPOTS)
         if not len(pts):
             raise ValueError("points must hold at least one position (u, v), px")
-        self.reset()
-        self._size = image.shape
-        self._frame = 0
+        self._size, self._frame = image.shape, 0
         self._set_spots(len(pts))
         self._pos[:] = pts
         lost = {}
@@ -412,6 +408,7 @@ class SpotTracker:
         or one expected nearer to it than it is to where it was expected (``jump``)."""
         if len(self._pos) < 2 or len(reasons) == len(idx):
             return reasons
+        n = len(self._pos)
         pos = np.where(self._tracked[:, None], self._pos, np.nan)
         good = np.array([k not in reasons for k in range(len(idx))], dtype=bool)
         pos[idx] = np.where(good[:, None], m[:, :2], np.nan)
@@ -419,19 +416,18 @@ class SpotTracker:
         own = idx[rows]
         edge = self._ref[:, 5].copy()
         edge[idx] = m[:, 7]
+        # No other spot's edge in the window, no other spot's expected place nearer.
+        limit = np.concatenate([(self._radius[own] + RING)[:, None] + edge, np.repeat(jump[rows, None], n, 1)], 1)
         with np.errstate(invalid="ignore"):
-            d = np.sqrt(((pos[own][:, None] - pos[None]) ** 2).sum(axis=2))
-            d[np.arange(len(rows)), own] = np.inf
-            room = d - (self._radius[own] + RING)[:, None] - edge[None, :]
-            e = np.sqrt(((pos[own][:, None] - expected[None]) ** 2).sum(axis=2))
-            e[np.arange(len(rows)), own] = np.inf
-            other = e < jump[rows, None]
-            near = np.flatnonzero((room < 0).any(axis=1) | other.any(axis=1))
+            d = np.sqrt(((pos[own][:, None] - np.concatenate([pos, expected])[None]) ** 2).sum(axis=2))
+            d[np.arange(len(rows)), own] = d[np.arange(len(rows)), n + own] = np.inf
+            room = d - limit
+            near = np.flatnonzero((room < 0).any(axis=1))
         for r in near:
-            j = int(np.nanargmin(room[r] if (room[r] < 0).any() else e[r]))
+            j = int(np.nanargmin(room[r, :n] if (room[r, :n] < 0).any() else d[r, n:]))
             reasons[int(rows[r])] = (
                 f"spot {j} lies within its window ({d[r, j]:.1f} px away): the two cannot be measured apart"
-                if room[r, j] < 0 else f"it is nearer to where spot {j} should be ({e[r, j]:.1f} px) than to "
+                if room[r, j] < 0 else f"it is nearer to where spot {j} should be ({d[r, n + j]:.1f} px) than to "
                 f"where it should be ({jump[rows[r]]:.1f} px)")
         return reasons
 
