@@ -463,3 +463,77 @@ def _homography_residual(src: np.ndarray, dst: np.ndarray) -> float:
         return float("inf")
     q = cv2.perspectiveTransform(src.reshape(-1, 1, 2), H).reshape(-1, 2)
     return float(np.abs(q - dst).max())
+
+
+# Lattice neighbours (:func:`lattice_groups`): at most this many times the smaller of the
+# two spots' own spacings apart (a grid's row and column neighbours are one spacing
+# apart, its diagonal ones 1.41: left out; perspective at 35° of tilt changes the
+# spacing along a row by about 10 % between neighbours) ...
+NEIGHBOUR = 1.3
+# ... and alike: area (and depth, when known) within this factor of each other
+# (neighbouring spots of a grid differ by a few per cent; a clutter blob as near and as
+# dark and as large is rare).
+ALIKE = 2.0
+
+
+def lattice_groups(centres, sizes, need: int, depths=None, alike: float = ALIKE) -> list:
+    """Groups of spots that could be a grid, among the blobs of a cluttered scene.
+
+    Two spots are *lattice neighbours* when they are about one spacing apart (at most
+    :data:`NEIGHBOUR` times the smaller of their own spacings, each the mean distance to
+    its two nearest spots) and alike (size, and depth when given, within ``alike`` of
+    each other). Every spot of a grid has two such neighbours at least (a corner has
+    two); a blob that has fewer is not one of its spots, and going, it may leave another
+    with fewer: those are left out until none is. The groups are what is left,
+    connected through lattice neighbours, with at least ``need`` spots each, the
+    smallest first, as arrays of indices.
+
+    Parameters
+    ----------
+    centres : ndarray, shape (n, 2)
+        The spots' centres, px.
+    sizes : ndarray, shape (n,)
+        Their areas, px².
+    need : int
+        Spots in the grid.
+    depths : ndarray, shape (n,), optional
+        How much darker (brighter) each spot is than its background, grey levels.
+    alike : float
+        The largest ratio of two neighbours' sizes (and depths).
+
+    Returns
+    -------
+    list of ndarray
+    """
+    c = np.asarray(centres, float)
+    n = len(c)
+    if n < 3:
+        return []
+    d = np.sqrt(((c[:, None] - c[None]) ** 2).sum(axis=2))
+    np.fill_diagonal(d, np.inf)
+    own = np.sort(d, axis=1)[:, :2].mean(axis=1)
+    link = d <= NEIGHBOUR * np.minimum(own[:, None], own[None])
+    for v in (sizes,) if depths is None else (sizes, depths):
+        v = np.asarray(v, float)
+        link &= np.maximum(v[:, None], v[None]) <= alike * np.minimum(v[:, None], v[None])
+    keep = np.ones(n, bool)
+    while True:
+        few = keep & ((link & keep[None, :]).sum(axis=1) < 2)
+        if not few.any():
+            break
+        keep &= ~few
+    link &= keep[:, None] & keep[None, :]
+    group = np.full(n, -1)
+    groups = []
+    for start in np.flatnonzero(keep):
+        if group[start] >= 0:
+            continue
+        group[start], todo, members = len(groups), [start], []
+        while todo:
+            i = todo.pop()
+            members.append(i)
+            for j in np.flatnonzero(link[i] & (group < 0)):
+                group[j] = len(groups)
+                todo.append(j)
+        groups.append(np.sort(np.array(members)))
+    return sorted((g for g in groups if len(g) >= need), key=len)

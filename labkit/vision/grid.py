@@ -61,6 +61,7 @@ from labkit.vision._ordering import (
     _check_residual,
     _fmt,
     _order_grid,
+    lattice_groups,
     _rotation_table,
     _shape,
     grid_rotations,
@@ -73,6 +74,7 @@ from labkit.vision.spots import (
     MIN_CONTRAST,
     Spots,
     _settings,
+    grid_candidates,
     _spots_from_kernel,
     check_spot_options,
     compiled,
@@ -121,17 +123,6 @@ _ISOLATED = 2.5
 # spots: a grid's spots vary by much less under perspective (at most about 1.5 between
 # the nearest and farthest at 50° of tilt), specks and merged blobs by more.
 _AREA_FACTOR = 4.0
-
-
-# Lattice neighbours (:func:`_lattice_groups`): at most this many times the smaller of
-# the two spots' own spacings apart (a grid's row and column neighbours are one spacing
-# apart, its diagonal ones 1.41: left out; perspective at 35° of tilt changes the
-# spacing along a row by about 10 % between neighbours) ...
-_NEIGHBOUR = 1.3
-# ... and alike: area and depth within this factor of each other (neighbouring spots of
-# a grid differ by a few per cent; a clutter blob as near and as dark and as large is
-# rare).
-_ALIKE = 2.0
 
 
 def _prune(spots: Spots, need: int, isolated: bool = False) -> Spots:
@@ -217,51 +208,21 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
     shape = _shape(shape)
     check_spot_options(spot_options)
     reference = _check_reference(reference, shape)
+    s = _settings(image, polarity, **spot_options)
+    # First only the blobs that could be a grid's (a cluttered scene has many that cannot);
+    # if the grid is not among them, every blob, for the answer or the full reason.
+    spots, restricted = grid_candidates(s, shape[0] * shape[1])
+    if restricted:
+        try:
+            return _ordered(spots, shape, reference)
+        except GridNotFound:
+            pass
     return _ordered(detect_spots(image, polarity, **spot_options), shape, reference)
 
 
 def _lattice_groups(spots: Spots, need: int) -> list[np.ndarray]:
-    """Groups of spots that could be the grid, among blobs of a cluttered scene.
-
-    Two spots are *lattice neighbours* when they are about one spacing apart (at most
-    ``_NEIGHBOUR`` times the smaller of their own spacings, each the mean distance to
-    its two nearest spots) and alike (area and depth within ``_ALIKE`` of each other).
-    Every spot of a grid has two such neighbours at least (a corner has two); a blob
-    that has fewer is not one of its spots, and going, it may leave another with fewer:
-    those are left out until none is. The groups are what is left, connected through
-    lattice neighbours, with at least ``need`` spots each, the smallest first.
-    """
-    c = spots.centroids
-    n = len(c)
-    d = np.sqrt(((c[:, None] - c[None]) ** 2).sum(axis=2))
-    np.fill_diagonal(d, np.inf)
-    own = np.sort(d, axis=1)[:, :2].mean(axis=1)
-    a, k = spots.areas, np.abs(spots.contrast)
-    near = d <= _NEIGHBOUR * np.minimum(own[:, None], own[None])
-    alike = (np.maximum(a[:, None], a[None]) <= _ALIKE * np.minimum(a[:, None], a[None])) & \
-            (np.maximum(k[:, None], k[None]) <= _ALIKE * np.minimum(k[:, None], k[None]))
-    link = near & alike
-    keep = np.ones(n, bool)
-    while True:
-        few = keep & ((link & keep[None, :]).sum(axis=1) < 2)
-        if not few.any():
-            break
-        keep &= ~few
-    link &= keep[:, None] & keep[None, :]
-    group = np.full(n, -1)
-    groups = []
-    for start in np.flatnonzero(keep):
-        if group[start] >= 0:
-            continue
-        group[start], todo, members = len(groups), [start], []
-        while todo:
-            i = todo.pop()
-            members.append(i)
-            for j in np.flatnonzero(link[i] & (group < 0)):
-                group[j] = len(groups)
-                todo.append(j)
-        groups.append(np.sort(np.array(members)))
-    return sorted((g for g in groups if len(g) >= need), key=len)
+    """:func:`lattice_groups` of the measured spots (their areas and depths)."""
+    return lattice_groups(spots.centroids, spots.areas, need, np.abs(spots.contrast))
 
 
 def _ordered(spots: Spots, shape, reference) -> Spots:

@@ -25,6 +25,7 @@ import numpy as np
 from labkit._checks import number
 from labkit.vision import _fast
 from labkit import _checks
+from labkit.vision._ordering import lattice_groups
 from labkit.vision.moments import (
     PLATEAU,
     RING,
@@ -371,9 +372,23 @@ def _stacked_blocks(outer: int, dark: bool) -> np.ndarray:
     return out
 
 
-def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin) -> Spots:
+def grid_candidates(s: _Settings, need: int) -> tuple[Spots, bool]:
+    """The spots of the blobs that could be a ``need``-spot grid, and whether some blobs
+    were left out for it (:func:`_detect_reference` with ``need``)."""
+    found = _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin,
+                              need)
+    return found if isinstance(found, tuple) else (found, False)
+
+
+def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin, need=None):
     """:func:`detect_spots` in OpenCV and numpy, step by step: the reference for the
-    compiled path, and the path for every case it leaves out."""
+    compiled path, and the path for every case it leaves out.
+
+    With ``need`` (a grid's number of spots), only the blobs in groups of coarse lattice
+    neighbours (:func:`labkit.vision._ordering.lattice_groups` on the shrunk blobs'
+    centres and areas) are measured, when that leaves some out: in a cluttered scene
+    most blobs are no grid's. It then returns ``(spots, restricted)`` once blobs were
+    found (:func:`grid_candidates` takes care of the difference)."""
     height, width = image.shape
     # Whole multiples of the factor, so that shrunk pixel i is exactly full pixels
     # f·i .. f·i + f - 1 (a strip of fewer than f pixels at the right and bottom edges
@@ -400,6 +415,13 @@ def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
     centre = blob_centres[1:][keep] * f + (f - 1) / 2
     extent = np.maximum(w, hgt)[keep] * (f / 2)
     room = _fast.room(centre, extent, np.flatnonzero(keep).astype(np.int32), _fast.runs_of(labels), f)
+    restricted = False
+    if need is not None and len(centre) > need:
+        # coarse areas are a few shrunk pixels each: alike within 3, not 2
+        groups = lattice_groups(centre, area[keep].astype(float), need, alike=3.0)
+        chosen = np.unique(np.concatenate(groups)) if groups else np.zeros(0, int)
+        if 0 < len(chosen) < len(centre):
+            centre, extent, room, restricted = centre[chosen], extent[chosen], room[chosen], True
 
     # Empty or odd windows give NaNs here, which the final test drops.
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -416,7 +438,8 @@ def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin)
     good = ok & (m.mass > 0) & (area_px >= min_area) & (area_px <= max_area) & (roundness >= min_roundness)
     spots = Spots(m.centroids, area_px, roundness, contrast, semi, m.angle, crowded, at_border,
                   float(hi - lo), float(threshold))
-    return spots if good.all() else spots._take(good)
+    spots = spots if good.all() else spots._take(good)
+    return spots if need is None else (spots, restricted)
 
 
 def _measure(image, centre, extent, room, f, margin, dark):
