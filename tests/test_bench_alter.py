@@ -27,10 +27,10 @@ def test_cycle_count_must_be_a_usable_number(monkeypatch):
     import pytest
 
     monkeypatch.setenv(bench_alter.CYCLES_VARIABLE, "ten")
-    with pytest.raises(ValueError, match="LABKIT_BENCH_ALTER_CYCLES must be a whole number"):
+    with pytest.raises(ValueError, match="LABKIT_BENCH_ALTER_CYCLES must be a whole number of cycles"):
         bench_alter.cycles_to_run()
     monkeypatch.setenv(bench_alter.CYCLES_VARIABLE, "2")
-    with pytest.raises(ValueError, match="from 3 to"):
+    with pytest.raises(ValueError, match="must be 3 to"):
         bench_alter.cycles_to_run()
     monkeypatch.delenv(bench_alter.CYCLES_VARIABLE)
     assert bench_alter.cycles_to_run() == bench_alter.DEFAULT_CYCLES

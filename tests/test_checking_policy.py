@@ -467,6 +467,8 @@ CASES += [
     case(emulator.Faults, drop="0.1", raises=T, match=r"drop must be a number"),
     case(emulator.Faults, corrupt=2.0, raises=V, match=r"corrupt must be <= 1"),
     case(emulator.Emulator, "paper", raises=T, match=r"low_level must be"),
+    case(bench.count_setting, 3, 10, 1, 100, "cycles", raises=T, match=r"variable must be a string"),
+    case(bench.count_setting, "LABKIT_UNSET_COUNT", 10, 5, 1, "cycles", raises=V, match=r"maximum must be >= 5"),
     case(emulator.true_low_level, "rng", raises=T, match=r"rng must be a numpy.random.Generator"),
     case(emulator.true_low_level, np.random.default_rng(0), 0.9, raises=V, match=r"spread must be <= 0.5"),
     case(emulator.Faults, stall_cycles=0, raises=V, match=r"stall_cycles must be >= 1"),

@@ -14,11 +14,12 @@ Benchmarks live in their own modules of this package (``labkit.bench.sim``,
 from __future__ import annotations
 
 import importlib
+import os
 import time
 from dataclasses import dataclass
 from typing import Callable
 
-__all__ = ["Measurement", "benchmark", "best_time", "run", "MODULES"]
+__all__ = ["Measurement", "benchmark", "best_time", "run", "count_setting", "MODULES"]
 
 #: Modules that register benchmarks when imported; a module that is not built yet is
 #: simply not listed.
@@ -147,6 +148,51 @@ def best_time(func: Callable[[], object], repeat: int = 5, number: int = 1) -> f
             func()
         best = min(best, (time.perf_counter() - start) / number)
     return best
+
+
+def count_setting(variable: str, default: int, minimum: int, maximum: int, what: str) -> int:
+    """A benchmark's count from the environment variable ``variable``, else ``default``.
+
+    Parameters
+    ----------
+    variable : str
+        The variable's name.
+    default : int
+        The count when it is not set (or empty).
+    minimum, maximum : int
+        The counts it may give.
+    what : str
+        What is counted, plural ("cycles", "scenes"), for the message.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    TypeError
+        If ``variable`` or ``what`` is not a string, or a count not an integer.
+    ValueError
+        If the variable holds anything but a whole number from ``minimum`` to
+        ``maximum``, or ``minimum > maximum``.
+    """
+    from labkit import _checks
+
+    variable, what = _checks.text("variable", variable), _checks.text("what", what)
+    minimum = _checks.integer("minimum", minimum)
+    maximum = _checks.integer("maximum", maximum, minimum=minimum)
+    default = _checks.integer("default", default, minimum=minimum, maximum=maximum)
+    text = os.environ.get(variable, "").strip()
+    if not text:
+        return default
+    try:
+        count = int(text)
+    except ValueError:
+        raise ValueError(f"{variable} must be a whole number of {what}, {minimum} to {maximum}, got {text!r}") \
+            from None
+    if not minimum <= count <= maximum:
+        raise ValueError(f"{variable} must be {minimum} to {maximum} {what}, got {count}")
+    return count
 
 
 def available() -> list[str]:

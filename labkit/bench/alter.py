@@ -66,18 +66,10 @@ def cycles_to_run() -> int:
         If the variable is not a whole number from 3 (two periods after the first) up to
         :data:`labkit.sim.MAX_TICKS`.
     """
+    from labkit.bench import count_setting
     from labkit.sim import MAX_TICKS
 
-    text = os.environ.get(CYCLES_VARIABLE, "").strip()
-    if not text:
-        return DEFAULT_CYCLES
-    try:
-        cycles = int(text)
-    except ValueError:
-        raise ValueError(f"{CYCLES_VARIABLE} must be a whole number of cycles, got {text!r}") from None
-    if not 3 <= cycles <= MAX_TICKS:
-        raise ValueError(f"{CYCLES_VARIABLE} must be from 3 to {MAX_TICKS} cycles, got {cycles}")
-    return cycles
+    return count_setting(CYCLES_VARIABLE, DEFAULT_CYCLES, 3, MAX_TICKS, "cycles")
 
 
 def _record_checks(rec, cycles: int) -> list[Measurement]:

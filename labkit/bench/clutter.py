@@ -30,7 +30,6 @@ nothing.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 
@@ -133,18 +132,10 @@ def scene_count() -> int:
         If the variable is set to other than a whole number from 1 to
         :data:`labkit.vision.scenes.MAX_SCENES`.
     """
+    from labkit.bench import count_setting
     from labkit.vision.scenes import MAX_SCENES
 
-    text = os.environ.get(SCENES_ENV, "").strip()
-    if not text:
-        return N_SCENES
-    try:
-        n = int(text)
-    except ValueError:
-        raise ValueError(f"{SCENES_ENV} must be a whole number of scenes, 1 to {MAX_SCENES}, got {text!r}") from None
-    if not 1 <= n <= MAX_SCENES:
-        raise ValueError(f"{SCENES_ENV} must be 1 to {MAX_SCENES} scenes, got {n}")
-    return n
+    return count_setting(SCENES_ENV, N_SCENES, 1, MAX_SCENES, "scenes")
 
 
 def _symmetries() -> tuple[list, list]:
