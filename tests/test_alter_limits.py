@@ -17,7 +17,8 @@ EPS = 1e-15
 requests = st.one_of(
     st.lists(st.floats(-0.02, 0.02), min_size=6, max_size=6),
     st.lists(st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 0.0, 1.0]), min_size=6, max_size=6),
-    st.sampled_from([None, "0.001", [0.001] * 5, [True] * 6, [1j] * 6, np.zeros((2, 3))]),
+    st.sampled_from([None, "0.001", [0.001] * 5, [True] * 6, [1j] * 6, np.zeros((2, 3)), np.array(["0.001"] * 6),
+                     np.ones(6, bool)]),
 )
 
 
@@ -47,7 +48,7 @@ def test_an_absurd_request_is_rejected_and_a_large_one_clipped():
 
 def test_a_request_that_is_not_six_finite_numbers_is_rejected_not_sent():
     lim = L.Limiter(LIMITS, T1)
-    for bad in ([math.nan] * 6, [0.001] * 5, "0.001", None, [True] * 6):
+    for bad in ([math.nan] * 6, [0.001] * 5, "0.001", None, [True] * 6, np.array(["0.001"] * 6), np.ones(6, bool)):
         out = lim.limit(bad, 0.0)
         assert out.flags & L.REJECTED and not out.correction.any()
 

@@ -267,6 +267,8 @@ class Limiter:
 
 def _requested(value) -> np.ndarray | None:
     """Six finite numbers, or None for anything else (a request is rejected, not an error)."""
+    if isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
+        return None  # strings, booleans, objects: refused as they are in a list
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
