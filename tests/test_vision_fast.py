@@ -113,3 +113,133 @@ def test_a_frame_that_is_not_the_usual_grid_is_not_detected_twice(monkeypatch):
     with pytest.raises(GridNotFound, match="spots"):
         detect_grid(image)
     assert not calls
+
+
+# --- the crowded spots' elliptical moments -------------------------------------------
+
+
+def _ellipse_reference(image, centre, semi_major, semi_minor, angle, dark=True):
+    """The elliptical-disc moments in plain numpy, written independently of the kernel
+    (least squares by ``lstsq``, the first look's covariance by ``np.cov``):
+    ``(u, v, mass, uu, vv, uv)``, or None where the kernel must say there is no spot."""
+    from labkit.vision.moments import PLATEAU, RING
+
+    height, width = image.shape
+    cu, cv = int(round(centre[0])), int(round(centre[1]))
+    h = int(np.ceil(semi_major + RING))
+    c, s = np.cos(angle), np.sin(angle)
+    eu = np.sqrt((semi_major * c) ** 2 + (semi_minor * s) ** 2)
+    ev = np.sqrt((semi_major * s) ** 2 + (semi_minor * c) ** 2)
+    if cu - eu < 0 or cv - ev < 0 or cu + eu > width - 1 or cv + ev > height - 1:
+        return None
+    u0, u1 = max(cu - h, 0), min(cu + h, width - 1)
+    v0, v1 = max(cv - h, 0), min(cv + h, height - 1)
+    win = image[v0:v1 + 1, u0:u1 + 1].astype(np.float64)
+    y, x = np.mgrid[v0 - cv:v1 - cv + 1, u0 - cu:u1 - cu + 1].astype(np.float64)
+    xr, yr = x * c + y * s, -x * s + y * c
+    disc = (xr / semi_major) ** 2 + (yr / semi_minor) ** 2 <= 1
+    ring = ~disc & ((xr / (semi_major + RING)) ** 2 + (yr / (semi_minor + RING)) ** 2 <= 1)
+    A = np.stack([np.ones(ring.sum()), x[ring], y[ring]], axis=1)
+    coef, *_ = np.linalg.lstsq(A, win[ring], rcond=None)
+    xd, yd = x[disc], y[disc]
+    plane = coef[0] + coef[1] * xd + coef[2] * yd
+    sign = 1.0 if dark else -1.0
+    pix = win[disc]
+    w = sign * (plane - pix) * (coef[0] / plane)
+    m0 = w.sum()
+    mu = np.cov(np.stack([xd, yd]), aweights=np.maximum(w, 1e-9)) if m0 > 0 else np.eye(2)
+    area = 4 * np.pi * np.sqrt(max(np.linalg.det(mu), 0.0))
+    level = coef[0] - sign * PLATEAU * m0 / area
+    w = sign * (plane - (np.maximum(pix, level) if dark else np.minimum(pix, level))) * (coef[0] / plane)
+    m0 = w.sum()
+    if m0 <= 0:
+        return None
+    dx, dy = (w * xd).sum() / m0, (w * yd).sum() / m0
+    return (cu + dx, cv + dy, m0, (w * (xd - dx) ** 2).sum() / m0, (w * (yd - dy) ** 2).sum() / m0,
+            (w * (xd - dx) * (yd - dy)).sum() / m0)
+
+
+def _compare_ellipses(image, spots, dark, rng):
+    """Kernel and reference over each spot's ellipse, and over ellipses a little off it."""
+    from labkit.vision import moments
+
+    compared = 0
+    for k in range(len(spots)):
+        a = spots.semi_axis[k]
+        b = max(a * spots.roundness[k], 1.0)
+        for j in range(3):
+            centre = spots.centroids[k] + (rng.uniform(-1.5, 1.5, 2) if j else 0.0)
+            grow = (1.0, 1.0) if j == 0 else rng.uniform(0.7, 1.5, 2)
+            args = (centre, a * grow[0] + 1.0, b * grow[1] + 1.0, spots.angle[k] + (rng.normal(0, 0.3) if j else 0))
+            ref = _ellipse_reference(image, *args, dark=dark)
+            got = moments.ellipse_moments(image, *args, dark=dark)
+            assert (got is None) == (ref is None), (k, args)
+            if ref is None:
+                continue
+            compared += 1
+            np.testing.assert_allclose(got.centroids[0], ref[:2], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(got.mass[0], ref[2], rtol=1e-9)
+            np.testing.assert_allclose(got.cov[0], ref[3:], rtol=0, atol=1e-9 * max(1.0, abs(ref[3]) + abs(ref[4])))
+    return compared
+
+
+@pytest.mark.parametrize("polarity", ["dark", "bright"])
+def test_ellipse_moments_are_the_numpy_reference_on_rendered_spots(polarity):
+    rng = np.random.default_rng(11)
+    compared = 0
+    for distance in (0.5, 1.2):
+        pose = random_target_pose(rng, distance, np.radians(60), 0.04)
+        image = render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8, polarity=polarity,
+                       illumination=(0.2, -0.1)).image
+        spots = detect_spots(image, polarity)
+        assert len(spots) >= 20
+        compared += _compare_ellipses(image, spots, polarity == "dark", rng)
+    assert compared >= 100
+
+
+def test_ellipse_moments_are_the_numpy_reference_on_real_crops():
+    import cv2
+
+    import labkit
+
+    try:
+        folder = labkit.data_path("visp-images", "calibration")
+    except FileNotFoundError as exc:
+        pytest.skip(f"the real images are not here: {exc}")
+    rng = np.random.default_rng(12)
+    compared = 0
+    for name in ("grid36-01.png", "grid36-03.png"):
+        image = cv2.imread(str(folder / name), cv2.IMREAD_GRAYSCALE)
+        # A crop that cuts some spots at its border: ellipses reaching out of it too.
+        crop = np.ascontiguousarray(image[40:-30, 25:-35])
+        compared += _compare_ellipses(crop, detect_spots(crop), True, rng)
+    assert compared >= 100
+
+
+def test_crowded_spots_are_refined_as_one_spot_at_a_time():
+    """The compiled refinement loop gives, spot by spot, the rounds of ellipse_moments."""
+    from labkit.vision import moments
+    from labkit.vision.spots import _refine_crowded
+
+    rng = np.random.default_rng(13)
+    image = render(CAM, GRID, random_target_pose(rng, 1.2, np.radians(40), 0.04), rng=rng, noise=2.0,
+                   blur=0.8).image
+    found = detect_spots(image)
+    m = moments.WindowMoments(found.centroids + rng.uniform(-0.5, 0.5, found.centroids.shape), found.contrast,
+                              np.stack([found.semi_axis**2 / 4 * 0.6, found.semi_axis**2 / 4 * 0.5,
+                                        np.zeros(len(found))], axis=1))
+    crowded = np.arange(len(found)) % 2 == 0
+    got, semi, inside = _refine_crowded(image, m, found.semi_axis, crowded, 3.0, True)
+    for i in range(len(found)):
+        cur = moments.WindowMoments(m.centroids[i:i + 1], m.mass[i:i + 1], m.cov[i:i + 1])
+        if crowded[i]:
+            for _ in range(3):
+                a, b = 2 * np.sqrt(np.maximum(cur.axes[0], 0.0))
+                cur = moments.ellipse_moments(image, cur.centroids[0], a + 3.0, max(b, 1.0) + 3.0,
+                                              float(cur.angle[0]))
+                assert cur is not None
+        assert inside[i]
+        np.testing.assert_array_equal(got.centroids[i], cur.centroids[0])
+        np.testing.assert_array_equal(got.cov[i], cur.cov[0])
+        expect = 2 * np.sqrt(max(cur.axes[0, 0], 0.0)) if crowded[i] else found.semi_axis[i]
+        assert semi[i] == expect

@@ -14,6 +14,10 @@ stays with BLAS, called from the kernel as numpy's ``@`` calls it: the same floa
 products as the reference's, through another BLAS build (scipy's, not numpy's), so the
 numbers match to about 1e-6 px, not to the last bit.
 
+The crowded spots' elliptical moments (:func:`ellipse_moments`, :func:`refine_crowded`)
+have no numpy twin in the package: :mod:`labkit.vision.moments` calls the kernel, and
+the tests hold it to a plain numpy version of the same formula, to about 1e-9 px.
+
 The kernels are compiled on first use and cached on disk (``cache=True``, next to this
 file), so the compile cost is paid once per installation, not in every process or
 test run.
@@ -874,3 +878,187 @@ def track(image, pts, vel, half, matrix, mass, shape, far, low, high, jump_low, 
         shape[i, 1] += shape_rate * (e1[i] - shape[i, 1])
         shape[i, 2] += shape_rate * (e2[i] - shape[i, 2])
     return cen
+
+
+@njit(cache=True, error_model="numpy")
+def axes_angle(uu, vv, uv):
+    """Eigenvalues ``(largest, smallest)`` of the second-moment matrix ``(uu, vv, uv)``
+    and the direction of the major axis (:class:`labkit.vision.moments.WindowMoments`'s
+    ``axes`` and ``angle``, for one spot)."""
+    mean = (uu + vv) / 2
+    d = ((uu - vv) / 2) ** 2 + uv * uv
+    d = np.sqrt(d if not d < 0.0 else 0.0)
+    return mean + d, mean - d, 0.5 * np.arctan2(2 * uv, uu - vv)
+
+
+@njit(cache=True, error_model="numpy")
+def _relative_deficit(pix, plane, background, sign):
+    # The deficit divided by the plane, scaled back to grey levels (the illumination
+    # falls on the spot as on the paper around it).
+    return sign * (plane - pix) * (background / plane)
+
+
+@njit(cache=True, error_model="numpy")
+def ellipse_moments(image, centre_u, centre_v, semi_major, semi_minor, angle, dark, ring, plateau):
+    """:func:`labkit.vision.moments.ellipse_moments` for one spot, arguments unchecked.
+
+    The pixels whose centres lie in the ellipse (the disc) carry the spot, those in the
+    ellipse ``ring`` px wider on both axes (the annulus) the background, fitted by a
+    least-squares plane ``a + b x + c y`` (normal equations: a few hundred pixels a few
+    px from the centre, far from singular). The weights are the relative deficit
+    ``±(plane - pixel) · a / plane``; pixels beyond the spot's plateau (``plateau``
+    times its contrast beyond the background, from a first, unclipped look: its mass
+    over the area of the ellipse of its weighted covariance) are clipped to it.
+
+    Returns
+    -------
+    status : int
+        0: measured; 1: the ellipse's bounding box reaches out of the image; 2: its
+        clipped weights sum to zero or less (no spot).
+    u, v, mass, uu, vv, uv : float
+        The centroid (about the rounded centre ``(cu, cv)``, then shifted back), the
+        weights' sum and their central second moments.
+    """
+    height, width = image.shape
+    cu, cv = int(np.rint(centre_u)), int(np.rint(centre_v))
+    h = int(np.ceil(semi_major + ring))
+    c, s = np.cos(angle), np.sin(angle)
+    # The ellipse's own bounding box must lie inside the image; its annulus may not.
+    eu = np.sqrt((semi_major * c) ** 2 + (semi_minor * s) ** 2)
+    ev = np.sqrt((semi_major * s) ** 2 + (semi_minor * c) ** 2)
+    if cu - eu < 0 or cv - ev < 0 or cu + eu > width - 1 or cv + ev > height - 1:
+        return 1, np.nan, np.nan, np.nan, np.nan, np.nan, np.nan
+    u0, u1 = max(cu - h, 0), min(cu + h, width - 1)
+    v0, v1 = max(cv - h, 0), min(cv + h, height - 1)
+    cap = (u1 - u0 + 1) * (v1 - v0 + 1)
+    xd = np.empty(cap)
+    yd = np.empty(cap)
+    pd = np.empty(cap)
+    nd = 0
+    # Normal equations of the annulus's plane: sums of 1, x, y, xx, yy, xy and of the
+    # pixels times 1, x, y.
+    s1 = sx = sy = sxx = syy = sxy = si = sxi = syi = 0.0
+    for v in range(v0, v1 + 1):
+        y = float(v - cv)
+        row = image[v]
+        for u in range(u0, u1 + 1):
+            x = float(u - cu)
+            xr, yr = x * c + y * s, -x * s + y * c
+            p = float(row[u])
+            if (xr / semi_major) ** 2 + (yr / semi_minor) ** 2 <= 1:
+                xd[nd], yd[nd], pd[nd] = x, y, p
+                nd += 1
+            elif (xr / (semi_major + ring)) ** 2 + (yr / (semi_minor + ring)) ** 2 <= 1:
+                s1 += 1.0
+                sx += x
+                sy += y
+                sxx += x * x
+                syy += y * y
+                sxy += x * y
+                si += p
+                sxi += x * p
+                syi += y * p
+    a0, a1, a2 = _solve3(s1, sx, sy, sxx, sxy, syy, si, sxi, syi)
+    sign = 1.0 if dark else -1.0
+    # A first, unclipped look: the spot's contrast, hence its plateau level.
+    m0 = 0.0
+    wsum = w2 = wx = wy = 0.0
+    for k in range(nd):
+        w = _relative_deficit(pd[k], a0 + a1 * xd[k] + a2 * yd[k], a0, sign)
+        m0 += w
+        wc = max(w, 1e-9)
+        wsum += wc
+        w2 += wc * wc
+        wx += wc * xd[k]
+        wy += wc * yd[k]
+    if m0 > 0:
+        # numpy.cov with these aweights (ddof 1).
+        ax, ay = wx / wsum, wy / wsum
+        cxx = cyy = cxy = 0.0
+        for k in range(nd):
+            wc = max(_relative_deficit(pd[k], a0 + a1 * xd[k] + a2 * yd[k], a0, sign), 1e-9)
+            dx, dy = xd[k] - ax, yd[k] - ay
+            cxx += dx * dx * wc
+            cyy += dy * dy * wc
+            cxy += dx * dy * wc
+        fact = wsum - w2 / wsum
+        if not fact > 0:
+            fact = 0.0
+        det = (cxx / fact) * (cyy / fact) - (cxy / fact) ** 2
+    else:
+        det = 1.0
+    area = 4 * np.pi * np.sqrt(det if not det < 0.0 else 0.0)
+    level = a0 - sign * plateau * m0 / area
+    m0 = mx = my = 0.0
+    w = np.empty(nd)
+    for k in range(nd):
+        p = max(pd[k], level) if dark else min(pd[k], level)
+        w[k] = _relative_deficit(p, a0 + a1 * xd[k] + a2 * yd[k], a0, sign)
+        m0 += w[k]
+        mx += w[k] * xd[k]
+        my += w[k] * yd[k]
+    if m0 <= 0:
+        return 2, np.nan, np.nan, np.nan, np.nan, np.nan, np.nan
+    dx, dy = mx / m0, my / m0
+    uu = vv = uv = 0.0
+    for k in range(nd):
+        ex, ey = xd[k] - dx, yd[k] - dy
+        uu += w[k] * ex * ex
+        vv += w[k] * ey * ey
+        uv += w[k] * ex * ey
+    return 0, cu + dx, cv + dy, m0, uu / m0, vv / m0, uv / m0
+
+
+@njit(cache=True, error_model="numpy")
+def _solve3(s1, sx, sy, sxx, sxy, syy, b0, b1, b2):
+    # The symmetric 3×3 system [[s1, sx, sy], [sx, sxx, sxy], [sy, sxy, syy]] a = b,
+    # by Cramer's rule.
+    c00 = sxx * syy - sxy * sxy
+    c01 = sy * sxy - sx * syy
+    c02 = sx * sxy - sy * sxx
+    det = s1 * c00 + sx * c01 + sy * c02
+    c11 = s1 * syy - sy * sy
+    c12 = sx * sy - s1 * sxy
+    c22 = s1 * sxx - sx * sx
+    return ((c00 * b0 + c01 * b1 + c02 * b2) / det, (c01 * b0 + c11 * b1 + c12 * b2) / det,
+            (c02 * b0 + c12 * b1 + c22 * b2) / det)
+
+
+@njit(cache=True, error_model="numpy")
+def refine_crowded(image, cen, mass, cov, semi, crowded, margin, dark, ring, plateau, rounds):
+    """:func:`labkit.vision.spots._refine_crowded`'s loop: every crowded spot
+    re-measured by :func:`ellipse_moments` over ``rounds`` rounds, each over the
+    ellipse of the last round's moments (semi-axes ``2 sqrt`` of its eigenvalues plus
+    ``margin``, the minor one at least ``1 + margin``).
+
+    ``cen`` (n, 2), ``mass`` (n,), ``cov`` (n, 3) and ``semi`` (n,) are updated in
+    place; a spot with no usable moments gets a NaN mass (and keeps the rest). Returns
+    ``inside`` (n,) bool: False for a spot whose ellipse reached out of the image or
+    held no spot.
+    """
+    n = cen.shape[0]
+    inside = np.ones(n, np.bool_)
+    for i in range(n):
+        if not crowded[i]:
+            continue
+        u, v, m = cen[i, 0], cen[i, 1], mass[i]
+        uu, vv, uv = cov[i, 0], cov[i, 1], cov[i, 2]
+        for _ in range(rounds):
+            l0, l1, angle = axes_angle(uu, vv, uv)
+            a = 2 * np.sqrt(l0 if not l0 < 0.0 else 0.0)
+            b = 2 * np.sqrt(l1 if not l1 < 0.0 else 0.0)
+            if not (np.isfinite(u) and np.isfinite(v) and np.isfinite(a) and np.isfinite(b)):
+                m = np.nan  # an empty window: nothing to fit, and the final test drops it
+                break
+            status, nu, nv, nm, nuu, nvv, nuv = ellipse_moments(image, u, v, a + margin, max(b, 1.0) + margin,
+                                                                angle, dark, ring, plateau)
+            if status != 0:
+                # The spot (not only its window) reaches out of the image, or holds none.
+                inside[i] = False
+                break
+            u, v, m, uu, vv, uv = nu, nv, nm, nuu, nvv, nuv
+        cen[i, 0], cen[i, 1], mass[i] = u, v, m
+        cov[i, 0], cov[i, 1], cov[i, 2] = uu, vv, uv
+        l0 = axes_angle(uu, vv, uv)[0]
+        semi[i] = 2 * np.sqrt(l0 if not l0 < 0.0 else 0.0)
+    return inside

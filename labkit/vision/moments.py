@@ -33,6 +33,7 @@ from functools import lru_cache
 import numpy as np
 
 from labkit import _checks
+from labkit.vision import _fast
 
 __all__ = ["WindowMoments", "window_moments", "ellipse_moments", "moment_matrix", "moments_from_sums",
            "centroids_from_sums", "spot_shape", "plateau_level", "clip_to_plateau", "PLATEAU", "gather", "half_size",
@@ -211,48 +212,15 @@ class WindowMoments:
 
 def _ellipse_moments(image: np.ndarray, centre, semi_major: float, semi_minor: float, angle: float,
                      dark: bool = True) -> "WindowMoments | None":
-    """:func:`ellipse_moments`, arguments unchecked."""
-    height, width = image.shape
-    cu, cv = int(round(centre[0])), int(round(centre[1]))
-    h = int(np.ceil(semi_major + RING))
-    c, s = np.cos(angle), np.sin(angle)
-    # The ellipse's own bounding box must lie inside the image; its annulus may not.
-    eu = np.sqrt((semi_major * c) ** 2 + (semi_minor * s) ** 2)
-    ev = np.sqrt((semi_major * s) ** 2 + (semi_minor * c) ** 2)
-    if cu - eu < 0 or cv - ev < 0 or cu + eu > width - 1 or cv + ev > height - 1:
+    """:func:`ellipse_moments`, arguments unchecked (the compiled
+    :func:`labkit.vision._fast.ellipse_moments`, which the detector's crowded spots also
+    use)."""
+    status, u, v, m0, uu, vv, uv = _fast.ellipse_moments(image, float(centre[0]), float(centre[1]),
+                                                         float(semi_major), float(semi_minor), float(angle),
+                                                         bool(dark), RING, PLATEAU)
+    if status != 0:
         return None
-    u0, u1 = max(cu - h, 0), min(cu + h, width - 1)
-    v0, v1 = max(cv - h, 0), min(cv + h, height - 1)
-    win = image[v0:v1 + 1, u0:u1 + 1].astype(np.float64)
-    y, x = np.mgrid[v0 - cv:v1 - cv + 1, u0 - cu:u1 - cu + 1].astype(np.float64)
-    xr, yr = x * c + y * s, -x * s + y * c
-    disc = (xr / semi_major) ** 2 + (yr / semi_minor) ** 2 <= 1
-    ring = ~disc & ((xr / (semi_major + RING)) ** 2 + (yr / (semi_minor + RING)) ** 2 <= 1)
-    A = np.stack([np.ones(ring.sum()), x[ring], y[ring]], axis=1)
-    coef, *_ = np.linalg.lstsq(A, win[ring], rcond=None)
-    plane = coef[0] + coef[1] * x[disc] + coef[2] * y[disc]
-    xd, yd = x[disc], y[disc]
-    sign = 1.0 if dark else -1.0
-
-    def weights(pix):
-        # Relative deficit, scaled back to grey levels (see moments_from_sums).
-        return sign * (plane - pix) * (coef[0] / plane)
-
-    pix = win[disc]
-    w = weights(pix)
-    # As clip_to_plateau, with this spot's own contrast from a first, unclipped look.
-    m0 = w.sum()
-    mu = np.cov(np.stack([xd, yd]), aweights=np.maximum(w, 1e-9)) if m0 > 0 else np.eye(2)
-    area = 4 * np.pi * np.sqrt(max(np.linalg.det(mu), 0.0))
-    level = coef[0] - sign * PLATEAU * m0 / area
-    w = weights(np.maximum(pix, level) if dark else np.minimum(pix, level))
-    m0 = w.sum()
-    if m0 <= 0:
-        return None
-    dx, dy = (w * xd).sum() / m0, (w * yd).sum() / m0
-    cov = np.array([[(w * (xd - dx) ** 2).sum() / m0, (w * (yd - dy) ** 2).sum() / m0,
-                     (w * (xd - dx) * (yd - dy)).sum() / m0]])
-    return WindowMoments(np.array([[cu + dx, cv + dy]]), np.array([m0]), cov)
+    return WindowMoments(np.array([[u, v]]), np.array([m0]), np.array([[uu, vv, uv]]))
 
 
 # --- the public functions, checked (the detectors and the tracker call the ones above,

@@ -31,7 +31,6 @@ from labkit.vision.moments import (
     RING,
     WindowMoments,
     _clip_to_plateau as clip_to_plateau,
-    _ellipse_moments as ellipse_moments,
     _gather as gather,
     _moment_matrix as moment_matrix,
     _moments_from_sums as moments_from_sums,
@@ -519,28 +518,10 @@ def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds
     """Re-measure crowded spots over elliptical discs fitted to their own shape; a
     round disc small enough to miss the neighbours (or the image border) cuts the spot's
     long axis off, so the ellipse grows from that first, short estimate over a few
-    rounds. Also says which spots lie wholly inside the image."""
+    rounds (:func:`labkit.vision._fast.refine_crowded`, every spot and round in one
+    compiled call). Also says which spots lie wholly inside the image."""
     cen, mass, cov = m.centroids.copy(), m.mass.copy(), m.cov.copy()
-    semi = semi.copy()
-    inside = np.ones(len(cen), dtype=bool)
-    for i in np.flatnonzero(crowded):
-        cur = WindowMoments(cen[i:i + 1], mass[i:i + 1], cov[i:i + 1])
-        for _ in range(rounds):
-            lam = np.maximum(cur.axes[0], 0.0)
-            a, b = 2 * np.sqrt(lam)
-            if not (np.isfinite(cur.centroids[0]).all() and np.isfinite(a) and np.isfinite(b)):
-                cur.mass[0] = np.nan  # an empty window: nothing to fit, and the final test drops it
-                break
-            new = ellipse_moments(image, cur.centroids[0], a + margin, max(b, 1.0) + margin,
-                                  float(cur.angle[0]), dark)
-            if new is None:
-                # The spot (not only its window) reaches out of the image.
-                inside[i] = False
-                break
-            cur = new
-        cen[i], mass[i], cov[i] = cur.centroids[0], cur.mass[0], cur.cov[0]
-        semi[i] = 2 * np.sqrt(max(cur.axes[0, 0], 0.0))
+    semi = np.array(semi, dtype=np.float64)
+    inside = _fast.refine_crowded(image, cen, mass, cov, semi, np.asarray(crowded, dtype=np.bool_), float(margin),
+                                  bool(dark), RING, PLATEAU, int(rounds))
     return WindowMoments(cen, mass, cov), semi, inside
-
-
-
