@@ -271,6 +271,8 @@ CASES = [
     case(vision.GridTracker, predict=1, raises=T, match=r"predict must be True or False"),
     case(vision.GridTracker, foo=1, raises=T, match=r"unknown spot option\(s\) 'foo'"),
     case(vision.GridTracker, margin=0.0, raises=V, match=r"margin must be > 0 px"),
+    case(TRACKER.start, np.zeros((64, 64), np.uint8), "points", raises=T, match=r"points"),
+    case(TRACKER.start, np.zeros((64, 64), np.uint8), np.zeros((3, 2)), raises=V, match=r"points must have shape \(25, 2\)"),
     case(vision.GridTracker, downsample=0, raises=V, match=r"downsample must be >= 1"),
     case(TRACKER.update, np.zeros((10, 10)), raises=T, match=r"image must be 8-bit grey \(dtype uint8\)"),
     case(TRACKER.update, np.zeros((0, 10), np.uint8), raises=V, match=r"image is empty"),

@@ -7,6 +7,7 @@ import pytest
 from labkit.vision import (
     Camera,
     DotGrid,
+    GridNotFound,
     GridTracker,
     detect_grid,
     grid_rotations,
@@ -265,3 +266,33 @@ def test_an_approaching_grid_is_followed_without_losses(speed):
         pose = target_pose(0.6 * (1 - speed) ** k, 0.35, 0.4, 0.2, (-0.02, -0.01))
         update = tracker.update(render(CAM, GRID, pose, rng=rng, noise=2.0, blur=0.8).image)
         assert update.complete and [e.kind for e in update.events] == (["acquired"] if k == 0 else [])
+
+
+def test_a_grid_no_detection_can_order_is_started_from_given_positions():
+    # A blob one spacing past a corner of a small grid makes its order ambiguous for a
+    # detection; positions from a click (1 px off) say which spots are the grid.
+    target = DotGrid(3, 3, 0.02, 0.01)
+    pose = target_pose(0.5, 0.0, 0.0, 0.1)
+    frame = render(CAM, target, pose, rng=np.random.default_rng(3), noise=2.0, blur=0.8)
+    image = frame.image.copy()
+    e = CAM.project_object([[-0.04, 0.04, 0.0]], pose)[0]  # node (row 2, col -1): past the grid's edge
+    cv2.circle(image, (int(round(e[0])), int(round(e[1]))), 10, 30, -1, cv2.LINE_AA)
+    with pytest.raises(GridNotFound, match="ambiguous"):
+        detect_grid(image, (3, 3))
+    clicks = frame.centres + np.random.default_rng(4).uniform(-1, 1, frame.centres.shape)
+    tracker = GridTracker((3, 3))
+    update = tracker.start(image, clicks)
+    assert update.complete and [ev.kind for ev in update.events] == ["acquired"]
+    assert np.max(np.abs(update.points - frame.centres)) < 0.3  # in the order given, each at its spot
+    again = tracker.update(image)  # followed from there in its own windows
+    assert again.complete and np.max(np.abs(again.points - frame.centres)) < 0.3
+
+
+def test_a_position_with_no_spot_near_it_starts_nothing():
+    frame = render(CAM, GRID, target_pose(0.5, 0.2, 0.3, 0.1), rng=np.random.default_rng(5), noise=2.0, blur=0.8)
+    clicks = frame.centres.copy()
+    clicks[7] += 12.0  # half a spacing away: between spots
+    update = GridTracker((5, 5)).start(frame.image, clicks)
+    assert not update.tracked.any() and "position 7" in update.events[0].reason
+    with pytest.raises(ValueError, match="points"):
+        GridTracker((5, 5)).start(frame.image, clicks[:24])

@@ -34,7 +34,7 @@ from labkit.vision.moments import (
     _moment_matrix as moment_matrix,
     _spot_shape as spot_shape,
 )
-from labkit.vision.spots import DEFAULT_MARGIN, MAX_MARGIN, check_spot_options
+from labkit.vision.spots import DEFAULT_MARGIN, MAX_MARGIN, check_spot_options, detect_spots
 
 __all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "MASS_JUMP", "SHAPE_TOLERANCE", "TRACK_MARGIN",
            "IDENTITY_TOLERANCE"]
@@ -148,6 +148,31 @@ class TrackUpdate:
         return bool(self.tracked.all())
 
 
+#: How far from a given position (:meth:`GridTracker.start`) its spot may be, as a
+#: fraction of the positions' spacing: a click a third of a spacing off still points at
+#: one spot and no other.
+START_REACH = 0.3
+
+
+def _nearest_spots(found: np.ndarray, given: np.ndarray) -> tuple[np.ndarray, str]:
+    """For each given position the nearest spot found, or why not (a reason; '' if all)."""
+    if len(found) == 0:
+        return np.zeros(0, int), "no spot in the image"
+    d = np.sqrt(((given[:, None] - found[None]) ** 2).sum(axis=2))
+    g = np.sqrt(((given[:, None] - given[None]) ** 2).sum(axis=2))
+    np.fill_diagonal(g, np.inf)
+    reach = START_REACH * float(np.median(g.min(axis=1)))
+    pick = d.argmin(axis=1)
+    far = d[np.arange(len(given)), pick] > reach
+    if far.any():
+        k = int(np.flatnonzero(far)[0])
+        return pick, (f"no spot within {reach:.1f} px ({START_REACH} of the positions' spacing) of position {k} "
+                      f"at ({given[k, 0]:.0f}, {given[k, 1]:.0f})")
+    if len(np.unique(pick)) < len(pick):
+        return pick, "two positions point at the same spot"
+    return pick, ""
+
+
 class GridTracker:
     """Follow a rows×cols dot grid through a sequence of images.
 
@@ -225,12 +250,60 @@ class GridTracker:
         return self._pts.copy()
 
     # --- the full detection -------------------------------------------------------
+    def start(self, image, points) -> TrackUpdate:
+        """Acquire the grid from given positions of its spots, as from a click on each.
+
+        For a grid a full detection cannot order (clutter around it, part of another
+        grid in view): each given position takes the spot nearest it, within
+        :data:`START_REACH` of the positions' spacing, and the tracker follows them
+        from there as from a detection. The positions must be in grid order; the
+        tracker keeps that order.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (height, width), uint8
+            The frame the positions were taken in.
+        points : array_like, shape (rows*cols, 2)
+            Rough positions of the spots, px, row by row.
+
+        Returns
+        -------
+        TrackUpdate
+            ``complete`` when every spot was found; otherwise no spot is tracked and
+            the event says which position has no spot near it.
+
+        Raises
+        ------
+        TypeError
+            If ``image`` is not a uint8 numpy array, or ``points`` not real numbers.
+        ValueError
+            If ``image`` is not 2-D or is empty, or ``points`` does not hold one finite
+            position per spot of the grid.
+        """
+        image = _checks.image(image)
+        n = self.shape[0] * self.shape[1]
+        given = _checks.points("points", points, count=n)
+        self.reset()
+        self._frame = 0
+        events: list[TrackEvent] = []
+        spots = detect_spots(image, self.polarity, **self._spot_options)
+        pick, why = _nearest_spots(spots.centroids, given)
+        if why:
+            events.append(TrackEvent("detection failed", -1, self._frame, why))
+            return self._answer(events, False)
+        self._adopt(spots._take(pick), image, events)
+        return self._answer(events, True)
+
     def _detect(self, image, events) -> bool:
         try:
             spots = grid_spots(image, self.shape, self.polarity, **self._spot_options)
         except GridNotFound as exc:
             events.append(TrackEvent("detection failed", -1, self._frame, str(exc)))
             return False
+        return self._adopt(spots, image, events)
+
+    def _adopt(self, spots, image, events) -> bool:
+        """Take the grid's spots (in grid order) as the tracker's, keeping identities."""
         pts = spots.centroids
         perm = np.arange(len(pts))
         uncertain = ""
