@@ -392,7 +392,10 @@ def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin,
     # Whole multiples of the factor, so that shrunk pixel i is exactly full pixels
     # f·i .. f·i + f - 1 (a strip of fewer than f pixels at the right and bottom edges
     # is not searched; a spot in it would touch the border anyway).
-    small = shrink(image[: height - height % f, : width - width % f], f)
+    trimmed = image[: height - height % f, : width - width % f]
+    # The compiled shrink is this one bit for bit, for a power-of-two factor.
+    fast = _fast.ENABLED and f == 1 << (f.bit_length() - 1)
+    small = _fast.shrink(trimmed, f.bit_length() - 1)[0] if fast else shrink(trimmed, f)
     lo, hi, _, _ = cv2.minMaxLoc(small)
     if hi - lo < MIN_CONTRAST:
         return _empty(0, hi - lo, np.nan)
