@@ -109,7 +109,8 @@ def test_a_frame_that_is_not_the_usual_grid_is_not_detected_twice(monkeypatch):
     image = frames(1)[0].copy()
     image[:, 380:] = 200  # half the grid gone: the compiled ordering fails
     calls = []
-    monkeypatch.setattr(grid_module, "detect_spots", lambda *a, **k: calls.append(1))
+    for second_detection in ("compiled_spots", "grid_candidates", "all_spots"):
+        monkeypatch.setattr(grid_module, second_detection, lambda *a, **k: calls.append(1))
     with pytest.raises(GridNotFound, match="spots"):
         detect_grid(image)
     assert not calls

@@ -74,11 +74,12 @@ from labkit.vision.spots import (
     MIN_CONTRAST,
     Spots,
     _settings,
+    all_spots,
+    compiled_spots,
     grid_candidates,
     _spots_from_kernel,
     check_spot_options,
     compiled,
-    detect_spots,
 )
 
 __all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "match_rotation",
@@ -209,15 +210,18 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
     check_spot_options(spot_options)
     reference = _check_reference(reference, shape)
     s = _settings(image, polarity, **spot_options)
-    # First only the blobs that could be a grid's (a cluttered scene has many that cannot);
-    # if the grid is not among them, every blob, for the answer or the full reason.
-    spots, restricted = grid_candidates(s, shape[0] * shape[1])
-    if restricted:
-        try:
-            return _ordered(spots, shape, reference)
-        except GridNotFound:
-            pass
-    return _ordered(detect_spots(image, polarity, **spot_options), shape, reference)
+    spots = compiled_spots(s)
+    if spots is None:
+        # The reference path: first only the blobs that could be a grid's (a cluttered
+        # scene has many that cannot); if the grid is not among them, every blob, for
+        # the answer or the full reason.
+        spots, restricted = grid_candidates(s, shape[0] * shape[1])
+        if restricted:
+            try:
+                return _ordered(spots, shape, reference)
+            except GridNotFound:
+                spots = all_spots(s)
+    return _ordered(spots, shape, reference)
 
 
 def _lattice_groups(spots: Spots, need: int) -> list[np.ndarray]:

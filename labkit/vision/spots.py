@@ -236,13 +236,20 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
         ``max_area < min_area``, or ``min_roundness`` outside [0, 1].
     """
     s = _settings(image, polarity, downsample, min_area, max_area, min_roundness, margin)
+    spots = compiled_spots(s)
+    if spots is not None:
+        return spots
+    return _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin)
+
+
+def compiled_spots(s: _Settings) -> Spots | None:
+    """:func:`detect_spots` by the compiled kernel, or None when it leaves the image to
+    the reference path (crowded spots, windows of different sizes, no numba)."""
     if _fast.ENABLED:
         found = compiled(_fast.detect, s)
         if found is not None:
-            spots = _spots_from_kernel(*found)
-            if spots is not None:
-                return spots
-    return _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin)
+            return _spots_from_kernel(*found)
+    return None
 
 
 class _Settings(NamedTuple):
@@ -377,6 +384,11 @@ def grid_candidates(s: _Settings, need: int) -> tuple[Spots, bool]:
     found = _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin,
                               need)
     return found if isinstance(found, tuple) else (found, False)
+
+
+def all_spots(s: _Settings) -> Spots:
+    """Every blob's spot, by the reference path (what :func:`grid_candidates` may leave out)."""
+    return _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin)
 
 
 def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin, need=None):
