@@ -570,6 +570,11 @@ def instance(name: str, value, types, what: str, *, allow_none: bool = False):
     return value
 
 
+def byte_data(name: str, value):
+    """``value`` if it is bytes-like (bytes, bytearray, memoryview); else :class:`TypeError` naming ``name``."""
+    return instance(name, value, (bytes, bytearray, memoryview), "bytes")
+
+
 def text(name: str, value, *, allow_none: bool = False) -> str | None:
     """Return ``value`` if it is a string, or raise :class:`TypeError`.
 

@@ -27,6 +27,7 @@ import numpy as np
 
 __all__ = ["add_emulate", "add_run", "emulate", "run", "describe_limits", "Progress"]
 
+from labkit import _checks  # noqa: E402
 from labkit.alter import PORT_VARIABLE  # noqa: E402
 
 
@@ -210,7 +211,6 @@ def describe_limits(limits) -> list[str]:
     TypeError
         If ``limits`` is not :class:`~labkit.alter.limits.Limits`.
     """
-    from labkit import _checks
     from labkit.alter.limits import Limits
     from labkit.alter.protocol import AXES
 
@@ -253,8 +253,6 @@ class Progress:
     """
 
     def __init__(self, label: str, stream=None):
-        from labkit import _checks
-
         self.label = _checks.text("label", label)
         self.stream = sys.stderr if stream is None else stream
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
@@ -380,14 +378,14 @@ def _checked_run(args):
             raise ValueError(f"--{name}: {exc}") from None
 
     n = flag("n", lambda: check_n(args.n))
-    flag("cycles", lambda: _checks_integer("cycles", args.cycles, 1))
-    flag("max-missed", lambda: _checks_integer("max_missed", args.max_missed, 1))
-    flag("step", lambda: _finite_within("step", args.step, 1.0, "m"))
+    flag("cycles", lambda: _checks.integer("cycles", args.cycles, minimum=1))
+    flag("max-missed", lambda: _checks.integer("max_missed", args.max_missed, minimum=1))
+    flag("step", lambda: _checks.number("step", args.step, minimum=-1.0, maximum=1.0, unit="m"))
     controller, meta = flag("gain", lambda: _controller(args, n * params.T1))
     port = args.port or os.environ.get(PORT_VARIABLE) or None
     if port is None:
         flag("faults", lambda: _faults(args))
-        flag("seed", lambda: _checks_integer("seed", args.seed, 0))
+        flag("seed", lambda: _checks.integer("seed", args.seed, minimum=0))
         flag("true-spread", lambda: _emulator(args))
     else:
         source = "--port" if args.port else f"${PORT_VARIABLE} ({port})"
@@ -457,18 +455,6 @@ def _summary(args, arm, loop, status, out) -> int:
 def _unclean(arm) -> str:
     why = arm.fault or "the controller did not confirm it left ALTER"
     return f"{why}; check the controller before anything else"
-
-
-def _checks_integer(name, value, minimum):
-    from labkit import _checks
-
-    return _checks.integer(name, value, minimum=minimum)
-
-
-def _finite_within(name, value, bound, unit):
-    from labkit import _checks
-
-    return _checks.number(name, value, minimum=-bound, maximum=bound, unit=unit)
 
 
 def _check_out(path: str) -> None:

@@ -62,7 +62,6 @@ class InProcessLink:
         self.T1 = emulator.T1
         self.ticks = 0
         self._out = bytearray()
-        self._in = bytearray()
 
     def write(self, data: bytes) -> None:
         """Queue bytes for the controller (they arrive within this tick).
@@ -77,22 +76,16 @@ class InProcessLink:
         TypeError
             If ``data`` is not bytes.
         """
-        if not isinstance(data, (bytes, bytearray)):
-            raise TypeError(f"data must be bytes, got {type(data).__name__}")
+        _checks.byte_data("data", data)
         self._out += data
 
-    def read(self) -> bytes:
-        """What :meth:`tick` received without an ``expect``, not yet read."""
-        data, self._in = bytes(self._in), bytearray()
-        return data
-
-    def tick(self, expect=None) -> bool:
+    def tick(self, expect) -> bool:
         """One T1: the controller takes what was written and answers (never late).
 
         Parameters
         ----------
-        expect : callable, optional
-            Given the answers' bytes (which are then not kept for :meth:`read`).
+        expect : callable
+            Given the answers' bytes.
 
         Returns
         -------
@@ -102,10 +95,7 @@ class InProcessLink:
         data = self.emulator.exchange(bytes(self._out))
         self._out.clear()
         self.ticks += 1
-        if expect is None:
-            self._in += data
-        else:
-            expect(data)
+        expect(data)
         return True
 
     def now(self) -> float:

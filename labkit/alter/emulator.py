@@ -258,8 +258,7 @@ class Emulator:
         TypeError
             If ``data`` is not bytes.
         """
-        if not isinstance(data, (bytes, bytearray)):
-            raise TypeError(f"data must be bytes, got {type(data).__name__}")
+        _checks.byte_data("data", data)
         answers: list = []
         f, rng = self.faults, self._rng
         if f.restart and rng.random() < f.restart:

@@ -132,8 +132,7 @@ def crc16(data: bytes) -> int:
     TypeError
         If ``data`` is not bytes-like.
     """
-    if not isinstance(data, (bytes, bytearray, memoryview)):
-        raise TypeError(f"data must be bytes, got {type(data).__name__}")
+    _checks.byte_data("data", data)
     crc = 0
     for byte in bytes(data):
         crc = (crc >> 8) ^ _TABLE[(crc ^ byte) & 0xFF]
@@ -244,8 +243,7 @@ class Parser:
         TypeError
             If ``data`` is not bytes-like.
         """
-        if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise TypeError(f"data must be bytes, got {type(data).__name__}")
+        _checks.byte_data("data", data)
         buf = self._buffer
         buf += data
         out = []

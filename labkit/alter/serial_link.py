@@ -104,7 +104,6 @@ class SerialLink:
         self._next = None  # the next send time on the grid
         self._sent = None  # the grid time of the last send
         self._on_time = True
-        self._buffer = bytearray()
         self._arrival = None  # when the expected answer of the last tick arrived
         self._t0 = time.monotonic()
 
@@ -123,8 +122,7 @@ class SerialLink:
         OSError
             If the port fails (a disconnect), or the write times out.
         """
-        if not isinstance(data, (bytes, bytearray)):
-            raise TypeError(f"data must be bytes, got {type(data).__name__}")
+        _checks.byte_data("data", data)
         now = time.monotonic()
         if self._next is None:
             self._next = now
@@ -142,24 +140,18 @@ class SerialLink:
         self.overruns += not self._on_time
         self._sent, self._next = self._next, self._next + self.T1
 
-    def read(self) -> bytes:
-        """What :meth:`tick` collected without an ``expect``, not yet read."""
-        data, self._buffer = bytes(self._buffer), bytearray()
-        return data
-
     def now(self) -> float:
         """Seconds since the link was opened, on the monotonic clock."""
         return time.monotonic() - self._t0
 
-    def tick(self, expect=None) -> bool:
+    def tick(self, expect) -> bool:
         """Collect the answers to the last send; whether it left on time.
 
         Parameters
         ----------
-        expect : callable, optional
-            Called with each chunk of bytes as it arrives (they are then not kept for
-            :meth:`read`); the wait ends when it returns True. Without it the wait
-            lasts to the guard before the next send.
+        expect : callable
+            Called with each chunk of bytes as it arrives; the wait ends when it
+            returns True, or at the guard before the next send.
 
         Returns
         -------
@@ -177,9 +169,7 @@ class SerialLink:
             data = self.port.read(max(1, self.port.in_waiting))
             if not data:
                 continue
-            if expect is None:
-                self._buffer += data
-            elif expect(data):
+            if expect(data):
                 self._arrival = time.monotonic()
                 self._follow()
                 break

@@ -39,7 +39,8 @@ import numpy as np
 
 from labkit import _checks
 from labkit._checks import number
-from labkit.vision.render import BLACK, MAX_BLUR, MAX_NOISE, MAX_PIXELS, MAX_SUPERSAMPLE, WHITE, _spot_boxes, spot_coverage
+from labkit.vision.render import (BLACK, MAX_BLUR, MAX_NOISE, MAX_PIXELS, MAX_SUPERSAMPLE, WHITE, Frame, _spot_boxes,
+                                 spot_coverage)
 from labkit.vision.camera import Camera, _as_pose
 from labkit.vision.poses import MAX_DISTANCE, target_pose
 from labkit.vision.target import DotGrid
@@ -83,20 +84,15 @@ _MAX_ZOOM = 1.3
 
 
 @dataclass(frozen=True)
-class Scene:
-    """A rendered cluttered frame and its truth (the fields of a :class:`~labkit.vision.Frame`, and more).
+class Scene(Frame):
+    """A rendered cluttered frame and its truth: a :class:`~labkit.vision.Frame` (``image``,
+    ``centres`` as :func:`labkit.vision.render` gives them for the same pose, ``inside``,
+    ``pose``) and the sheet and the photograph around it.
 
     Attributes
     ----------
-    image : numpy.ndarray, shape (height, width), uint8
-        The grey image.
-    centres : numpy.ndarray, shape (n, 2)
-        True projections of the spot centres, px, in the target's order (row by row):
-        those :func:`labkit.vision.render` gives for the same pose.
-    inside : numpy.ndarray, shape (n,), bool
-        Whether each spot lies wholly inside the image.
-    pose : numpy.ndarray, shape (4, 4)
-        ᶜH_o.
+    image, centres, inside, pose
+        As for :class:`~labkit.vision.Frame`.
     sheet : numpy.ndarray, shape (k, 2)
         The sheet's projected outline, px, a closed polygon (its last point joins the
         first).
@@ -108,10 +104,6 @@ class Scene:
         ``"rendered"``: a synthetic frame (around a real photograph), not a camera's.
     """
 
-    image: np.ndarray
-    centres: np.ndarray
-    inside: np.ndarray
-    pose: np.ndarray
     sheet: np.ndarray
     background: str = ""
     source: ClassVar[str] = "rendered"
