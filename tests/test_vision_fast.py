@@ -75,8 +75,8 @@ def test_the_usual_frame_takes_the_compiled_path(monkeypatch):
     from labkit.bench.vision import frames
 
     calls = []
-    reference = spots_module._detect_reference
-    monkeypatch.setattr(spots_module, "_detect_reference", lambda *a: calls.append(1) or reference(*a))
+    reference = spots_module.reference_blobs
+    monkeypatch.setattr(spots_module, "reference_blobs", lambda *a: calls.append(1) or reference(*a))
     for image in frames(5):
         detect_grid(image)
     assert not calls
@@ -109,7 +109,7 @@ def test_a_frame_that_is_not_the_usual_grid_is_not_detected_twice(monkeypatch):
     image = frames(1)[0].copy()
     image[:, 380:] = 200  # half the grid gone: the compiled ordering fails
     calls = []
-    for second_detection in ("compiled_spots", "grid_candidates", "all_spots"):
+    for second_detection in ("first_stage", "grid_spots"):
         monkeypatch.setattr(grid_module, second_detection, lambda *a, **k: calls.append(1))
     with pytest.raises(GridNotFound, match="spots"):
         detect_grid(image)
@@ -220,7 +220,7 @@ def test_ellipse_moments_are_the_numpy_reference_on_real_crops():
 def test_crowded_spots_are_refined_as_one_spot_at_a_time():
     """The compiled refinement loop gives, spot by spot, the rounds of ellipse_moments."""
     from labkit.vision import moments
-    from labkit.vision.spots import _refine_crowded
+    from labkit.vision.blobs import refine_crowded as _refine_crowded
 
     rng = np.random.default_rng(13)
     image = render(CAM, GRID, random_target_pose(rng, 1.2, np.radians(40), 0.04), rng=rng, noise=2.0,

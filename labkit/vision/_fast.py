@@ -284,7 +284,7 @@ def room(centre, extent, own, runs, f):
 @njit(cache=True, error_model="numpy")
 def windows(stats, blob_centres, runs, f, width, height, min_area, max_area, margin, ring):
     """From the shrunk image's blobs to the windows that measure them, as
-    :func:`labkit.vision.spots.detect_spots` and ``_measure`` choose them.
+    :func:`labkit.vision.spots.detect_spots` and :func:`labkit.vision.blobs.measure` choose them.
 
     Returns
     -------
@@ -294,8 +294,9 @@ def windows(stats, blob_centres, runs, f, width, height, min_area, max_area, mar
         Window centres (full resolution) of the blobs kept.
     outer : (n,) intp
         Each window's outer disc radius (< 2: no room).
-    extent : (n,) float64
-        Coarse semi-extent of each blob, px.
+    blobs : (n, 5) float64
+        Per blob: its coarse centre ``u, v`` (full resolution), semi-extent, px, the
+        room its neighbours leave it (:func:`room`), px, and its area in shrunk pixels.
     """
     nb = stats.shape[0]
     sh, sw = height // f, width // f
@@ -320,36 +321,50 @@ def windows(stats, blob_centres, runs, f, width, height, min_area, max_area, mar
         centre[j, 0] = blob_centres[b, 0] * f + (f - 1) / 2
         centre[j, 1] = blob_centres[b, 1] * f + (f - 1) / 2
         extent[j] = max(stats[b, 2], stats[b, 3]) * (f / 2)
+    rooms = room(centre, extent, idx.astype(np.int32), runs, f)
+    ic, outer = outer_radii(centre, extent, rooms, f, margin, ring, width, height)
+    blobs = np.empty((n, 5))
+    for j in range(n):
+        blobs[j, 0], blobs[j, 1] = centre[j, 0], centre[j, 1]
+        blobs[j, 2], blobs[j, 3], blobs[j, 4] = extent[j], rooms[j], stats[idx[j], 4]
+    return at_border, ic, outer, blobs
+
+
+@njit(cache=True, error_model="numpy")
+def outer_radii(centre, extent, rooms, f, margin, ring, width, height):
+    """Each blob's window centre (its coarse centre, rounded) and the outer radius of
+    its disc (< 2: no room): one radius for all, the largest any blob needs (its coarse
+    extent, a shrunk pixel's error and the blur margin), so that a grid's spots share one
+    read of the image; smaller only for a blob whose neighbour (``rooms``,
+    :func:`room`) or the image's border is nearer, less the background ring."""
+    n = centre.shape[0]
     ic = np.empty((n, 2), np.intp)
     outer = np.empty(n, np.intp)
     if n == 0:
-        return at_border, ic, outer, extent
-    emax = extent.max()
-    want = int(np.ceil(emax + f + margin))
-    rooms = room(centre, extent, idx.astype(np.int32), runs, f)
+        return ic, outer
+    want = int(np.ceil(extent.max() + f + margin))
     for j in range(n):
-        u, v = np.rint(centre[j, 0]), np.rint(centre[j, 1])
-        ic[j, 0], ic[j, 1] = int(u), int(v)
+        ic[j, 0], ic[j, 1] = int(np.rint(centre[j, 0])), int(np.rint(centre[j, 1]))
         border = min(min(ic[j, 0], width - 1 - ic[j, 0]), min(ic[j, 1], height - 1 - ic[j, 1]))
         outer[j] = int(min(float(want), min(rooms[j], float(border)) - ring))
-    return at_border, ic, outer, extent
+    return ic, outer
 
 
 @njit(cache=True, error_model="numpy")
 def find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area, max_area, margin, ring):
     """:func:`shrink`, :func:`label_blobs` and :func:`windows` in one call.
 
-    Returns ``(lo, hi, at_border, ic, outer)``; no blobs (empty ``ic``) when the shrunk
-    image's contrast ``hi - lo`` is below ``min_contrast``.
+    Returns ``(lo, hi, at_border, ic, outer, blobs)``; no blobs (empty ``ic``) when the
+    shrunk image's contrast ``hi - lo`` is below ``min_contrast``.
     """
     small, row_lo, row_hi = shrink(trimmed, halvings)
     lo, hi = row_lo.min(), row_hi.max()
     if hi - lo < min_contrast:
-        return lo, hi, 0, np.empty((0, 2), np.intp), np.empty(0, np.intp)
+        return lo, hi, 0, np.empty((0, 2), np.intp), np.empty(0, np.intp), np.empty((0, 5))
     stats, centres, runs = label_blobs(small, (lo + hi) / 2, dark, row_lo, row_hi)
-    at_border, ic, outer, _ = windows(stats, centres, runs, 1 << halvings, width, height, min_area, max_area,
-                                      margin, ring)
-    return lo, hi, at_border, ic, outer
+    at_border, ic, outer, blobs = windows(stats, centres, runs, 1 << halvings, width, height, min_area,
+                                          max_area, margin, ring)
+    return lo, hi, at_border, ic, outer, blobs
 
 
 @njit(cache=True, error_model="numpy")
@@ -378,8 +393,27 @@ def gather(image, ic, half, dtype=np.uint8, step=1):
 @njit(cache=True, error_model="numpy")
 def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark, plateau, min_area, max_area,
                     min_roundness):
-    """:func:`labkit.vision.spots._measure` and the end of ``detect_spots`` for blobs
-    that all share one outer radius, with the same arithmetic.
+    """:func:`labkit.vision.blobs.measure` for blobs
+    that all share one outer radius, with the same arithmetic: :func:`window_sums`,
+    :func:`sums_moments` and :func:`spot_props`.
+
+    Returns
+    -------
+    centroids : (n, 2) float64
+    props : (7, n) float64
+        As :func:`spot_props`; for crowded spots the values are those of the round
+        disc, to be refined.
+    """
+    S, centres, semi, crowded = window_sums(image, ic, half, blocks, first, step, r_first, margin, dark, plateau)
+    cen, mass, cov = sums_moments(S, centres)
+    return cen, spot_props(mass, cov, semi, crowded, min_area, max_area, min_roundness)
+
+
+@njit(cache=True, error_model="numpy")
+def window_sums(image, ic, half, blocks, first, step, r_first, margin, dark, plateau):
+    """The numpy sums of :func:`labkit.vision.blobs.measure` for blobs that all share one outer radius:
+    the first look over each whole window, then the nine sums over the disc that holds
+    the spot around where the first look found it.
 
     Parameters
     ----------
@@ -398,12 +432,15 @@ def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark,
 
     Returns
     -------
-    centroids : (n, 2) float64
-    props : (7, n) float64
-        Rows ``semi, area, roundness, contrast, angle, crowded, good`` as
-        :class:`labkit.vision.spots.Spots` holds them (``crowded`` and ``good`` as 0
-        or 1; ``good``: passes the final area, roundness and mass tests); for crowded
-        spots the values are those of the round disc, to be refined.
+    S : (n, 9) float64
+        The sums (:func:`labkit.vision.moments.moment_matrix`'s columns).
+    centres : (n, 2) intp
+        The centre of each spot's disc.
+    semi : (n,) float64
+        The first look's semi-major axis.
+    crowded : (n,) bool
+        Whether the disc that holds the spot does not fit in its window (then it keeps
+        the window's centre and its outer disc).
     """
     n = ic.shape[0]
     nr = blocks.shape[0]
@@ -469,44 +506,87 @@ def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark,
                     for b in range(sk):
                         out[np.uintp(dst + b)] = min(np.float32(flat[np.uintp(src + b)]), c)
         S[sel] = np.dot(W2, blocks[k, :sk * sk])
-    # moments_from_sums, then the spot's size, shape and depth.
+    return S, ic2, semi, crowded
+
+
+@njit(cache=True, error_model="numpy")
+def sums_moments(S, centres):
+    """:func:`labkit.vision.moments.moments_from_sums`: the centroid (of the deficit
+    divided by the plane, to first order in its slope), the mass and the central second
+    moments (of the plain deficit) of each window's nine sums, about its ``centres``."""
+    n = S.shape[0]
     cen = np.empty((n, 2))
     mass = np.empty(n)
     cov = np.empty((n, 3))
-    area = np.empty(n)
-    roundness = np.empty(n)
-    depth = np.empty(n)
-    angle = np.empty(n)
-    good = np.empty(n, np.bool_)
     for i in range(n):
         g0, g1 = S[i, 7] / S[i, 6], S[i, 8] / S[i, 6]
         m0 = S[i, 0] - g0 * S[i, 1] - g1 * S[i, 2]
         mx = S[i, 1] - g0 * S[i, 3] - g1 * S[i, 5]
         my = S[i, 2] - g0 * S[i, 5] - g1 * S[i, 4]
-        cen[i, 0] = mx / m0 + ic2[i, 0]
-        cen[i, 1] = my / m0 + ic2[i, 1]
+        cen[i, 0] = mx / m0 + centres[i, 0]
+        cen[i, 1] = my / m0 + centres[i, 1]
         mu, mv = S[i, 1] / S[i, 0], S[i, 2] / S[i, 0]
-        uu = S[i, 3] / S[i, 0] - mu * mu
-        vv = S[i, 4] / S[i, 0] - mv * mv
-        uv = S[i, 5] / S[i, 0] - mu * mv
         mass[i] = S[i, 0]
-        cov[i, 0], cov[i, 1], cov[i, 2] = uu, vv, uv
-        mean = (uu + vv) / 2
-        d = np.sqrt(max(((uu - vv) / 2) ** 2 + uv * uv, 0.0))
-        l0, l1 = max(mean + d, 0.0), max(mean - d, 0.0)
-        if not crowded[i]:
-            semi[i] = 2 * np.sqrt(l0)
-        area[i] = 4 * np.pi * np.sqrt(l0 * l1)
-        roundness[i] = np.sqrt(l1 / l0)
-        depth[i] = mass[i] / area[i]
-        angle[i] = 0.5 * np.arctan2(2 * uv, uu - vv)
-        good[i] = mass[i] > 0 and area[i] >= min_area and area[i] <= max_area and roundness[i] >= min_roundness
+        cov[i, 0] = S[i, 3] / S[i, 0] - mu * mu
+        cov[i, 1] = S[i, 4] / S[i, 0] - mv * mv
+        cov[i, 2] = S[i, 5] / S[i, 0] - mu * mv
+    return cen, mass, cov
+
+
+@njit(cache=True, error_model="numpy")
+def spot_shape(cov):
+    """:func:`labkit.vision.moments.spot_shape`: per spot ``(trace, (uu - vv) / 2 /
+    trace, uv / trace)`` of its second moments ``cov`` (n, 3)."""
+    n = cov.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        trace = cov[i, 0] + cov[i, 1]
+        out[i, 0], out[i, 1], out[i, 2] = trace, (cov[i, 0] - cov[i, 1]) / 2 / trace, cov[i, 2] / trace
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def axes_angles(cov):
+    """:func:`axes_angle` of each spot's second moments ``cov`` (n, 3): an (n, 3) array
+    of the two eigenvalues and the angle."""
+    n = cov.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        out[i, 0], out[i, 1], out[i, 2] = axes_angle(cov[i, 0], cov[i, 1], cov[i, 2])
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def spot_props(mass, cov, semi, crowded, min_area, max_area, min_roundness):
+    """A spot's size, shape and depth from its mass and second moments, and the final
+    tests of :func:`labkit.vision.detect_spots`.
+
+    Returns
+    -------
+    props : (7, n) float64
+        Rows ``semi, area, roundness, contrast, angle, crowded, good`` as
+        :class:`labkit.vision.spots.Spots` holds them: ``semi`` twice the root of the
+        larger eigenvalue (kept as given for a crowded spot, whose ellipse fit sized
+        it), ``area`` the ellipse's of the same moments, ``crowded`` and ``good`` as 0
+        or 1 (``good``: a positive mass, the area in range and roundness enough).
+    """
+    n = mass.shape[0]
     # Two arrays rather than ten: each array handed back to Python costs about a
-    # microsecond, more than the arithmetic above for a grid's spots.
+    # microsecond, more than the arithmetic here for a grid's spots.
     props = np.empty((7, n))
-    props[0], props[1], props[2], props[3], props[4] = semi, area, roundness, depth, angle
-    props[5], props[6] = crowded, good
-    return cen, props
+    for i in range(n):
+        l0, l1, angle = axes_angle(cov[i, 0], cov[i, 1], cov[i, 2])
+        l0, l1 = max(l0, 0.0), max(l1, 0.0)
+        area = 4 * np.pi * np.sqrt(l0 * l1)
+        roundness = np.sqrt(l1 / l0)
+        props[0, i] = semi[i] if crowded[i] else 2 * np.sqrt(l0)
+        props[1, i] = area
+        props[2, i] = roundness
+        props[3, i] = mass[i] / area
+        props[4, i] = angle
+        props[5, i] = crowded[i]
+        props[6, i] = mass[i] > 0 and area >= min_area and area <= max_area and roundness >= min_roundness
+    return props
 
 
 @njit(cache=True, error_model="numpy")
@@ -642,33 +722,34 @@ def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, mar
     -------
     status : int
         0: no contrast; 1: no blobs; 2: not the usual case (windows of different sizes,
-        no room, a crowded spot), take the reference; 3: the outer radius is not
+        no room, a crowded spot): the blobs are measured one radius at a time
+        (:func:`labkit.vision.spots.measure_blobs`); 3: the outer radius is not
         ``r_blocks``, measure ``ic`` with that radius's matrices; 4: measured.
-    lo, hi, at_border, R, ic, centroids, props
+    lo, hi, at_border, R, ic, centroids, props, blobs
         As :func:`find_windows` and :func:`measure_windows` give them (empty where
         the status says they were not computed).
     """
     height, width = image.shape
-    lo, hi, at_border, ic, outer = find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area,
-                                                max_area, margin, ring)
+    lo, hi, at_border, ic, outer, blobs = find_windows(trimmed, halvings, dark, width, height, min_contrast,
+                                                       min_area, max_area, margin, ring)
     cen = np.empty((0, 2))
     props = np.empty((7, 0))
     if hi - lo < min_contrast:
-        return 0, lo, hi, at_border, 0, ic, cen, props
+        return 0, lo, hi, at_border, 0, ic, cen, props, blobs
     n = ic.shape[0]
     if n == 0:
-        return 1, lo, hi, at_border, 0, ic, cen, props
+        return 1, lo, hi, at_border, 0, ic, cen, props, blobs
     R = outer[0]
     if R < 2 or not (outer == R).all():
-        return 2, lo, hi, at_border, R, ic, cen, props
+        return 2, lo, hi, at_border, R, ic, cen, props, blobs
     if R != r_blocks:
-        return 3, lo, hi, at_border, R, ic, cen, props
+        return 3, lo, hi, at_border, R, ic, cen, props, blobs
     cen, props = measure_windows(image, ic, R + ring, blocks, first, step, max(2, R - inner_span), margin, dark,
                                  plateau, min_area, max_area, min_roundness)
     for i in range(n):
         if props[5, i] != 0:
-            return 2, lo, hi, at_border, R, ic, cen, props
-    return 4, lo, hi, at_border, R, ic, cen, props
+            return 2, lo, hi, at_border, R, ic, cen, props, blobs
+    return 4, lo, hi, at_border, R, ic, cen, props, blobs
 
 
 @njit(cache=True, error_model="numpy")
@@ -770,27 +851,27 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
         As :func:`detect` (3: measure again with the matrices of radius ``R``), or 5:
         not the usual grid (another count of spots, an ordering or a test that failed),
         take the reference; 6: found.
-    lo, hi, at_border, R, ic, centroids, props
+    lo, hi, at_border, R, ic, centroids, props, blobs
         As :func:`detect` (so that the reference carries on from these spots).
     points : (rows*cols, 2) float64
         The grid's centroids in grid order (status 6; empty otherwise).
     """
-    status, lo, hi, at_border, R, ic, cen, props = detect(
+    status, lo, hi, at_border, R, ic, cen, props, blobs = detect(
         trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, first, step,
         r_blocks, inner_span, plateau, min_roundness)
     none = np.empty((0, 2))
     if status != 4:
-        return status, lo, hi, at_border, R, ic, cen, props, none
+        return status, lo, hi, at_border, R, ic, cen, props, blobs, none
     good = np.flatnonzero(props[6])
     need = rows * cols
     if good.size != need:
-        return 5, lo, hi, at_border, R, ic, cen, props, none
+        return 5, lo, hi, at_border, R, ic, cen, props, blobs, none
     pts = np.empty((need, 2))
     for k in range(need):
         pts[k] = cen[good[k]]
     order = order_grid(pts, rows, cols, tolerance, rotations)
     if order.size == 0:
-        return 5, lo, hi, at_border, R, ic, cen, props, none
+        return 5, lo, hi, at_border, R, ic, cen, props, blobs, none
     ordered = np.empty((need, 2))
     areas = np.empty(need)
     roundness = np.empty(need)
@@ -808,8 +889,8 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
     # (Each test as grid_spots makes it: passed when not above its bound.)
     lopsided = skew > max(shape_floor, shape_factor * typical)
     if not (dev <= gate and a_dev <= area_tolerance and r_dev <= roundness_tolerance) or lopsided:
-        return 5, lo, hi, at_border, R, ic, cen, props, none
-    return 6, lo, hi, at_border, R, ic, cen, props, ordered
+        return 5, lo, hi, at_border, R, ic, cen, props, blobs, none
+    return 6, lo, hi, at_border, R, ic, cen, props, blobs, ordered
 
 
 @njit(cache=True, error_model="numpy")
@@ -839,24 +920,9 @@ def track(image, pts, vel, half, matrix, mass, shape, far, low, high, jump_low, 
         if not (half <= u < width - half and half <= v < height - half):
             return none
         ic[i, 0], ic[i, 1] = int(u), int(v)
-    S = np.dot(gather(image, ic, half, np.float32), matrix)
-    cen = np.empty((n, 2))
-    m = np.empty(n)
-    sh = np.empty((n, 3))
+    cen, m, cov = sums_moments(np.dot(gather(image, ic, half, np.float32), matrix).astype(np.float64), ic)
+    sh = spot_shape(cov)
     for i in range(n):
-        # centroids_from_sums, in float64.
-        s0 = np.float64(S[i, 0])
-        a = np.float64(S[i, 6])
-        gb, gc = S[i, 7] / a, S[i, 8] / a
-        m0 = s0 - gb * S[i, 1] - gc * S[i, 2]
-        cen[i, 0] = (S[i, 1] - gb * S[i, 3] - gc * S[i, 5]) / m0 + ic[i, 0]
-        cen[i, 1] = (S[i, 2] - gb * S[i, 5] - gc * S[i, 4]) / m0 + ic[i, 1]
-        m[i] = s0
-        mu, mv = S[i, 1] / s0, S[i, 2] / s0
-        uu = S[i, 3] / s0 - mu * mu
-        vv = S[i, 4] / s0 - mv * mv
-        uv = S[i, 5] / s0 - mu * mv
-        sh[i, 0], sh[i, 1], sh[i, 2] = uu + vv, (uu - vv) / 2 / (uu + vv), uv / (uu + vv)
         if not (abs(cen[i, 0] - ic[i, 0]) <= far and abs(cen[i, 1] - ic[i, 1]) <= far):
             return none
     ratio = m / mass
@@ -1026,7 +1092,7 @@ def _solve3(s1, sx, sy, sxx, sxy, syy, b0, b1, b2):
 
 @njit(cache=True, error_model="numpy")
 def refine_crowded(image, cen, mass, cov, semi, crowded, margin, dark, ring, plateau, rounds):
-    """:func:`labkit.vision.spots._refine_crowded`'s loop: every crowded spot
+    """:func:`labkit.vision.blobs.refine_crowded`'s loop: every crowded spot
     re-measured by :func:`ellipse_moments` over ``rounds`` rounds, each over the
     ellipse of the last round's moments (semi-axes ``2 sqrt`` of its eigenvalues plus
     ``margin``, the minor one at least ``1 + margin``).

@@ -70,16 +70,17 @@ from labkit.vision._ordering import (
     match_rotation,
     order_grid,
 )
+from labkit.vision.blobs import candidates
 from labkit.vision.spots import (
     MIN_CONTRAST,
+    Found,
     Spots,
     _settings,
-    all_spots,
-    compiled_spots,
-    grid_candidates,
-    _spots_from_kernel,
     check_spot_options,
     compiled,
+    first_stage,
+    from_kernel,
+    measured,
 )
 
 __all__ = ["GridNotFound", "detect_grid", "grid_spots", "order_grid", "grid_rotations", "match_rotation",
@@ -210,18 +211,22 @@ def grid_spots(image, shape, polarity: str = "dark", reference=None, **spot_opti
     check_spot_options(spot_options)
     reference = _check_reference(reference, shape)
     s = _settings(image, polarity, **spot_options)
-    spots = compiled_spots(s)
-    if spots is None:
-        # The reference path: first only the blobs that could be a grid's (a cluttered
-        # scene has many that cannot); if the grid is not among them, every blob, for
-        # the answer or the full reason.
-        spots, restricted = grid_candidates(s, shape[0] * shape[1])
-        if restricted:
+    return _grid_of(s, first_stage(s), shape, reference)
+
+
+def _grid_of(s, found: Found, shape, reference) -> Spots:
+    """:func:`grid_spots` from the detection's first stage on. Blobs still to measure
+    are measured first only where they could be a grid's (a cluttered scene has many
+    that cannot); if the grid is not among them, every blob, for the answer or the full
+    reason."""
+    if found.blobs is not None:
+        chosen = candidates(found.blobs, shape[0] * shape[1])
+        if chosen is not None:
             try:
-                return _ordered(spots, shape, reference)
+                return _ordered(measured(s, found, chosen), shape, reference)
             except GridNotFound:
-                spots = all_spots(s)
-    return _ordered(spots, shape, reference)
+                pass
+    return _ordered(measured(s, found), shape, reference)
 
 
 def _lattice_groups(spots: Spots, need: int) -> list[np.ndarray]:
@@ -345,15 +350,13 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
         check_spot_options(spot_options)
     if _fast.ENABLED and reference is None:
         rows, cols = _shape(shape)
-        found = compiled(_fast.detect_grid, _settings(image, polarity, **spot_options), rows, cols,
-                         LATTICE_TOLERANCE, _rotation_table(rows, cols), RESIDUAL_GATE, AREA_TOLERANCE,
-                         ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)
+        s = _settings(image, polarity, **spot_options)
+        found = compiled(_fast.detect_grid, s, rows, cols, LATTICE_TOLERANCE, _rotation_table(rows, cols),
+                         RESIDUAL_GATE, AREA_TOLERANCE, ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)
         if found is not None:
             if found[0] == 6:
-                return found[8]
-            # Not the usual grid: the reference carries on from the spots found (5: all
-            # measured; 0, 1: none) and says why; 2 leaves the spots to the reference too.
-            spots = _spots_from_kernel(4 if found[0] == 5 else found[0], *found[1:8])
-            if spots is not None:
-                return _ordered(spots, (rows, cols), None).centroids
+                return found[9]
+            # Not the usual grid: carry on from the spots found (5: all measured; 0, 1:
+            # none) and say why, or from the blobs still to measure (2).
+            return _grid_of(s, from_kernel(found), (rows, cols), None).centroids
     return grid_spots(image, shape, polarity, reference, **spot_options).centroids

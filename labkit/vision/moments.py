@@ -83,42 +83,19 @@ def _moment_matrix(radius: int, dark: bool = True, step: int = 1) -> np.ndarray:
 
 def _moments_from_sums(S: np.ndarray, centres: np.ndarray) -> "WindowMoments":
     """:func:`moments_from_sums`, arguments unchecked."""
-    S = np.asarray(S, dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        g = S[:, 7:9] / S[:, 6:7]
-        m0 = S[:, 0] - g[:, 0] * S[:, 1] - g[:, 1] * S[:, 2]
-        mx = S[:, 1] - g[:, 0] * S[:, 3] - g[:, 1] * S[:, 5]
-        my = S[:, 2] - g[:, 0] * S[:, 5] - g[:, 1] * S[:, 4]
-        dx, dy = mx / m0, my / m0
-        # The second moments stay those of the plain deficit: they size the spot, to a
-        # few per cent, and their own correction would need third moments.
-        mean = S[:, 1:3] / S[:, :1]
-        cov = S[:, 3:6] / S[:, :1] - mean[:, [0, 1, 0]] * mean[:, [0, 1, 1]]
-    cen = np.empty((len(S), 2))
-    cen[:, 0] = dx
-    cen[:, 1] = dy
-    cen += centres
-    return WindowMoments(cen, S[:, 0], cov)
+    cen, mass, cov = _fast.sums_moments(np.ascontiguousarray(S, dtype=np.float64), np.asarray(centres))
+    return WindowMoments(cen, mass, cov)
 
 
 def _centroids_from_sums(S: np.ndarray, centres: np.ndarray):
     """:func:`centroids_from_sums`, arguments unchecked (the tracker's hot path)."""
-    S = np.asarray(S, dtype=np.float64)
-    a = S[:, 6]
-    gb, gc = S[:, 7] / a, S[:, 8] / a
-    m0 = S[:, 0] - gb * S[:, 1] - gc * S[:, 2]
-    mx = S[:, 1] - gb * S[:, 3] - gc * S[:, 5]
-    my = S[:, 2] - gb * S[:, 5] - gc * S[:, 4]
-    mean = S[:, 1:3] / S[:, :1]
-    cov = S[:, 3:6] / S[:, :1] - mean[:, [0, 1, 0]] * mean[:, [0, 1, 1]]
-    return centres + np.stack([mx / m0, my / m0], axis=1), S[:, 0], _spot_shape(cov)
+    cen, mass, cov = _fast.sums_moments(np.ascontiguousarray(S, dtype=np.float64), np.asarray(centres))
+    return cen, mass, _fast.spot_shape(cov)
 
 
 def _spot_shape(cov: np.ndarray) -> np.ndarray:
     """:func:`spot_shape`, arguments unchecked."""
-    cov = np.asarray(cov, dtype=np.float64)
-    trace = cov[:, 0] + cov[:, 1]
-    return np.stack([trace, (cov[:, 0] - cov[:, 1]) / 2 / trace, cov[:, 2] / trace], axis=1)
+    return _fast.spot_shape(np.ascontiguousarray(cov, dtype=np.float64))
 
 
 #: Level, as a fraction of the spot's contrast below the background, at which darker
@@ -177,19 +154,12 @@ class WindowMoments:
     @property
     def axes(self) -> np.ndarray:
         """Eigenvalues ``(largest, smallest)`` of the second-moment matrix, shape (n, 2), px²."""
-        uu, vv, uv = self.cov.T
-        mean = (uu + vv) / 2
-        d = np.sqrt(np.maximum(((uu - vv) / 2) ** 2 + uv**2, 0.0))
-        out = np.empty((len(uu), 2))
-        out[:, 0] = mean + d
-        out[:, 1] = mean - d
-        return out
+        return _fast.axes_angles(np.ascontiguousarray(self.cov, dtype=np.float64))[:, :2]
 
     @property
     def angle(self) -> np.ndarray:
         """Direction of the major axis, rad from the ``u`` axis towards ``v``, shape (n,)."""
-        uu, vv, uv = self.cov.T
-        return 0.5 * np.arctan2(2 * uv, uu - vv)
+        return _fast.axes_angles(np.ascontiguousarray(self.cov, dtype=np.float64))[:, 2]
 
     @property
     def area(self) -> np.ndarray:

@@ -19,23 +19,21 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 
 from labkit._checks import number
 from labkit.vision import _fast
 from labkit import _checks
-from labkit.vision._ordering import lattice_groups
-from labkit.vision.moments import (
-    PLATEAU,
-    RING,
-    WindowMoments,
-    _clip_to_plateau as clip_to_plateau,
-    _gather as gather,
-    _moment_matrix as moment_matrix,
-    _moments_from_sums as moments_from_sums,
-    _plateau_level as plateau_level,
+from labkit.vision.blobs import (
+    FIRST_LOOK_STEP,
+    INNER_SPAN,
+    Blobs,
+    kernel_blobs,
+    measure,
+    reference_blobs,
+    stacked_blocks,
 )
+from labkit.vision.moments import PLATEAU, RING, _moment_matrix as moment_matrix
 
 __all__ = ["Spots", "detect_spots", "MIN_CONTRAST", "MAX_MARGIN", "SPOT_OPTIONS"]
 
@@ -54,19 +52,6 @@ MAX_MARGIN = 100.0
 #: The options of :func:`detect_spots` that :func:`labkit.vision.detect_grid` and the
 #: tracker pass on.
 SPOT_OPTIONS = ("downsample", "min_area", "max_area", "min_roundness", "margin")
-# Pixel step of the first look at each blob (its offset, size and depth, which choose
-# the measuring disc, to a whole pixel, and the plateau level): every second pixel of
-# every second row: a quarter of the pixels. Against the look at every pixel, over 667
-# isolated spots of 60 random grid views (noise 2, blur 0.8): semi-axis within 0.06 px
-# rms, offset 0.03 px rms, depth 0.9 % rms; the disc's whole-pixel radius changes for
-# one spot in 25, and the centroid accuracy not at all (0.0387 vs 0.0386 px rms).
-FIRST_LOOK_STEP = 2
-# Smaller discs offered inside a blob's first window, px: the first window overshoots
-# the spot by the coarse extent's error (the shrink factor) and by the spread of sizes
-# across a grid seen in perspective.
-_INNER_SPAN = 10
-
-
 @dataclass(frozen=True)
 class Spots:
     """The spots found in an image, in no particular order.
@@ -236,20 +221,66 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
         ``max_area < min_area``, or ``min_roundness`` outside [0, 1].
     """
     s = _settings(image, polarity, downsample, min_area, max_area, min_roundness, margin)
-    spots = compiled_spots(s)
-    if spots is not None:
-        return spots
-    return _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin)
+    return measured(s, first_stage(s))
 
 
-def compiled_spots(s: _Settings) -> Spots | None:
-    """:func:`detect_spots` by the compiled kernel, or None when it leaves the image to
-    the reference path (crowded spots, windows of different sizes, no numba)."""
+class Found(NamedTuple):
+    """A detection's first stage: the spots, when the compiled kernel measured them all
+    (the usual frame), else the blobs still to measure, and whether they are measured
+    by the kernels (:func:`labkit.vision.blobs.measure`)."""
+
+    spots: "Spots | None"
+    blobs: Blobs | None
+    compiled: bool
+
+
+def first_stage(s: "_Settings") -> Found:
+    """Find the blobs of the image and, in the usual frame, measure them: the compiled
+    kernel (:func:`labkit.vision._fast.detect`) where it applies, else OpenCV's
+    labelling (:func:`labkit.vision.blobs.reference_blobs`)."""
     if _fast.ENABLED:
         found = compiled(_fast.detect, s)
         if found is not None:
-            return _spots_from_kernel(*found)
-    return None
+            return from_kernel(found)
+    f = s.downsample
+    height, width = s.image.shape
+    # Whole multiples of the factor, so that shrunk pixel i is exactly full pixels
+    # f·i .. f·i + f - 1 (a strip of fewer than f pixels at the right and bottom edges
+    # is not searched; a spot in it would touch the border anyway).
+    trimmed = s.image[: height - height % f, : width - width % f]
+    # The compiled shrink is this one bit for bit, for a power-of-two factor.
+    fast = _fast.ENABLED and f == 1 << (f.bit_length() - 1)
+    small = _fast.shrink(trimmed, f.bit_length() - 1)[0] if fast else shrink(trimmed, f)
+    return Found(None, reference_blobs(s.image, small, s.dark, f, s.min_area, s.max_area, MIN_CONTRAST), False)
+
+
+def from_kernel(found) -> Found:
+    """The :class:`Found` of a kernel's answer that starts as :func:`labkit.vision._fast.detect`'s."""
+    status, lo, hi, at_border, _, _, cen, props, blobs = found[:9]
+    if status == 2:
+        # Windows of different sizes, or crowded spots: measured one radius at a time.
+        return Found(None, kernel_blobs(lo, hi, at_border, blobs), True)
+    lo, hi = float(lo), float(hi)
+    if status == 0:
+        return Found(_empty(0, hi - lo, np.nan), None, True)
+    return Found(_spots(cen, props, at_border, hi - lo, (lo + hi) / 2), None, True)
+
+
+def measured(s: "_Settings", found: Found, chosen=None) -> "Spots":
+    """The spots of the first stage: those it measured, or its blobs (those at
+    ``chosen``, or all) measured now."""
+    if found.spots is not None:
+        return found.spots
+    b = found.blobs
+    contrast = float(b.hi - b.lo)
+    if contrast < MIN_CONTRAST:
+        return _empty(0, contrast, np.nan)
+    threshold = float(b.lo + b.hi) / 2
+    if len(b) == 0 or (chosen is not None and len(chosen) == 0):
+        return _empty(b.at_border, contrast, threshold)
+    cen, props, outside = measure(s.image, b, s.downsample, s.margin, s.dark, s.min_area, s.max_area,
+                                  s.min_roundness, found.compiled, chosen)
+    return _spots(cen, props, b.at_border + outside, contrast, threshold)
 
 
 class _Settings(NamedTuple):
@@ -329,30 +360,20 @@ def compiled(kernel, s: _Settings, *extra):
     for _ in range(2):
         r_blocks, blocks, first = _last_blocks.get(s.dark, _NO_BLOCKS)
         found = kernel(trimmed, image, halvings, s.dark, MIN_CONTRAST, s.min_area, s.max_area, s.margin, RING,
-                       blocks, first, FIRST_LOOK_STEP, r_blocks, _INNER_SPAN, PLATEAU, s.min_roundness, *extra)
+                       blocks, first, FIRST_LOOK_STEP, r_blocks, INNER_SPAN, PLATEAU, s.min_roundness, *extra)
         if found[0] != 3:
             return found
         R = int(found[4])
-        _last_blocks[s.dark] = (R, _stacked_blocks(R, s.dark), moment_matrix(R, s.dark, FIRST_LOOK_STEP))
+        _last_blocks[s.dark] = (R, stacked_blocks(R, s.dark), moment_matrix(R, s.dark, FIRST_LOOK_STEP))
     raise AssertionError("the window matrices were made for the radius the kernel asked for")
 
 
-def _spots_from_kernel(status, lo, hi, at_border, R, ic, cen, props) -> Spots | None:
-    """The :class:`Spots` of :func:`labkit.vision._fast.detect`'s answer, or None when
-    it left the image to the reference path."""
-    lo, hi = float(lo), float(hi)
-    if status == 0:
-        return _empty(0, hi - lo, np.nan)
-    threshold = (lo + hi) / 2
-    if status == 1:
-        return _empty(at_border, hi - lo, threshold)
-    if status == 2:
-        # Windows of different sizes, or crowded spots: their ellipses are fitted
-        # one by one, in numpy.
-        return None
+def _spots(cen, props, at_border, contrast, threshold) -> "Spots":
+    """The :class:`Spots` of measured centroids and their properties
+    (:func:`labkit.vision._fast.spot_props`), the good ones."""
     good = props[6]
-    spots = Spots(cen, props[1], props[2], props[3], props[0], props[4], props[5] != 0, at_border, hi - lo,
-                  threshold)
+    spots = Spots(cen, props[1], props[2], props[3], props[0], props[4], props[5] != 0, int(at_border),
+                  float(contrast), float(threshold))
     return spots if good.all() else spots._take(good != 0)
 
 
@@ -361,182 +382,3 @@ def _spots_from_kernel(status, lo, hi, at_border, R, ic, cen, props) -> Spots | 
 _last_blocks: dict = {}
 _NO_BLOCKS = (-1, np.zeros((1, 1, 9), np.float32), np.zeros((1, 9), np.float32))
 _NO_BLOCKS[1].flags.writeable = _NO_BLOCKS[2].flags.writeable = False
-
-
-@lru_cache(maxsize=64)
-def _stacked_blocks(outer: int, dark: bool) -> np.ndarray:
-    """:func:`moment_matrix` of each radius ``max(2, outer - _INNER_SPAN) .. outer`` as
-    one (len(radii), P_outer, 9) array for the kernel, each on its own square window,
-    in the first rows of its block (the rest zero)."""
-    radii = range(max(2, outer - _INNER_SPAN), outer + 1)
-    P = (2 * (outer + RING) + 1) ** 2
-    out = np.zeros((len(radii), P, 9), np.float32)
-    for k, r in enumerate(radii):
-        m = moment_matrix(int(r), dark)
-        out[k, :len(m)] = m
-    out.flags.writeable = False
-    return out
-
-
-def grid_candidates(s: _Settings, need: int) -> tuple[Spots, bool]:
-    """The spots of the blobs that could be a ``need``-spot grid, and whether some blobs
-    were left out for it (:func:`_detect_reference` with ``need``)."""
-    found = _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin,
-                              need)
-    return found if isinstance(found, tuple) else (found, False)
-
-
-def all_spots(s: _Settings) -> Spots:
-    """Every blob's spot, by the reference path (what :func:`grid_candidates` may leave out)."""
-    return _detect_reference(s.image, s.dark, s.downsample, s.min_area, s.max_area, s.min_roundness, s.margin)
-
-
-def _detect_reference(image, dark, f, min_area, max_area, min_roundness, margin, need=None):
-    """:func:`detect_spots` in OpenCV and numpy, step by step: the reference for the
-    compiled path, and the path for every case it leaves out.
-
-    With ``need`` (a grid's number of spots), only the blobs in groups of coarse lattice
-    neighbours (:func:`labkit.vision._ordering.lattice_groups` on the shrunk blobs'
-    centres and areas) are measured, when that leaves some out: in a cluttered scene
-    most blobs are no grid's. It then returns ``(spots, restricted)`` once blobs were
-    found (:func:`grid_candidates` takes care of the difference)."""
-    height, width = image.shape
-    # Whole multiples of the factor, so that shrunk pixel i is exactly full pixels
-    # f·i .. f·i + f - 1 (a strip of fewer than f pixels at the right and bottom edges
-    # is not searched; a spot in it would touch the border anyway).
-    trimmed = image[: height - height % f, : width - width % f]
-    # The compiled shrink is this one bit for bit, for a power-of-two factor.
-    fast = _fast.ENABLED and f == 1 << (f.bit_length() - 1)
-    small = _fast.shrink(trimmed, f.bit_length() - 1)[0] if fast else shrink(trimmed, f)
-    lo, hi, _, _ = cv2.minMaxLoc(small)
-    if hi - lo < MIN_CONTRAST:
-        return _empty(0, hi - lo, np.nan)
-    threshold = (lo + hi) / 2
-    _, binary = cv2.threshold(small, threshold, 255, cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY)
-    _, labels, stats, blob_centres = cv2.connectedComponentsWithStatsWithAlgorithm(binary, 8, cv2.CV_32S,
-                                                                                    cv2.CCL_BBDT)
-    x, y, w, hgt, area = stats[1:].T
-    sh, sw = small.shape
-    keep = (area * (f * f) >= 0.25 * min_area) & (area * (f * f) <= max_area)
-    # Fill ratio of the bounding box: π/4 for an ellipse; lines and rings fill less.
-    keep &= area >= 0.3 * w * hgt
-    touching = (x == 0) | (y == 0) | (x + w == sw) | (y + hgt == sh)
-    at_border = int(np.count_nonzero(keep & touching))
-    keep &= ~touching
-    if not keep.any():
-        return _empty(at_border, hi - lo, threshold)
-    # A shrunk pixel i covers full-resolution pixels f·i .. f·i + f - 1.
-    centre = blob_centres[1:][keep] * f + (f - 1) / 2
-    extent = np.maximum(w, hgt)[keep] * (f / 2)
-    room = _fast.room(centre, extent, np.flatnonzero(keep).astype(np.int32), _fast.runs_of(labels), f)
-    restricted = False
-    if need is not None and len(centre) > need:
-        # coarse areas are a few shrunk pixels each: alike within 3, not 2
-        groups = lattice_groups(centre, area[keep].astype(float), need, alike=3.0)
-        chosen = np.unique(np.concatenate(groups)) if groups else np.zeros(0, int)
-        if 0 < len(chosen) < len(centre):
-            centre, extent, room, restricted = centre[chosen], extent[chosen], room[chosen], True
-
-    # Empty or odd windows give NaNs here, which the final test drops.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        m, semi, crowded, ok = _measure(image, centre, extent, room, f, margin, dark)
-        if crowded.any():
-            m, semi, inside = _refine_crowded(image, m, semi, crowded, margin, dark)
-            ok &= inside
-        lam = np.maximum(m.axes, 0.0)
-        semi = np.where(crowded, semi, 2 * np.sqrt(lam[:, 0]))
-        area_px = 4 * np.pi * np.sqrt(lam[:, 0] * lam[:, 1])
-        roundness = np.sqrt(lam[:, 1] / lam[:, 0])
-        contrast = m.mass / area_px
-    at_border += int(np.count_nonzero(~ok))
-    good = ok & (m.mass > 0) & (area_px >= min_area) & (area_px <= max_area) & (roundness >= min_roundness)
-    spots = Spots(m.centroids, area_px, roundness, contrast, semi, m.angle, crowded, at_border,
-                  float(hi - lo), float(threshold))
-    spots = spots if good.all() else spots._take(good)
-    return spots if need is None else (spots, restricted)
-
-
-def _measure(image, centre, extent, room, f, margin, dark):
-    """Measure every blob: a first look in one window per blob, wide enough for its
-    coarse extent (and the coarse centre's error), then the moments over the smallest
-    disc that holds the spot around where that first look found it."""
-    height, width = image.shape
-    n = len(centre)
-    ic = np.rint(centre).astype(np.intp)
-    border = np.minimum(np.minimum(ic[:, 0], width - 1 - ic[:, 0]), np.minimum(ic[:, 1], height - 1 - ic[:, 1]))
-    # One outer radius for all (the largest any blob needs), so that a grid's spots
-    # share one read of the image; only blobs short of room get a smaller one.
-    outer = np.minimum(int(np.ceil(extent.max() + f + margin)), np.minimum(room, border) - RING).astype(int)
-    ok = outer >= 2
-    S = np.zeros((n, 9))
-    centres = ic.copy()
-    semi = extent.copy()
-    crowded = np.zeros(n, dtype=bool)
-    groups = [(int(outer[0]), np.arange(n))] if (outer == outer[0]).all() and ok.all() else \
-        [(int(R), np.flatnonzero(ok & (outer == R))) for R in np.unique(outer[ok])]
-    for R, sel in groups:
-        radii = tuple(range(max(2, R - _INNER_SPAN), R + 1))
-        # First look, over the whole window: the spot's offset, size and depth, from
-        # every FIRST_LOOK_STEP-th pixel of its rows and columns.
-        S1 = (gather(image, ic[sel], R, FIRST_LOOK_STEP) @ moment_matrix(R, dark, FIRST_LOOK_STEP)).astype(np.float64)
-        m0 = S1[:, 0]
-        d = S1[:, 1:3] / m0[:, None]
-        uu, vv, uv = (S1[:, 3:6] / m0[:, None] - d[:, [0, 1, 0]] * d[:, [0, 1, 1]]).T
-        half = np.sqrt(((uu - vv) / 2) ** 2 + uv**2)
-        a = 2 * np.sqrt(np.maximum((uu + vv) / 2 + half, 0.0))
-        contrast = m0 / (4 * np.pi * np.sqrt(np.maximum(uu * vv - uv**2, 0.0)))
-        shift, r, short = recentred(d, a, margin, radii[0], R)
-        centres[sel] = ic[sel] + shift
-        level = plateau_level(S1[:, 6], contrast, dark)
-        for radius in np.unique(r):
-            these = r == radius
-            W = clip_to_plateau(gather(image, centres[sel[these]], radius), level[these], dark)
-            S[sel[these]] = W @ moment_matrix(int(radius), dark)
-        semi[sel] = a
-        crowded[sel] = short
-    return moments_from_sums(S, centres), semi, crowded & ok, ok
-
-
-def recentred(offset, semi, margin, smallest, outer):
-    """Where and how large each spot's measuring disc is, from the first look at it.
-
-    The disc is centred on the first look's centroid, rounded to a pixel (``shift``
-    from the first window's centre), and is the smallest that holds the spot and its
-    blur margin there: ``ceil(semi + margin + rounding offset)``, at least
-    ``smallest``. It must fit inside the first window, whose room the neighbours and the
-    image border set: when it does not (``short``) the spot is *crowded* and keeps the
-    first window's centre and its largest disc, ``outer``. A window with no usable
-    first look (NaN: an empty window) also keeps both, not crowded.
-
-    Returns
-    -------
-    shift : (n, 2) intp
-    radius : (n,) int
-    short : (n,) bool
-    """
-    n = len(semi)
-    shift = np.zeros((n, 2), np.intp)
-    radius = np.full(n, int(outer))
-    short = np.zeros(n, bool)
-    usable = np.isfinite(offset).all(axis=1) & np.isfinite(semi)
-    s = np.rint(offset[usable])
-    r = np.maximum(np.ceil(semi[usable] + margin + np.abs(offset[usable] - s).max(axis=1)), smallest)
-    fits = r + np.abs(s).max(axis=1) <= outer
-    idx = np.flatnonzero(usable)
-    shift[idx[fits]] = s[fits].astype(np.intp)
-    radius[idx[fits]] = r[fits].astype(int)
-    short[idx[~fits]] = True
-    return shift, radius, short
-
-
-def _refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds: int = 3):
-    """Re-measure crowded spots over elliptical discs fitted to their own shape; a
-    round disc small enough to miss the neighbours (or the image border) cuts the spot's
-    long axis off, so the ellipse grows from that first, short estimate over a few
-    rounds (:func:`labkit.vision._fast.refine_crowded`, every spot and round in one
-    compiled call). Also says which spots lie wholly inside the image."""
-    cen, mass, cov = m.centroids.copy(), m.mass.copy(), m.cov.copy()
-    semi = np.array(semi, dtype=np.float64)
-    inside = _fast.refine_crowded(image, cen, mass, cov, semi, np.asarray(crowded, dtype=np.bool_), float(margin),
-                                  bool(dark), RING, PLATEAU, int(rounds))
-    return WindowMoments(cen, mass, cov), semi, inside
