@@ -35,6 +35,7 @@ from labkit import analysis, batch, bench, cli, controllers, design, lab, metric
 from labkit import models, motion, params, plots, polynomials  # noqa: E402
 from labkit import vision  # noqa: E402
 from labkit.vision import grid, moments, scenes  # noqa: E402
+from labkit.vision import clicks  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_docstrings import MODULES, OBJECTS, _is_record, _parameters  # noqa: E402
@@ -208,7 +209,7 @@ CASES = [
          match=r"camera asks for 4,294,967,296 pixels; the limit is 33,554,432"),
     case(vision.render, vision.Camera(900.0, 900.0, 1.0, 1.0, 8192, 4096), GRID, POSE, velocity=[5, 0, 0, 0, 0, 0],
          exposure=1.0, raises=V, match=r"render asks for .* pixel-instants .* the limit is 268,435,456"),
-    case(vision.spot_coverage, PAL, "grid", POSE, raises=T, match=r"target must be a labkit.vision.DotGrid"),
+    case(vision.spot_coverage, PAL, "grid", POSE, raises=T, match=r"target must be a labkit.vision.DotTarget"),
     case(vision.spot_coverage, PAL, GRID, POSE, supersample=0, raises=V, match=r"supersample must be >= 1"),
     case(vision.crop_to_target, PAL, GRID, POSE, margin=1.5, raises=T, match=r"margin must be an integer in px"),
     case(vision.crop_to_target, PAL, GRID, POSE, margin=-1, raises=V, match=r"margin must be >= 0 px"),
@@ -224,6 +225,9 @@ CASES = [
          match=r"distance\[1\] must be >= 1 m"),
     case(scenes.scene_set, PAL, 1, np.random.default_rng(0), [IMG], distance=(0.05, 0.05), raises=V,
          match=r"no pose of 200 drawn kept the whole grid 24 px inside"),
+    # labkit.vision.clicks
+    case(clicks.click_points, IMG, 2.0, raises=T, match=r"n must be an integer in clicks"),
+    case(clicks.click_points, IMG, 2, [[1.0, 2.0]], raises=V, match=r"defaults must hold n = 2 positions"),
     # labkit.vision.exposure, centre_correction
     case(vision.image_velocity, PAL, GRID, POSE, np.zeros(6), dt="x", raises=T, match=r"dt must be a number in s"),
     case(vision.image_velocity, PAL, GRID, POSE, np.zeros(6), dt=0.0, raises=V, match=r"dt must be > 0 s"),

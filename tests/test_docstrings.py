@@ -62,6 +62,7 @@ MODULES = [
     "labkit.vision",
     "labkit.vision.camera",
     "labkit.vision.centre_correction",
+    "labkit.vision.clicks",
     "labkit.vision.exposure",
     "labkit.vision.grid",
     "labkit.vision.moments",
