@@ -158,7 +158,10 @@ def _record(t, y, name="y"):
     t = _checks.real_array("t", t, unit="s")
     if isinstance(y, (str, bytes)):
         raise TypeError(f"{name} must be an array of numbers, got {y!r}")
-    y = np.asarray(y)
+    try:
+        y = np.asarray(y)
+    except (TypeError, ValueError) as exc:  # ragged nesting and the like
+        raise ValueError(f"{name} must be a 1-D array of numbers: {exc}") from None
     if y.size and (y.dtype == bool or not (np.issubdtype(y.dtype, np.integer) or np.issubdtype(y.dtype, np.floating))):
         raise TypeError(f"{name} must hold real numbers, got {y.dtype} values")
     y = y.astype(float)
