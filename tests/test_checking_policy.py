@@ -209,7 +209,7 @@ CASES = [
          match=r"camera asks for 4,294,967,296 pixels; the limit is 33,554,432"),
     case(vision.render, vision.Camera(900.0, 900.0, 1.0, 1.0, 8192, 4096), GRID, POSE, velocity=[5, 0, 0, 0, 0, 0],
          exposure=1.0, raises=V, match=r"render asks for .* pixel-instants .* the limit is 268,435,456"),
-    case(vision.spot_coverage, PAL, "grid", POSE, raises=T, match=r"target must be a labkit.vision.DotTarget"),
+    case(vision.spot_coverage, PAL, "grid", POSE, raises=T, match=r"target must be a labkit.vision.DotGrid"),
     case(vision.spot_coverage, PAL, GRID, POSE, supersample=0, raises=V, match=r"supersample must be >= 1"),
     case(vision.crop_to_target, PAL, GRID, POSE, margin=1.5, raises=T, match=r"margin must be an integer in px"),
     case(vision.crop_to_target, PAL, GRID, POSE, margin=-1, raises=V, match=r"margin must be >= 0 px"),
