@@ -124,3 +124,51 @@ def test_wrong_arguments_are_refused_by_name(args, kwargs, raises, match):
     with pytest.raises(raises, match=match) as info:
         click_points(*args, **kwargs)
     assert type(info.value) is raises
+
+
+def _send(fig, u, v):
+    fig.canvas.draw()
+    x, y = fig.axes[0].transData.transform((u, v))
+    fig.canvas.callbacks.process("button_press_event",
+                                 MouseEvent("button_press_event", fig.canvas, x, y, button=MouseButton.LEFT))
+
+
+@pytest.fixture
+def desktop(monkeypatch):
+    """Agg's canvas dressed as a desktop window's: its event loop runs ``desktop.user(figure)``
+    (the clicks a user makes while the call waits) and records how it was started and stopped."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    record = {"stopped": 0, "user": lambda fig: None}
+    monkeypatch.setattr(FigureCanvasAgg, "required_interactive_framework", "qt", raising=False)
+    monkeypatch.setattr(FigureCanvasAgg, "start_event_loop",
+                        lambda self, timeout=0: (record.__setitem__("timeout", timeout), record["user"](self.figure)),
+                        raising=False)
+    monkeypatch.setattr(FigureCanvasAgg, "stop_event_loop",
+                        lambda self, event=None: record.__setitem__("stopped", record["stopped"] + 1), raising=False)
+    return record
+
+
+@pytest.mark.filterwarnings("ignore:.*non-GUI backend:UserWarning", "ignore:.*non-interactive:UserWarning")
+def test_a_desktop_window_waits_for_the_clicks_and_stops_when_all_are_in(desktop):
+    wanted = [(100.0, 50.0), (120.5, 60.25)]
+    desktop["user"] = lambda fig: [_send(fig, u, v) for u, v in wanted]
+    clicks = click_points(IMAGE, 2, timeout=30.0)
+    assert desktop["timeout"] == 30.0 and desktop["stopped"] == 1
+    assert clicks.source == "clicks" and clicks.done
+    np.testing.assert_allclose(clicks.points, wanted, atol=1e-6)
+    _send(clicks.figure, 5.0, 5.0)  # after the call: the figure no longer listens
+    assert len(clicks.clicked) == 2
+
+
+@pytest.mark.filterwarnings("ignore:.*non-GUI backend:UserWarning", "ignore:.*non-interactive:UserWarning")
+def test_closing_the_window_ends_the_wait_with_the_clicks_so_far(desktop):
+    def user(fig):
+        _send(fig, 10.0, 20.0)
+        fig.canvas.callbacks.process("close_event", matplotlib.backend_bases.CloseEvent("close_event", fig.canvas))
+
+    desktop["user"] = user
+    clicks = click_points(IMAGE, 3)
+    assert desktop["timeout"] == 0.0 and desktop["stopped"] == 1
+    assert not clicks.done
+    np.testing.assert_allclose(clicks.clicked, [(10.0, 20.0)], atol=1e-6)

@@ -202,7 +202,7 @@ def click_points(image, n, defaults=None, *, title=None, interactive=None, timeo
     if kind == "desktop":
         fig.canvas.mpl_connect("close_event", lambda event: fig.canvas.stop_event_loop())
         plt.show(block=False)
-        fig.canvas.start_event_loop(timeout if timeout > 0 else -1)
+        fig.canvas.start_event_loop(timeout)  # (0: no limit)
         fig.canvas.mpl_disconnect(cid)
     elif kind == "browser":
         plt.show()
