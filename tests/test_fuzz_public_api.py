@@ -270,7 +270,8 @@ ENTRIES = [
     # vision: detection, tracking, moments
     ("vision.detect_spots", vision.detect_spots,
      dict(image=IMAGE, polarity=POLARITY, downsample=st.sampled_from([1, 2, 4]), min_area=finite(0, 50),
-          max_area=st.one_of(st.none(), finite(100, 1e5)), min_roundness=finite(0, 1), margin=finite(0, 5))),
+          max_area=st.one_of(st.none(), finite(100, 1e5)), min_roundness=finite(0, 1), margin=finite(0, 5),
+          threshold=st.sampled_from(["local", "global"]))),
     ("Spots.take", SPOTS.take,
      dict(index=st.one_of(st.just(np.arange(3)), st.just(np.ones(len(SPOTS), bool))))),
     ("vision.detect_grid", vision.detect_grid,

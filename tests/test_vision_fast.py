@@ -37,7 +37,8 @@ def _sorted(spots):
     return spots.take(np.lexsort(spots.centroids.T))
 
 
-@pytest.mark.parametrize("kw", [{}, {"polarity": "bright"}, {"downsample": 2}, {"downsample": 8}])
+@pytest.mark.parametrize("kw", [{}, {"polarity": "bright"}, {"downsample": 2}, {"downsample": 8},
+                                {"threshold": "global"}])
 def test_spots_are_the_reference_spots(kw):
     for image in _frames(3, 12, polarity=kw.get("polarity", "dark")):
         fast, ref = (_sorted(s) for s in _both(detect_spots, image, **kw))

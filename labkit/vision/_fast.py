@@ -110,21 +110,139 @@ def shrink_rows(f):
 
 
 @njit(cache=True, error_model="numpy")
-def label_blobs(small, threshold, dark, row_lo, row_hi):
+def cuts(small, lo, hi, tile, min_contrast, dark):
+    """The threshold of each tile of the shrunk image, as whole grey levels.
+
+    ``tile == 0``: one threshold for the whole image, half-way between its darkest and
+    brightest levels ``lo`` and ``hi``. Otherwise a threshold per ``tile × tile`` block
+    that follows the local background: half-way between the darkest and brightest
+    levels of the block and its eight neighbours, where those differ by at least
+    ``min_contrast``; a block with less (plain paper, the inside of a spot larger than
+    the neighbourhood) takes the mean of its neighbours' thresholds, spread from the
+    blocks that have one; with none at all, nothing is a blob (-1 for ``dark`` spots:
+    every level is above it; 255 for bright ones).
+
+    Returns
+    -------
+    cut : (rows, cols) int16
+        Blob pixels are those at or below ``cut`` (dark spots) or above it (bright),
+        as ``cv2.threshold`` compares a uint8 image with ``floor`` of its threshold.
+    tile : int
+        The blocks' side, shrunk px (the image's larger side for one threshold).
+    level : float
+        The threshold, or the mean of the blocks' that have their own (NaN when none
+        has).
+    """
+    height, width = small.shape
+    if tile == 0:
+        cut = np.empty((1, 1), np.int16)
+        level = (float(lo) + float(hi)) / 2
+        cut[0, 0] = int(np.floor(level))
+        return cut, max(height, width, 1), level
+    th, tw = (height + tile - 1) // tile, (width + tile - 1) // tile
+    # Each block's darkest and brightest levels: the columns' extremes over the block's
+    # rows (a pass the compiler vectorises), then over the block's columns.
+    cmin = np.empty(width, np.uint8)
+    cmax = np.empty(width, np.uint8)
+    bmin = np.empty((th, tw), np.int64)
+    bmax = np.empty((th, tw), np.int64)
+    for by in range(th):
+        cmin[:] = 255
+        cmax[:] = 0
+        for y in range(by * tile, min(by * tile + tile, height)):
+            row = small[y]
+            for x in range(width):
+                cmin[x] = min(cmin[x], row[x])
+                cmax[x] = max(cmax[x], row[x])
+        for bx in range(tw):
+            a, b = np.uint8(255), np.uint8(0)
+            for x in range(bx * tile, min(bx * tile + tile, width)):
+                a = min(a, cmin[x])
+                b = max(b, cmax[x])
+            bmin[by, bx], bmax[by, bx] = a, b
+    # Over each block's neighbourhood: along the rows of blocks, then the columns.
+    rmin, rmax = bmin.copy(), bmax.copy()
+    for by in range(th):
+        for bx in range(tw):
+            for xx in range(max(bx - 1, 0), min(bx + 2, tw)):
+                rmin[by, bx] = min(rmin[by, bx], bmin[by, xx])
+                rmax[by, bx] = max(rmax[by, bx], bmax[by, xx])
+    level = np.full((th, tw), np.nan)
+    known = np.zeros((th, tw), np.bool_)
+    total, count = 0.0, 0
+    for by in range(th):
+        for bx in range(tw):
+            a, b = rmin[by, bx], rmax[by, bx]
+            for yy in range(max(by - 1, 0), min(by + 2, th)):
+                a = min(a, rmin[yy, bx])
+                b = max(b, rmax[yy, bx])
+            if b - a >= min_contrast:
+                level[by, bx] = (a + b) / 2
+                known[by, bx] = True
+                total += level[by, bx]
+                count += 1
+    mean = total / count if count else np.nan
+    # Spread the thresholds into the blocks with none, ring after ring of blocks (a
+    # breadth-first walk): each takes the mean of its neighbours of the ring before.
+    if count == th * tw:
+        return level.astype(np.int16), tile, mean
+    ring = np.full((th, tw), -1, np.int64)
+    queue = np.empty(th * tw, np.int64)
+    end = 0
+    for by in range(th):
+        for bx in range(tw):
+            if known[by, bx]:
+                ring[by, bx] = 0
+                queue[end] = by * tw + bx
+                end += 1
+    head = 0
+    while head < end:
+        by, bx = queue[head] // tw, queue[head] % tw
+        head += 1
+        for yy in range(max(by - 1, 0), min(by + 2, th)):
+            for xx in range(max(bx - 1, 0), min(bx + 2, tw)):
+                if ring[yy, xx] < 0:
+                    ring[yy, xx] = ring[by, bx] + 1
+                    queue[end] = yy * tw + xx
+                    end += 1
+    for q in range(end):
+        by, bx = queue[q] // tw, queue[q] % tw
+        if ring[by, bx] == 0:
+            continue
+        total, count = 0.0, 0
+        for yy in range(max(by - 1, 0), min(by + 2, th)):
+            for xx in range(max(bx - 1, 0), min(bx + 2, tw)):
+                if ring[yy, xx] == ring[by, bx] - 1:
+                    total += level[yy, xx]
+                    count += 1
+        level[by, bx] = total / count
+    known = ring >= 0
+    cut = np.full((th, tw), -1 if dark else 255, np.int16)
+    for by in range(th):
+        for bx in range(tw):
+            if known[by, bx]:
+                cut[by, bx] = int(np.floor(level[by, bx]))
+    return cut, tile, mean
+
+
+@njit(cache=True, error_model="numpy")
+def label_blobs(small, cut, tile, dark, row_lo, row_hi):
     """``cv2.threshold`` then ``cv2.connectedComponentsWithStats`` (8-connected),
     without the background: per blob ``(x, y, w, h, area)`` and the centroid of its
     pixels, in the order of each blob's first pixel in raster order. ``row_lo`` and
     ``row_hi`` are each row's darkest and brightest levels (:func:`shrink`).
 
-    Blob pixels are those at or below ``threshold`` (dark) or above it (bright), as
-    ``cv2.threshold`` with ``THRESH_BINARY_INV`` / ``THRESH_BINARY`` selects them for a
-    uint8 image. Runs of blob pixels along rows are joined into blobs with a union-find
-    on the runs; a grid's frame holds a few hundred runs, not tens of thousands of
-    pixels to label.
+    Blob pixels are those at or below their block's ``cut`` (dark) or above it
+    (bright), blocks of ``tile × tile`` pixels (:func:`cuts`), as ``cv2.threshold``
+    with ``THRESH_BINARY_INV`` / ``THRESH_BINARY`` selects them for a uint8 image and
+    one threshold. Runs of blob pixels along rows are joined into blobs with a
+    union-find on the runs; a grid's frame holds a few hundred runs, not tens of
+    thousands of pixels to label.
     """
     height, width = small.shape
-    # cv2.threshold compares a uint8 image with floor(threshold).
-    it = int(np.floor(threshold))
+    # Each pixel's cut along the current row of blocks, and the row's extremes.
+    cx = np.empty(width, np.int16)
+    c_lo, c_hi = 0, 0
     cap = height * ((width + 1) // 2)
     rrow = np.empty(cap, np.int32)
     rx0 = np.empty(cap, np.int32)
@@ -135,7 +253,14 @@ def label_blobs(small, threshold, dark, row_lo, row_hi):
     fg = np.zeros(width + 2, np.uint8)
     trans = np.empty(width + 1, np.int32)
     for y in range(height):
-        if (row_lo[y] > it) if dark else (row_hi[y] <= it):
+        if y % tile == 0:
+            c_lo, c_hi = 1 << 20, -(1 << 20)
+            for bx in range(cut.shape[1]):
+                c = cut[y // tile, bx]
+                cx[bx * tile: min(bx * tile + tile, width)] = c
+                c_lo = min(c_lo, c)
+                c_hi = max(c_hi, c)
+        if (row_lo[y] > c_hi) if dark else (row_hi[y] <= c_lo):
             # Most rows hold no blob: not even a pass over their pixels.
             prev_start, prev_end = n, n
             continue
@@ -149,13 +274,13 @@ def label_blobs(small, threshold, dark, row_lo, row_hi):
         first, last = width, -1
         if dark:
             for x in range(width):
-                f = np.int64(row[x] <= it)
+                f = np.int64(np.int16(row[x]) <= cx[x])
                 fg[x + 1] = f
                 first = min(first, x + (1 - f) * width)
                 last = max(last, f * x - (1 - f))
         else:
             for x in range(width):
-                f = np.int64(row[x] > it)
+                f = np.int64(np.int16(row[x]) > cx[x])
                 fg[x + 1] = f
                 first = min(first, x + (1 - f) * width)
                 last = max(last, f * x - (1 - f))
@@ -351,20 +476,23 @@ def outer_radii(centre, extent, rooms, f, margin, ring, width, height):
 
 
 @njit(cache=True, error_model="numpy")
-def find_windows(trimmed, halvings, dark, width, height, min_contrast, min_area, max_area, margin, ring):
-    """:func:`shrink`, :func:`label_blobs` and :func:`windows` in one call.
+def find_windows(trimmed, halvings, dark, width, height, min_contrast, tile, min_area, max_area, margin, ring):
+    """:func:`shrink`, :func:`cuts` (blocks of ``tile`` shrunk px, 0 for one threshold),
+    :func:`label_blobs` and :func:`windows` in one call.
 
-    Returns ``(lo, hi, at_border, ic, outer, blobs)``; no blobs (empty ``ic``) when the
-    shrunk image's contrast ``hi - lo`` is below ``min_contrast``.
+    Returns ``(lo, hi, level, at_border, ic, outer, blobs)``, ``level`` the threshold
+    (:func:`cuts`); no blobs (empty ``ic``) when the shrunk image's contrast ``hi - lo``
+    is below ``min_contrast``.
     """
     small, row_lo, row_hi = shrink(trimmed, halvings)
     lo, hi = row_lo.min(), row_hi.max()
     if hi - lo < min_contrast:
-        return lo, hi, 0, np.empty((0, 2), np.intp), np.empty(0, np.intp), np.empty((0, 5))
-    stats, centres, runs = label_blobs(small, (lo + hi) / 2, dark, row_lo, row_hi)
+        return lo, hi, np.nan, 0, np.empty((0, 2), np.intp), np.empty(0, np.intp), np.empty((0, 5))
+    cut, side, level = cuts(small, lo, hi, tile, min_contrast, dark)
+    stats, centres, runs = label_blobs(small, cut, side, dark, row_lo, row_hi)
     at_border, ic, outer, blobs = windows(stats, centres, runs, 1 << halvings, width, height, min_area,
                                           max_area, margin, ring)
-    return lo, hi, at_border, ic, outer, blobs
+    return lo, hi, level, at_border, ic, outer, blobs
 
 
 @njit(cache=True, error_model="numpy")
@@ -711,8 +839,8 @@ def order_grid(pts, rows, cols, tolerance, rotations):
 
 
 @njit(cache=True, error_model="numpy")
-def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, first, step,
-           r_blocks, inner_span, plateau, min_roundness):
+def detect(trimmed, image, halvings, dark, min_contrast, tile, min_area, max_area, margin, ring, blocks, first,
+           step, r_blocks, inner_span, plateau, min_roundness):
     """:func:`find_windows` then :func:`measure_windows` in one call (one dispatch,
     and nothing handed back to Python in between), when ``blocks`` and ``first`` are
     the matrices for the outer radius the windows get (``r_blocks``, the caller's
@@ -725,31 +853,31 @@ def detect(trimmed, image, halvings, dark, min_contrast, min_area, max_area, mar
         no room, a crowded spot): the blobs are measured one radius at a time
         (:func:`labkit.vision.spots.measure_blobs`); 3: the outer radius is not
         ``r_blocks``, measure ``ic`` with that radius's matrices; 4: measured.
-    lo, hi, at_border, R, ic, centroids, props, blobs
+    lo, hi, level, at_border, R, ic, centroids, props, blobs
         As :func:`find_windows` and :func:`measure_windows` give them (empty where
         the status says they were not computed).
     """
     height, width = image.shape
-    lo, hi, at_border, ic, outer, blobs = find_windows(trimmed, halvings, dark, width, height, min_contrast,
-                                                       min_area, max_area, margin, ring)
+    lo, hi, level, at_border, ic, outer, blobs = find_windows(trimmed, halvings, dark, width, height,
+                                                              min_contrast, tile, min_area, max_area, margin, ring)
     cen = np.empty((0, 2))
     props = np.empty((7, 0))
     if hi - lo < min_contrast:
-        return 0, lo, hi, at_border, 0, ic, cen, props, blobs
+        return 0, lo, hi, level, at_border, 0, ic, cen, props, blobs
     n = ic.shape[0]
     if n == 0:
-        return 1, lo, hi, at_border, 0, ic, cen, props, blobs
+        return 1, lo, hi, level, at_border, 0, ic, cen, props, blobs
     R = outer[0]
     if R < 2 or not (outer == R).all():
-        return 2, lo, hi, at_border, R, ic, cen, props, blobs
+        return 2, lo, hi, level, at_border, R, ic, cen, props, blobs
     if R != r_blocks:
-        return 3, lo, hi, at_border, R, ic, cen, props, blobs
+        return 3, lo, hi, level, at_border, R, ic, cen, props, blobs
     cen, props = measure_windows(image, ic, R + ring, blocks, first, step, max(2, R - inner_span), margin, dark,
                                  plateau, min_area, max_area, min_roundness)
     for i in range(n):
         if props[5, i] != 0:
-            return 2, lo, hi, at_border, R, ic, cen, props, blobs
-    return 4, lo, hi, at_border, R, ic, cen, props, blobs
+            return 2, lo, hi, level, at_border, R, ic, cen, props, blobs
+    return 4, lo, hi, level, at_border, R, ic, cen, props, blobs
 
 
 @njit(cache=True, error_model="numpy")
@@ -838,8 +966,8 @@ def grid_measures(P, areas, roundness, semi, angle, rows, cols, area_tolerance, 
 
 
 @njit(cache=True, error_model="numpy")
-def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, first, step,
-                r_blocks, inner_span, plateau, min_roundness, rows, cols, tolerance, rotations, gate,
+def detect_grid(trimmed, image, halvings, dark, min_contrast, tile, min_area, max_area, margin, ring, blocks, first,
+                step, r_blocks, inner_span, plateau, min_roundness, rows, cols, tolerance, rotations, gate,
                 area_tolerance, roundness_tolerance, shape_floor, shape_factor):
     """:func:`detect` then, for exactly ``rows * cols`` good spots, :func:`order_grid`
     and :func:`grid_measures`: :func:`labkit.vision.grid.detect_grid` for the usual
@@ -851,27 +979,27 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
         As :func:`detect` (3: measure again with the matrices of radius ``R``), or 5:
         not the usual grid (another count of spots, an ordering or a test that failed),
         take the reference; 6: found.
-    lo, hi, at_border, R, ic, centroids, props, blobs
+    lo, hi, level, at_border, R, ic, centroids, props, blobs
         As :func:`detect` (so that the reference carries on from these spots).
     points : (rows*cols, 2) float64
         The grid's centroids in grid order (status 6; empty otherwise).
     """
-    status, lo, hi, at_border, R, ic, cen, props, blobs = detect(
-        trimmed, image, halvings, dark, min_contrast, min_area, max_area, margin, ring, blocks, first, step,
+    status, lo, hi, level, at_border, R, ic, cen, props, blobs = detect(
+        trimmed, image, halvings, dark, min_contrast, tile, min_area, max_area, margin, ring, blocks, first, step,
         r_blocks, inner_span, plateau, min_roundness)
     none = np.empty((0, 2))
     if status != 4:
-        return status, lo, hi, at_border, R, ic, cen, props, blobs, none
+        return status, lo, hi, level, at_border, R, ic, cen, props, blobs, none
     good = np.flatnonzero(props[6])
     need = rows * cols
     if good.size != need:
-        return 5, lo, hi, at_border, R, ic, cen, props, blobs, none
+        return 5, lo, hi, level, at_border, R, ic, cen, props, blobs, none
     pts = np.empty((need, 2))
     for k in range(need):
         pts[k] = cen[good[k]]
     order = order_grid(pts, rows, cols, tolerance, rotations)
     if order.size == 0:
-        return 5, lo, hi, at_border, R, ic, cen, props, blobs, none
+        return 5, lo, hi, level, at_border, R, ic, cen, props, blobs, none
     ordered = np.empty((need, 2))
     areas = np.empty(need)
     roundness = np.empty(need)
@@ -889,8 +1017,8 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, min_area, max_area
     # (Each test as grid_spots makes it: passed when not above its bound.)
     lopsided = skew > max(shape_floor, shape_factor * typical)
     if not (dev <= gate and a_dev <= area_tolerance and r_dev <= roundness_tolerance) or lopsided:
-        return 5, lo, hi, at_border, R, ic, cen, props, blobs, none
-    return 6, lo, hi, at_border, R, ic, cen, props, blobs, ordered
+        return 5, lo, hi, level, at_border, R, ic, cen, props, blobs, none
+    return 6, lo, hi, level, at_border, R, ic, cen, props, blobs, ordered
 
 
 @njit(cache=True, error_model="numpy")

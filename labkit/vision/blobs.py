@@ -58,8 +58,9 @@ CANDIDATE_ALIKE = 3.0
 class Blobs(NamedTuple):
     """The blobs of the shrunk image that may be spots, before any is measured.
 
-    ``lo`` and ``hi`` are the shrunk image's darkest and brightest levels (the threshold
-    is half-way), ``at_border`` the blobs left out for touching its border; per blob
+    ``lo`` and ``hi`` are the shrunk image's darkest and brightest levels, ``level`` the
+    threshold (:func:`labkit.vision._fast.cuts`), ``at_border`` the blobs left out for
+    touching its border; per blob
     kept, ``centre`` (n, 2) its coarse centre at full resolution, px, ``extent`` its
     coarse semi-extent, px, ``room`` the distance to the nearest other blob's edge less
     a blur allowance, px (:func:`labkit.vision._fast.room`), and ``area`` its area in
@@ -68,6 +69,7 @@ class Blobs(NamedTuple):
 
     lo: float
     hi: float
+    level: float
     at_border: int
     centre: np.ndarray
     extent: np.ndarray
@@ -79,9 +81,11 @@ class Blobs(NamedTuple):
 
 
 def reference_blobs(image, small, dark: bool, f: int, min_area: float, max_area: float,
-                    min_contrast: float) -> Blobs:
-    """The blobs of ``small`` (``image`` shrunk by ``f``), by OpenCV's threshold and
-    8-connected labelling: the reference for the compiled :func:`kernel_blobs`.
+                    min_contrast: float, tile: int = 0) -> Blobs:
+    """The blobs of ``small`` (``image`` shrunk by ``f``), by OpenCV's threshold (one
+    level, ``tile == 0``) or the local one of :func:`labkit.vision._fast.cuts` (blocks
+    of ``tile`` shrunk px), and OpenCV's 8-connected labelling: the reference for the
+    compiled :func:`kernel_blobs`.
 
     A blob is kept when its area (scaled to full resolution) is within a quarter of
     ``min_area`` and ``max_area``, it fills at least 0.3 of its bounding box (an
@@ -91,9 +95,13 @@ def reference_blobs(image, small, dark: bool, f: int, min_area: float, max_area:
     lo, hi, _, _ = cv2.minMaxLoc(small)
     none = np.zeros(0)
     if hi - lo < min_contrast:
-        return Blobs(lo, hi, 0, np.zeros((0, 2)), none, none, none)
-    threshold = (lo + hi) / 2
-    _, binary = cv2.threshold(small, threshold, 255, cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY)
+        return Blobs(lo, hi, np.nan, 0, np.zeros((0, 2)), none, none, none)
+    cut, side, level = _fast.cuts(small, lo, hi, tile, min_contrast, dark)
+    if tile == 0:
+        _, binary = cv2.threshold(small, level, 255, cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY)
+    else:
+        each = np.repeat(np.repeat(cut, side, axis=0), side, axis=1)[: small.shape[0], : small.shape[1]]
+        binary = ((small <= each) if dark else (small > each)).astype(np.uint8)
     _, labels, stats, blob_centres = cv2.connectedComponentsWithStatsWithAlgorithm(binary, 8, cv2.CV_32S,
                                                                                     cv2.CCL_BBDT)
     x, y, w, hgt, area = stats[1:].T
@@ -107,13 +115,14 @@ def reference_blobs(image, small, dark: bool, f: int, min_area: float, max_area:
     centre = blob_centres[1:][keep] * f + (f - 1) / 2
     extent = np.maximum(w, hgt)[keep] * (f / 2)
     room = _fast.room(centre, extent, np.flatnonzero(keep).astype(np.int32), _fast.runs_of(labels), f)
-    return Blobs(lo, hi, at_border, centre, extent, room, area[keep].astype(np.float64))
+    return Blobs(lo, hi, level, at_border, centre, extent, room, area[keep].astype(np.float64))
 
 
-def kernel_blobs(lo, hi, at_border, blobs) -> Blobs:
+def kernel_blobs(lo, hi, level, at_border, blobs) -> Blobs:
     """The :class:`Blobs` of :func:`labkit.vision._fast.detect`'s answer (its ``lo``,
-    ``hi``, ``at_border`` and ``blobs`` array)."""
-    return Blobs(float(lo), float(hi), int(at_border), blobs[:, :2], blobs[:, 2], blobs[:, 3], blobs[:, 4])
+    ``hi``, ``level``, ``at_border`` and ``blobs`` array)."""
+    return Blobs(float(lo), float(hi), float(level), int(at_border), blobs[:, :2], blobs[:, 2], blobs[:, 3],
+                 blobs[:, 4])
 
 
 def candidates(blobs: Blobs, need: int) -> np.ndarray | None:

@@ -355,7 +355,7 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
                          RESIDUAL_GATE, AREA_TOLERANCE, ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)
         if found is not None:
             if found[0] == 6:
-                return found[9]
+                return found[10]
             # Not the usual grid: carry on from the spots found (5: all measured; 0, 1:
             # none) and say why, or from the blobs still to measure (2).
             return _grid_of(s, from_kernel(found), (rows, cols), None).centroids

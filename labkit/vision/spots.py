@@ -35,7 +35,7 @@ from labkit.vision.blobs import (
 )
 from labkit.vision.moments import PLATEAU, RING, _moment_matrix as moment_matrix
 
-__all__ = ["Spots", "detect_spots", "MIN_CONTRAST", "MAX_MARGIN", "SPOT_OPTIONS"]
+__all__ = ["Spots", "detect_spots", "MIN_CONTRAST", "MAX_MARGIN", "SPOT_OPTIONS", "THRESHOLDS", "LOCAL_TILE"]
 
 #: Smallest difference, grey levels, between the brightest and darkest parts of the
 #: shrunk image for it to hold any spot; below it the image is blank or saturated.
@@ -51,7 +51,15 @@ DEFAULT_MARGIN = 3.0
 MAX_MARGIN = 100.0
 #: The options of :func:`detect_spots` that :func:`labkit.vision.detect_grid` and the
 #: tracker pass on.
-SPOT_OPTIONS = ("downsample", "min_area", "max_area", "min_roundness", "margin")
+SPOT_OPTIONS = ("downsample", "min_area", "max_area", "min_roundness", "margin", "threshold")
+#: The ways blobs are told from the background (:func:`detect_spots`'s ``threshold``).
+THRESHOLDS = ("local", "global")
+#: Side, px at full resolution, of the blocks of the local threshold: each block's
+#: threshold is taken over it and its eight neighbours, 96 px across, wide enough to
+#: hold a spot and the paper around it at any distance of the course's scenes (a 5×5
+#: template's spot is 19 px across at 0.5 m, its spacing 38 px), and narrow enough
+#: that the light changes little across it.
+LOCAL_TILE = 32
 @dataclass(frozen=True)
 class Spots:
     """The spots found in an image, in no particular order.
@@ -80,7 +88,9 @@ class Spots:
     image_contrast : float
         Brightest minus darkest level of the shrunk image, grey levels.
     threshold : float
-        Grey level that separated blobs from background.
+        Grey level that separated blobs from background: the one level, or the
+        mean of the local ones (``threshold="local"``); NaN when no part of the
+        image had the contrast for one.
     """
 
     centroids: np.ndarray
@@ -179,7 +189,8 @@ def _empty(at_border: int, contrast: float, threshold: float) -> Spots:
 
 
 def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area: float = 12.0,
-                 max_area: float | None = None, min_roundness: float = 0.2, margin: float = DEFAULT_MARGIN) -> Spots:
+                 max_area: float | None = None, min_roundness: float = 0.2, margin: float = DEFAULT_MARGIN,
+                 threshold: str = "local") -> Spots:
     """Find every spot in a grey image and measure it with subpixel accuracy.
 
     Parameters
@@ -202,6 +213,14 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
         Pixels added around a spot's semi-major axis for the blur's tail (default
         :data:`DEFAULT_MARGIN`, enough for a blur of σ ≤ 1 px; raise it for a more
         blurred image).
+    threshold : {"local", "global"}
+        How blobs are told from the background in the shrunk image: ``"local"``
+        follows the light across the image (half-way between the darkest and
+        brightest levels around each block of :data:`LOCAL_TILE` px, see
+        :func:`labkit.vision._fast.cuts`), for a scene lit unevenly or a template
+        among darker and brighter things; ``"global"``, one level half-way between
+        the image's darkest and brightest, for an evenly lit template that fills
+        the view.
 
     Returns
     -------
@@ -212,15 +231,16 @@ def detect_spots(image, polarity: str = "dark", *, downsample: int = 4, min_area
     ------
     TypeError
         If the image is not a uint8 numpy array; if ``polarity`` is not a string,
-        ``downsample`` not an integer, or an area, ``min_roundness`` or ``margin`` not a
-        number.
+        ``downsample`` not an integer, an area, ``min_roundness`` or ``margin`` not a
+        number, or ``threshold`` not a string.
     ValueError
         If the image is not 2-D, is empty, or is smaller than four times the shrink
         factor; for an unknown polarity, a ``downsample`` below 1, a negative or
         non-finite area or margin, a margin above :data:`MAX_MARGIN`,
-        ``max_area < min_area``, or ``min_roundness`` outside [0, 1].
+        ``max_area < min_area``, ``min_roundness`` outside [0, 1], or an unknown
+        ``threshold``.
     """
-    s = _settings(image, polarity, downsample, min_area, max_area, min_roundness, margin)
+    s = _settings(image, polarity, downsample, min_area, max_area, min_roundness, margin, threshold)
     return measured(s, first_stage(s))
 
 
@@ -251,19 +271,20 @@ def first_stage(s: "_Settings") -> Found:
     # The compiled shrink is this one bit for bit, for a power-of-two factor.
     fast = _fast.ENABLED and f == 1 << (f.bit_length() - 1)
     small = _fast.shrink(trimmed, f.bit_length() - 1)[0] if fast else shrink(trimmed, f)
-    return Found(None, reference_blobs(s.image, small, s.dark, f, s.min_area, s.max_area, MIN_CONTRAST), False)
+    return Found(None, reference_blobs(s.image, small, s.dark, f, s.min_area, s.max_area, MIN_CONTRAST, s.tile),
+                 False)
 
 
 def from_kernel(found) -> Found:
     """The :class:`Found` of a kernel's answer that starts as :func:`labkit.vision._fast.detect`'s."""
-    status, lo, hi, at_border, _, _, cen, props, blobs = found[:9]
+    status, lo, hi, level, at_border, _, _, cen, props, blobs = found[:10]
     if status == 2:
         # Windows of different sizes, or crowded spots: measured one radius at a time.
-        return Found(None, kernel_blobs(lo, hi, at_border, blobs), True)
+        return Found(None, kernel_blobs(lo, hi, level, at_border, blobs), True)
     lo, hi = float(lo), float(hi)
     if status == 0:
         return Found(_empty(0, hi - lo, np.nan), None, True)
-    return Found(_spots(cen, props, at_border, hi - lo, (lo + hi) / 2), None, True)
+    return Found(_spots(cen, props, at_border, hi - lo, level), None, True)
 
 
 def measured(s: "_Settings", found: Found, chosen=None) -> "Spots":
@@ -275,7 +296,7 @@ def measured(s: "_Settings", found: Found, chosen=None) -> "Spots":
     contrast = float(b.hi - b.lo)
     if contrast < MIN_CONTRAST:
         return _empty(0, contrast, np.nan)
-    threshold = float(b.lo + b.hi) / 2
+    threshold = float(b.level)
     if len(b) == 0 or (chosen is not None and len(chosen) == 0):
         return _empty(b.at_border, contrast, threshold)
     cen, props, outside = measure(s.image, b, s.downsample, s.margin, s.dark, s.min_area, s.max_area,
@@ -294,28 +315,29 @@ class _Settings(NamedTuple):
     max_area: float
     min_roundness: float
     margin: float
+    tile: int  # blocks of the local threshold, shrunk px (0: one threshold)
 
 
 def _settings(image, polarity="dark", downsample=4, min_area=12.0, max_area=None, min_roundness=0.2,
-              margin=DEFAULT_MARGIN) -> _Settings:
+              margin=DEFAULT_MARGIN, threshold="local") -> _Settings:
     image = _checks.image(image)
     dark = _checks.polarity(polarity)
-    options = (downsample, min_area, max_area, min_roundness, margin)
+    options = (downsample, min_area, max_area, min_roundness, margin, threshold)
     try:
-        f, min_area, max_area, min_roundness, margin = _options(*options)
+        f, min_area, max_area, min_roundness, margin, tile = _options(*options)
     except TypeError:
         # An unhashable option (an array, say): checked again, uncached, for the message.
-        f, min_area, max_area, min_roundness, margin = _options.__wrapped__(*options)
+        f, min_area, max_area, min_roundness, margin, tile = _options.__wrapped__(*options)
     height, width = image.shape
     if height < 4 * f or width < 4 * f:
         raise ValueError(f"image {width}x{height} is too small for downsample={f}")
     if max_area is None:
         max_area = width * height / 4
-    return _Settings(image, dark, f, min_area, max_area, min_roundness, margin)
+    return _Settings(image, dark, f, min_area, max_area, min_roundness, margin, tile)
 
 
 @lru_cache(maxsize=16, typed=True)  # typed: 4.0 and True must not hit the entries of 4 and 1
-def _options(downsample, min_area, max_area, min_roundness, margin) -> tuple:
+def _options(downsample, min_area, max_area, min_roundness, margin, threshold) -> tuple:
     """The scalar options of :func:`detect_spots`, checked (cached: a detection must
     not spend microseconds on the same checks frame after frame)."""
     downsample = _checks.integer("downsample", downsample, minimum=1)
@@ -325,7 +347,9 @@ def _options(downsample, min_area, max_area, min_roundness, margin) -> tuple:
     if min_roundness > 1:
         raise ValueError(f"min_roundness is a ratio of axes, at most 1, got {min_roundness!r}")
     margin = number("margin", margin, minimum=0.0, maximum=MAX_MARGIN, unit="px")
-    return downsample, min_area, max_area, min_roundness, margin
+    threshold = _checks.choice("threshold", threshold, THRESHOLDS)
+    tile = 0 if threshold == "global" else max(2, -(-LOCAL_TILE // downsample))
+    return downsample, min_area, max_area, min_roundness, margin, tile
 
 
 def check_spot_options(options: dict) -> dict:
@@ -335,7 +359,8 @@ def check_spot_options(options: dict) -> dict:
     if unknown:
         raise TypeError(f"unknown spot option(s) {', '.join(map(repr, unknown))}; the options of detect_spots "
                         f"are {', '.join(SPOT_OPTIONS)}")
-    given = dict(downsample=4, min_area=12.0, max_area=None, min_roundness=0.2, margin=DEFAULT_MARGIN)
+    given = dict(downsample=4, min_area=12.0, max_area=None, min_roundness=0.2, margin=DEFAULT_MARGIN,
+                 threshold="local")
     given.update(options)
     _options.__wrapped__(*(given[k] for k in SPOT_OPTIONS))
     return options
@@ -359,11 +384,11 @@ def compiled(kernel, s: _Settings, *extra):
     trimmed = image[: height - height % f, : width - width % f]
     for _ in range(2):
         r_blocks, blocks, first = _last_blocks.get(s.dark, _NO_BLOCKS)
-        found = kernel(trimmed, image, halvings, s.dark, MIN_CONTRAST, s.min_area, s.max_area, s.margin, RING,
-                       blocks, first, FIRST_LOOK_STEP, r_blocks, INNER_SPAN, PLATEAU, s.min_roundness, *extra)
+        found = kernel(trimmed, image, halvings, s.dark, MIN_CONTRAST, s.tile, s.min_area, s.max_area, s.margin,
+                       RING, blocks, first, FIRST_LOOK_STEP, r_blocks, INNER_SPAN, PLATEAU, s.min_roundness, *extra)
         if found[0] != 3:
             return found
-        R = int(found[4])
+        R = int(found[5])
         _last_blocks[s.dark] = (R, stacked_blocks(R, s.dark), moment_matrix(R, s.dark, FIRST_LOOK_STEP))
     raise AssertionError("the window matrices were made for the radius the kernel asked for")
 
