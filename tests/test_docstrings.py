@@ -72,6 +72,7 @@ MODULES = [
     "labkit.vision.spot_tracker",
     "labkit.vision.spots",
     "labkit.vision.target",
+    "labkit.vision.track_checks",
     "labkit.vision.tracking",
 ]
 

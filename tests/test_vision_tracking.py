@@ -15,7 +15,10 @@ from labkit.vision import (
     render,
     target_pose,
 )
+from labkit.vision import tracking
+from labkit.vision.grid import grid_spots
 from labkit.vision.moments import RING
+from labkit.vision.tracking import HOLD_FRAMES, HOLD_SPOTS
 
 CAM = Camera.pal()
 GRID = DotGrid()
@@ -134,7 +137,7 @@ def test_spots_leaving_the_image_are_reported_lost():
     assert any("left the image" in r for r in reasons)
 
 
-def test_a_jump_beyond_the_windows_is_recovered_by_a_full_detection(frames):
+def test_a_jump_beyond_the_windows_is_recovered_by_a_detection_around_the_grid(frames):
     tracker = GridTracker((5, 5))
     tracker.update(frames[0].image)
     rot = _rotation(tracker.points, frames[0].centres)
@@ -147,14 +150,53 @@ def test_a_jump_beyond_the_windows_is_recovered_by_a_full_detection(frames):
     assert np.abs(update.points - truth).max() < 0.3
 
 
-def test_a_jump_of_several_spacings_is_acquired_again_not_recovered(frames):
+def _record_detections(monkeypatch):
+    """The shapes of the images the tracker's detections read, in order."""
+    shapes = []
+
+    def recording(image, *args, **kwargs):
+        shapes.append(image.shape)
+        return grid_spots(image, *args, **kwargs)
+
+    monkeypatch.setattr(tracking, "grid_spots", recording)
+    return shapes
+
+
+def test_a_jump_of_several_spacings_out_of_the_region_is_found_in_the_whole_frame_later(frames, monkeypatch):
     tracker = GridTracker((5, 5))
     tracker.update(frames[0].image)
-    update = tracker.update(frames[-1].image)  # about 2.8 spacings away, turned 0.23 rad
+    start = tracker.points
+    shapes = _record_detections(monkeypatch)
+    # The grid jumps about 2.8 spacings (turned 0.23 rad) and stays there: most of it
+    # lies beyond the region around where it was.
+    far = frames[-1]
+    assert np.min(np.linalg.norm(far.centres[:, None] - start[None], axis=2), axis=1).max() > 2.5 * 36
+    for k in range(1, HOLD_FRAMES + 1):
+        update = tracker.update(far.image)
+        # (A few windows may have caught other spots of the grid: too few to hold it.)
+        assert update.tracked.sum() < HOLD_SPOTS and not update.detected
+        failed = [e.reason for e in update.events if e.kind == "detection failed"]
+        assert len(failed) == 1 and "around the held grid" in failed[0], k
+    # Each of those detections read only a region around the grid's last place.
+    assert len(shapes) == HOLD_FRAMES and all(h < 576 and w < 768 for h, w in shapes)
+    update = tracker.update(far.image)  # every spot lost for more than HOLD_FRAMES frames
+    assert shapes[-1] == (576, 768)
     assert update.detected and update.complete
+    assert np.abs(np.sort(update.points, axis=0) - np.sort(far.centres, axis=0)).max() < 0.3
     kinds = [(e.kind, e.spot) for e in update.events]
-    assert ("acquired", -1) in kinds and not any(k == "recovered" for k, _ in kinds)
-    assert "identity uncertain" in next(e.reason for e in update.events if e.kind == "acquired")
+    assert kinds == [("acquired", -1)]
+    assert "identity uncertain" in update.events[0].reason
+
+
+def test_after_a_reset_the_whole_frame_is_read(frames, monkeypatch):
+    tracker = GridTracker((5, 5))
+    tracker.update(frames[0].image)
+    shapes = _record_detections(monkeypatch)
+    tracker.update(np.full((576, 768), 220, np.uint8))  # held: a region
+    tracker.reset()
+    update = tracker.update(frames[1].image)
+    assert shapes == [shapes[0], (576, 768)] and shapes[0] != (576, 768)
+    assert [e.kind for e in update.events] == ["acquired"] and not update.events[0].reason
 
 
 def test_a_turn_while_blind_is_not_reported_as_a_recovery():
@@ -296,3 +338,85 @@ def test_a_position_with_no_spot_near_it_starts_nothing():
     assert not update.tracked.any() and "position 7" in update.events[0].reason
     with pytest.raises(ValueError, match="points"):
         GridTracker((5, 5)).start(frame.image, clicks[:24])
+
+
+# --- cluttered scenes: a rendered grid on a sheet in front of real photographs -----------
+@pytest.fixture(scope="module")
+def photo():
+    from labkit.vision.scenes import photographs
+    try:
+        return dict(photographs())["backgrounds/klimt.png"]
+    except FileNotFoundError as exc:
+        pytest.skip(f"the real photographs are not here: {exc}")
+
+
+def _cluttered(photo, offset, rng, behind=None):
+    """A rendered (synthetic) grid on a sheet in front of ``photo``, 0.8 m away; with
+    ``behind`` (an offset), a second grid on a sheet of its own, rendered first (without
+    noise or blur, which the composite then takes once)."""
+    from labkit.vision.scenes import cluttered_scene
+    if behind is not None:
+        photo = cluttered_scene(CAM, GRID, target_pose(0.8, 0.2, 0.1, 0.15, behind), photo, rng=rng, noise=0.0,
+                                blur=0.0).image
+    return cluttered_scene(CAM, GRID, target_pose(0.8, 0.3, 0.2, 0.2, offset), photo, rng=rng)
+
+
+def test_spots_hidden_in_a_cluttered_scene_come_back_with_their_identities_and_detections_read_a_region(
+        photo, monkeypatch):
+    rng = np.random.default_rng(11)
+    hidden = [6, 12, 18]  # spots of the rendered grid, hidden in frames 4 to 7
+    tracker = GridTracker((5, 5))
+    shapes = _record_detections(monkeypatch)
+    perm = None
+    for k in range(12):
+        scene = _cluttered(photo, (-0.05 + 0.002 * k, -0.01 + 0.001 * k), rng)
+        image = scene.image.copy()
+        if 4 <= k < 8:  # paper-white discs, wider than the spots, narrower than the gaps
+            for j in hidden:
+                cv2.circle(image, tuple(int(round(c)) for c in scene.centres[j]), 9, 220, -1, cv2.LINE_AA)
+        update = tracker.update(image)
+        if k == 0:
+            perm = grid_rotations((5, 5))[_rotation(update.points, scene.centres)]
+            index = {int(j): i for i, j in enumerate(perm)}  # rendered spot -> tracker's
+        truth = scene.centres[perm]
+        if 4 <= k < 8:
+            assert not update.tracked[[index[j] for j in hidden]].any(), k
+        else:
+            assert update.complete, k
+        # Every spot it reports is the same physical spot as at the start, accurately.
+        assert np.abs(update.points[update.tracked] - truth[update.tracked]).max() < 0.3, k
+        if k == 8:
+            assert {("recovered", index[j]) for j in hidden} <= {(e.kind, e.spot) for e in update.events}
+    # The first detection read the whole frame; those while spots were hidden, only a
+    # region around the grid (which spans about 130 px of the 768x576 frame).
+    assert shapes[0] == (576, 768) and len(shapes) > 1
+    assert all(h * w < 0.25 * 576 * 768 for h, w in shapes[1:])
+
+
+def test_a_second_grid_in_a_cluttered_scene_is_not_taken_for_the_held_one(photo, monkeypatch):
+    # The held grid jumps 0.42 of a spacing (beyond its windows); another grid like it
+    # is in view, which a detection of the whole frame returns.
+    rng = np.random.default_rng(5)
+    other = (-0.06, -0.02)
+    scenes = [_cluttered(photo, (0.11 + 0.001 * k, 0.05), rng, behind=other) for k in range(4)]
+    scenes.append(_cluttered(photo, (0.11 + 0.003 + 0.006, 0.05 + 0.006), rng, behind=other))
+    jump = np.linalg.norm(scenes[4].centres - scenes[3].centres, axis=1)
+    spacing = np.linalg.norm(scenes[4].centres[1] - scenes[4].centres[0])
+    assert 0.4 < jump.min() / spacing and jump.max() / spacing < 0.45
+    whole = detect_grid(scenes[4].image)
+    assert np.abs(np.sort(whole, axis=0) - np.sort(scenes[4].centres, axis=0)).max() > 50  # the other grid
+    tracker = GridTracker((5, 5))
+    clicks = scenes[0].centres + np.random.default_rng(4).uniform(-1, 1, (25, 2))
+    assert tracker.start(scenes[0].image, clicks).complete  # in the rendered order
+    for scene in scenes[1:4]:
+        assert tracker.update(scene.image).complete
+    shapes = _record_detections(monkeypatch)
+    update = tracker.update(scenes[4].image)
+    assert update.detected and update.complete
+    # Every window lost its spot (those that caught a neighbour's are nearer to its
+    # prediction): the grid is taken again, which it says is a guess at the identities.
+    assert [e.spot for e in update.events if e.kind == "lost"] == list(range(25))
+    assert update.events[-1].kind == "acquired" and "every spot had been lost" in update.events[-1].reason
+    # It is the held grid, in the order given at the start, not the other grid.
+    assert np.abs(update.points - scenes[4].centres).max() < 0.3
+    assert len(shapes) == 1 and shapes[0][0] < 576 and shapes[0][1] < 768

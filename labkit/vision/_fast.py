@@ -1256,3 +1256,80 @@ def refine_crowded(image, cen, mass, cov, semi, crowded, margin, dark, ring, pla
         l0 = axes_angle(uu, vv, uv)[0]
         semi[i] = 2 * np.sqrt(l0 if not l0 < 0.0 else 0.0)
     return inside
+
+
+@njit(cache=True, error_model="numpy")
+def lattice_labels(centres, sizes, depths, neighbour, alike):
+    """The groups of :func:`labkit.vision._ordering.lattice_groups`, as a label per spot.
+
+    Spots ``i`` and ``j`` are linked when at most ``neighbour`` times the smaller of
+    their own spacings apart (each the mean distance to its two nearest spots) and
+    their ``sizes`` (and ``depths``, unless empty) within a factor ``alike``; spots with
+    fewer than two links are left out until none is (the graph's 2-core, whatever the
+    order of leaving); the rest are labelled by connected group, the groups numbered
+    in the order of their first spot. Returns the labels (-1: left out) and the number
+    of groups. Needs three spots or more.
+    """
+    n = centres.shape[0]
+    d = np.empty((n, n))
+    own = np.empty(n)
+    for i in range(n):
+        a, b = np.inf, np.inf
+        for j in range(n):
+            if j == i:
+                d[i, j] = np.inf
+                continue
+            d[i, j] = np.sqrt((centres[i, 0] - centres[j, 0]) ** 2 + (centres[i, 1] - centres[j, 1]) ** 2)
+            if d[i, j] < a:
+                a, b = d[i, j], a
+            elif d[i, j] < b:
+                b = d[i, j]
+        own[i] = (a + b) / 2
+    link = np.zeros((n, n), np.bool_)
+    degree = np.zeros(n, np.int64)
+    for i in range(n):
+        for j in range(i + 1, n):
+            ok = d[i, j] <= neighbour * min(own[i], own[j])
+            ok = ok and max(sizes[i], sizes[j]) <= alike * min(sizes[i], sizes[j])
+            if depths.size:
+                ok = ok and max(depths[i], depths[j]) <= alike * min(depths[i], depths[j])
+            if ok:
+                link[i, j] = link[j, i] = True
+                degree[i] += 1
+                degree[j] += 1
+    label = np.full(n, -2, np.int64)  # -2: not yet labelled, -1: left out
+    todo = np.empty(n, np.int64)
+    end = 0
+    for i in range(n):
+        if degree[i] < 2:
+            label[i] = -1
+            todo[end] = i
+            end += 1
+    head = 0
+    while head < end:
+        i = todo[head]
+        head += 1
+        for j in range(n):
+            if link[i, j] and label[j] != -1:
+                degree[j] -= 1
+                if degree[j] < 2:
+                    label[j] = -1
+                    todo[end] = j
+                    end += 1
+    groups = 0
+    for start in range(n):
+        if label[start] != -2:
+            continue
+        label[start] = groups
+        todo[0] = start
+        head, end = 0, 1
+        while head < end:
+            i = todo[head]
+            head += 1
+            for j in range(n):
+                if link[i, j] and label[j] == -2:
+                    label[j] = groups
+                    todo[end] = j
+                    end += 1
+        groups += 1
+    return label, groups

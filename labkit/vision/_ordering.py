@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from labkit import _checks
+from labkit.vision import _fast
 from labkit.vision.target import MAX_SPOTS
 
 __all__ = ["GridNotFound", "order_grid", "grid_rotations", "match_rotation", "homography_residual", "lattice",
@@ -505,35 +506,13 @@ def lattice_groups(centres, sizes, need: int, depths=None, alike: float = ALIKE)
     -------
     list of ndarray
     """
-    c = np.asarray(centres, float)
-    n = len(c)
-    if n < 3:
+    c = np.ascontiguousarray(centres, float)
+    if len(c) < 3:
         return []
-    d = np.sqrt(((c[:, None] - c[None]) ** 2).sum(axis=2))
-    np.fill_diagonal(d, np.inf)
-    own = np.sort(d, axis=1)[:, :2].mean(axis=1)
-    link = d <= NEIGHBOUR * np.minimum(own[:, None], own[None])
-    for v in (sizes,) if depths is None else (sizes, depths):
-        v = np.asarray(v, float)
-        link &= np.maximum(v[:, None], v[None]) <= alike * np.minimum(v[:, None], v[None])
-    keep = np.ones(n, bool)
-    while True:
-        few = keep & ((link & keep[None, :]).sum(axis=1) < 2)
-        if not few.any():
-            break
-        keep &= ~few
-    link &= keep[:, None] & keep[None, :]
-    group = np.full(n, -1)
-    groups = []
-    for start in np.flatnonzero(keep):
-        if group[start] >= 0:
-            continue
-        group[start], todo, members = len(groups), [start], []
-        while todo:
-            i = todo.pop()
-            members.append(i)
-            for j in np.flatnonzero(link[i] & (group < 0)):
-                group[j] = len(groups)
-                todo.append(j)
-        groups.append(np.sort(np.array(members)))
+    sizes = np.ascontiguousarray(sizes, float)
+    depths = np.zeros(0) if depths is None else np.ascontiguousarray(depths, float)
+    label, count = _fast.lattice_labels(c, sizes, depths, NEIGHBOUR, float(alike))
+    order = np.argsort(label, kind="stable")
+    bounds = np.searchsorted(label[order], np.arange(count + 1))
+    groups = [order[bounds[g]:bounds[g + 1]] for g in range(count)]
     return sorted((g for g in groups if len(g) >= need), key=len)

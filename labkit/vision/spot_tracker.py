@@ -26,7 +26,12 @@ annulus must also be free of anything beyond half the spot's contrast (a blob or
 edge touching it). A lost spot is searched for, frame after frame, near its last
 position moved by the tracked spots' median motion, with the start's threshold, and
 taken back when it again looks like itself (a spot not found at the start is not
-searched for: start again to take it).
+searched for: start again to take it). No search reads the whole frame: each looks in
+a patch around the spot's search position, of half-size at most the larger of
+``search + 4`` and ``max(16, 4 r)`` px (``r`` its disc's radius; 256 px at the start),
+and takes only a blob within ``search`` of that position.
+The mass test, the shared ratios and the answer are those of
+:mod:`labkit.vision.track_checks`, shared with the grid tracker.
 """
 
 from __future__ import annotations
@@ -44,7 +49,17 @@ from labkit.vision.moments import (
     _moment_matrix as moment_matrix,
 )
 from labkit.vision.spots import MIN_CONTRAST
-from labkit.vision.tracking import TrackEvent, TrackUpdate
+from labkit.vision.track_checks import (
+    MASS_RANGE,
+    MIN_SHARED,
+    TrackEvent,
+    TrackUpdate,
+    _anisotropy_change as anisotropy_change,
+    _mass_in_range as mass_in_range,
+    _mass_reason as mass_reason,
+    _median,
+    _shared_ratio as shared_ratio,
+)
 
 __all__ = ["SpotTracker", "DEFAULT_SEARCH", "SPOT_MARGIN", "MASS_RANGE", "SPREAD_TOLERANCE",
            "ANISOTROPY_TOLERANCE", "RING_PIXELS", "AGREEMENT", "MAX_SPOTS", "MAX_SEARCH"]
@@ -59,12 +74,8 @@ MAX_SEARCH = 100.0
 #: 3.3 to 4.1 px radius, a face edge 6 px from some of them) 1 to 1.5 px keep every
 #: centroid within 0.3 px of an Otsu threshold's, 2.5 px lets the edge in (1.4 px).
 SPOT_MARGIN = 1.5
-#: Range of a spot's mass (the sum of its weights, contrast × area) over its running
-#: value, relative to the ratio the tracked spots share (their median: an approach, a
-#: lighting change), for the window to hold the spot and nothing else. On the cube
-#: sequence the dots' ratios stay within 0.92 to 1.07 (a clean synthetic grid's within
-#: 0.99 to 1.01); a spot 15 % hidden from one frame to the next is outside.
-MASS_RANGE = (0.85, 1.15)
+# MASS_RANGE (of labkit.vision.track_checks, shared with GridTracker): the range of a
+# spot's mass over its running value, relative to the ratio the tracked spots share.
 #: Largest relative change of a spot's spread (trace of its second moments) against its
 #: running value, relative to the tracked spots' shared ratio: on the cube sequence,
 #: 0.92 to 1.05 (synthetic, 0.99 to 1.01).
@@ -88,9 +99,6 @@ RING_PIXELS = 3
 AGREEMENT = 2.0
 #: Most spots one tracker follows (the neighbour test compares every pair).
 MAX_SPOTS = 1000
-# The shared ratio of masses (and of spreads) counts only within this range; beyond it
-# (most windows empty after a jump, a blank frame) each spot is judged on its own.
-_SHARED_RANGE = (0.5, 2.0)
 # Running-mean rates of a spot's values, per frame. With three spots or more tracked,
 # the change they share (an approach, a tilt, a lighting change) moves every spot's
 # values, and each spot's own difference is followed slowly: a blob creeping onto a
@@ -391,13 +399,11 @@ class SpotTracker:
             change = m[:, 4:6] - ref[:, 2:4]
             common = _shared(ratio, change, usable & judged) if shared else _NO_CHANGE
             ratio /= common[:2]
-            change -= common[2:4]
             contrast = m[:, 6] / ref[:, 4]
-            aniso = np.sqrt((change**2).sum(axis=1))
+            aniso = anisotropy_change(change, common[2:4])
             jump = np.sqrt(((m[:, :2] - expected[idx]) ** 2).sum(axis=1))
-            odd = judged & ~((contrast >= _EMPTY_WINDOW) & (ratio[:, 0] >= MASS_RANGE[0])
-                             & (ratio[:, 0] <= MASS_RANGE[1]) & (np.abs(ratio[:, 1] - 1) <= SPREAD_TOLERANCE)
-                             & (aniso <= ANISOTROPY_TOLERANCE))
+            odd = judged & ~((contrast >= _EMPTY_WINDOW) & mass_in_range(ratio[:, 0])
+                             & (np.abs(ratio[:, 1] - 1) <= SPREAD_TOLERANCE) & (aniso <= ANISOTROPY_TOLERANCE))
             bad = np.flatnonzero(~usable | odd | ~(jump <= reach) | (m[:, 8] >= RING_PIXELS))
         reasons = {int(k): _why(inside[k], usable[k], judged[k], ratio[k], contrast[k], aniso[k], jump[k], reach[k],
                                 m[k, 8]) for k in bad}
@@ -547,21 +553,13 @@ class SpotTracker:
         return TrackUpdate(self._frame, self.points, self._tracked.copy(), tuple(events), False)
 
 
-def _median(values) -> np.ndarray:
-    """Median of each column of a 2-D array."""
-    v = np.sort(values, axis=0)
-    return (v[len(v) // 2] + v[(len(v) - 1) // 2]) / 2
-
-
 def _shared(ratio, change, usable) -> np.ndarray:
-    """The change the ``usable`` spots share: their median mass and spread ratios
-    (columns of ``ratio``; 1 for one outside ``_SHARED_RANGE``) and anisotropy changes,
-    then 1 (three or more spots told it); or ``_NO_CHANGE`` with fewer."""
-    if usable.sum() < 3:
+    """The change the ``usable`` spots share: their mass and spread ratios (columns of
+    ``ratio``, :func:`~labkit.vision.track_checks._shared_ratio`) and median anisotropy
+    change, then 1 (enough spots told it); or ``_NO_CHANGE`` with fewer."""
+    if usable.sum() < MIN_SHARED:
         return _NO_CHANGE
-    common = _median(ratio[usable])
-    common = np.where((common > _SHARED_RANGE[0]) & (common < _SHARED_RANGE[1]), common, 1.0)
-    return np.concatenate([common, _median(change[usable]), [1.0]])
+    return np.concatenate([shared_ratio(ratio, usable), _median(change[usable]), [1.0]])
 
 
 def _agree(offset, reasons) -> dict:
@@ -587,8 +585,8 @@ def _why(inside, usable, judged, ratio, contrast, aniso, jump, reach, ring) -> s
         return f"it moved {jump:.1f} px from where its motion put it (more than {reach:.1f} px)"
     if ring >= RING_PIXELS:
         return f"{ring:.0f} px of its window's background ring are beyond half its contrast: a blob or an edge near it"
-    if not MASS_RANGE[0] <= ratio[0] <= MASS_RANGE[1]:
-        return f"its window holds {ratio[0]:.0%} of its mass (partly hidden, or something else in its window)"
+    if not mass_in_range(ratio[0]):
+        return mass_reason(ratio[0])
     what = (f"its spread changed by {ratio[1] - 1:+.0%} (tolerance {SPREAD_TOLERANCE:.0%})"
             if not abs(ratio[1] - 1) <= SPREAD_TOLERANCE else
             f"its shape changed by {aniso:.2f} (tolerance {ANISOTROPY_TOLERANCE})")

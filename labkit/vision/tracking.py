@@ -6,17 +6,34 @@ window around where it predicts it (last position plus last motion), with the sa
 background-corrected, illumination-normalised moments as the detector (without its
 plateau clipping, which would need a second pass). A spot is *lost* when its window
 leaves the image or holds too little or too much of a spot (occlusion, a passing blob,
-a jump beyond the window). In the frame where spots are lost a full detection runs; if
-it finds the grid, every spot is recovered at once, otherwise the lost spots are
-searched, frame after frame, where the grid's homography through the tracked ones puts
-them (and the full detection is tried again). Spots keep their identity (their index in
-grid order) throughout: a re-detection is matched to the last known positions among the
-grid's rotations.
+a jump beyond the window). In the frame where spots are lost a detection runs; if it
+finds the grid, every spot is recovered at once, otherwise the lost spots are searched,
+frame after frame, where the grid's homography through the tracked ones puts them (and
+the detection is tried again). Spots keep their identity (their index in grid order)
+throughout: a re-detection is matched to the last known positions among the grid's
+rotations.
+
+*Where the detection looks.* While the tracker holds the grid (:data:`HOLD_SPOTS` spots
+or more tracked in this frame or in one of the last :data:`HOLD_FRAMES`), a detection
+reads only the *region* around where the grid is predicted: the bounding box of the
+spots' predicted centres (and of those tracked, where they were measured), grown by
+:data:`REGION_SPACINGS` of the grid's spacing, the largest spot's semi-axis and the
+tracker's ``margin`` for each frame since the grid was last held, clipped to the image;
+its spots are mapped back to the image's coordinates. The detector drops the blobs its
+image's border cuts, here the region's edge: those are blobs of the clutter, as the
+held grid's spots lie a spacing inside it; a grid that left the region is not found in
+it (too few spots), never found cut. The whole frame is read only when nothing is held:
+before the first acquisition, after :meth:`reset`, and once fewer than
+:data:`HOLD_SPOTS` spots have been tracked for more than :data:`HOLD_FRAMES` frames (a
+jump may leave a few windows on other spots, which look tracked but no longer say where
+the grid is). In a cluttered scene this keeps the room's other dots out of the
+detection, and its cost to the region's pixels.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+import inspect
 
 import cv2
 import numpy as np
@@ -35,24 +52,24 @@ from labkit.vision.moments import (
     _spot_shape as spot_shape,
 )
 from labkit.vision.spots import DEFAULT_MARGIN, MAX_MARGIN, check_spot_options, detect_spots
+from labkit.vision.track_checks import (
+    MASS_RANGE,
+    SHARED_RANGE,
+    TrackEvent,
+    TrackUpdate,
+    _anisotropy_change as anisotropy_change,
+    _mass_in_range as mass_in_range,
+    _mass_reason as mass_reason,
+    _median as median,
+    _shared_ratio as shared_ratio,
+)
 
 __all__ = ["GridTracker", "TrackUpdate", "TrackEvent", "MASS_RANGE", "MASS_JUMP", "SHAPE_TOLERANCE", "TRACK_MARGIN",
-           "IDENTITY_TOLERANCE"]
+           "IDENTITY_TOLERANCE", "HOLD_FRAMES", "HOLD_SPOTS", "REGION_SPACINGS"]
 
-#: Range, as a fraction of the spot's running mean, of the weight sum (contrast × area)
-#: a window may hold and still count as the spot: outside, it is partly hidden or
-#: something else is in the window. An intact spot's ratio varies with σ = 0.006 from
-#: frame to frame (noise 2 grey levels, blur 0.8 px, 19 px spots), so ±15 % is 25 σ of
-#: slack for lighting and scale changes faster than the running mean; a window holding
-#: 0.80 of its spot (a fifth hidden, centroid 2 px off) is outside it.
-MASS_RANGE = (0.85, 1.15)
-#: Each spot's mass is compared with its running mean relative to the ratio the grid's
-#: spots share (their median: an approach, a lighting change), so that a fast approach
-#: is not a loss (the running mean lags: at 0.4 % of the distance a frame every spot
-#: reads 17 % above it). Only a shared ratio in this range counts; beyond it (most
-#: windows empty after a jump, a blank frame) each spot is judged on its own ratio.
-#: An approach at 1 m/s at 0.5 m, 11 % of mass a frame at 28 ms, reads 1.9.
-MASS_JUMP = (0.5, 2.0)
+#: Range of the mass ratio the grid's spots share (their median) for it to count:
+#: :data:`labkit.vision.track_checks.SHARED_RANGE` (its ``MASS_RANGE`` is this module's).
+MASS_JUMP = SHARED_RANGE
 #: Largest change, against its running mean, of a spot's shape relative to the grid's:
 #: its spread (the trace of its second moments) over the grid's median spread, as a
 #: relative change, and its anisotropy (``((uu - vv)/2, uv)`` over the trace) less the
@@ -86,66 +103,32 @@ IDENTITY_TOLERANCE = 0.5
 # itself turned by a quarter turn, whose spots are several spacings away. A turn by θ
 # while blind gives costs in the ratio (90° − θ)/θ: 3 accepts up to 22°.
 _CLEAR_WIN = 3.0
+#: Frames, after the last in which :data:`HOLD_SPOTS` of its spots were tracked, that
+#: the tracker still holds the grid and detects it only in the region around where it
+#: is predicted: a hand or a tool passing in front of the target hides it for a few
+#: frames, and the grid is then near where it was. A grid unseen for longer may be
+#: anywhere: the whole frame is read.
+HOLD_FRAMES = 5
+#: Tracked spots that hold the grid: four place the lost ones (the homography of the
+#: grid through them); with fewer, the grid's place is a guess from its last motion.
+HOLD_SPOTS = 4
+#: Room, in spacings of the grid (px between neighbouring spots in the image), from the
+#: held grid's predicted spot centres to the edge of the region a detection reads,
+#: before the largest spot's semi-axis and the motion margin are added. A spacing keeps
+#: every spot of the held grid, its blur and the detector's windows well inside the
+#: region (none cut by its edge), and holds a grid that moved three quarters of a
+#: spacing beyond its prediction, or turned by 60° about its centre while unseen (a
+#: 5x5 grid's outer spots then reach 0.73 spacing beyond its old bounding box).
+REGION_SPACINGS = 1.0
+# The detection's default shrink factor: the region's corners are put on its blocks, so
+# that it sees the blocks a whole-frame detection would.
+_DOWNSAMPLE = inspect.signature(detect_spots).parameters["downsample"].default
 # Room, px, kept between a window's disc and the nearest neighbour's spot edge: one
 # pixel for the disc's rounding, half a pixel for the neighbour's blur tail.
 _NEIGHBOUR_ROOM = 1.5
 # A window holding less than this fraction of its spot's mass holds no spot at all (the
 # background's noise), as opposed to part of one.
 _EMPTY_WINDOW = 0.1
-
-
-@dataclass(frozen=True)
-class TrackEvent:
-    """Something that happened to a spot (or to the grid) in a frame.
-
-    Attributes
-    ----------
-    kind : str
-        ``"acquired"`` (the grid was found; ``spot`` is -1), ``"lost"``,
-        ``"recovered"`` or ``"detection failed"`` (a full detection ran and did not
-        find the grid; ``spot`` is -1 and ``reason`` says why).
-    spot : int
-        Index of the spot in grid order, or -1 for the whole grid.
-    frame : int
-        Frame number (0 for the first image given to the tracker).
-    reason : str
-        Why, for losses and failed detections.
-    """
-
-    kind: str
-    spot: int
-    frame: int
-    reason: str = ""
-
-
-@dataclass(frozen=True)
-class TrackUpdate:
-    """The tracker's answer for one frame.
-
-    Attributes
-    ----------
-    frame : int
-        Frame number.
-    points : numpy.ndarray, shape (rows*cols, 2)
-        Spot centroids, px, in grid order; NaN for spots not measured in this frame.
-    tracked : numpy.ndarray, shape (rows*cols,), bool
-        Which spots were measured in this frame.
-    events : tuple of TrackEvent
-        What changed in this frame.
-    detected : bool
-        Whether a full detection ran in this frame.
-    """
-
-    frame: int
-    points: np.ndarray
-    tracked: np.ndarray
-    events: tuple
-    detected: bool
-
-    @property
-    def complete(self) -> bool:
-        """Every spot was measured in this frame."""
-        return bool(self.tracked.all())
 
 
 #: How far from a given position (:meth:`GridTracker.start`) its spot may be, as a
@@ -223,9 +206,10 @@ class GridTracker:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the grid: the next update runs a full detection."""
+        """Forget the grid: the next update detects it in the whole frame."""
         n = self.shape[0] * self.shape[1]
         self._frame = -1
+        self._seen = -1  # the last frame in which HOLD_SPOTS spots were tracked
         self._acquired = False
         self._pts = np.full((n, 2), np.nan)
         self._vel = np.zeros((n, 2))
@@ -294,13 +278,50 @@ class GridTracker:
         self._adopt(spots._take(pick), image, events)
         return self._answer(events, True)
 
-    def _detect(self, image, events) -> bool:
+    def _detect(self, image, events, around=None) -> bool:
+        """Detect the grid and take it: in the region around ``around`` (the held
+        grid's predicted spot centres, px), or with None in the whole frame."""
+        u0 = v0 = 0
+        crop, where = image, ""
+        if around is not None:
+            u0, v0, u1, v1 = self._region(around, image.shape)
+            crop = image[v0:v1, u0:u1]
+            where = f"in the region u {u0}..{u1 - 1}, v {v0}..{v1 - 1} px around the held grid: "
+            if not crop.size:
+                events.append(TrackEvent("detection failed", -1, self._frame,
+                                         "the held grid is predicted outside the image"))
+                return False
+        elif self._acquired:
+            where = f"in the whole frame (fewer than {HOLD_SPOTS} spots tracked for more than {HOLD_FRAMES} frames): "
         try:
-            spots = grid_spots(image, self.shape, self.polarity, **self._spot_options)
+            spots = grid_spots(crop, self.shape, self.polarity, **self._spot_options)
         except GridNotFound as exc:
-            events.append(TrackEvent("detection failed", -1, self._frame, str(exc)))
+            why = str(exc)
+            if around is not None:
+                edge = f", {exc.at_border} more at the region's edge" if exc.at_border else ""
+                why = f"{exc.reason} (found {exc.n_spots} spots{edge}; a grid needs {exc.expected})"
+            events.append(TrackEvent("detection failed", -1, self._frame, where + why))
             return False
+        if u0 or v0:
+            spots = dataclasses.replace(spots, centroids=spots.centroids + np.array([u0, v0], float))
         return self._adopt(spots, image, events)
+
+    def _region(self, around, size) -> tuple[int, int, int, int]:
+        """``(u0, v0, u1, v1)``, px: the pixels ``u0 <= u < u1``, ``v0 <= v < v1`` a
+        detection of the held grid reads (see the module's docstring), corners on the
+        detection's shrink blocks."""
+        since = max(self._frame - self._seen, 1)
+        grow = REGION_SPACINGS * self._spacing(self._pts) + float(np.max(self._semi)) + self.margin * since
+        around = around[np.isfinite(around).all(axis=1)]
+        if not len(around):
+            return 0, 0, 0, 0
+        f = int(self._spot_options.get("downsample", _DOWNSAMPLE))
+        # Out to whole blocks, and to the image's edge (the last blocks of fewer than f
+        # pixels with it).
+        edge = np.array(size[::-1], float)
+        lo = np.clip(np.floor((around.min(axis=0) - grow) / f) * f, 0, edge).astype(int)
+        hi = np.clip(np.ceil((around.max(axis=0) + grow + 1) / f) * f, lo, edge).astype(int)
+        return int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])
 
     def _adopt(self, spots, image, events) -> bool:
         """Take the grid's spots (in grid order) as the tracker's, keeping identities."""
@@ -343,9 +364,9 @@ class GridTracker:
             # Relative to the ratio the spots tracked until now share (the grid came
             # nearer, turned or was lit differently meanwhile).
             kept = was & (old_mass > 0)
-            shared = float(np.median(self._mass[kept] / old_mass[kept])) if kept.sum() >= 3 else 1.0
+            shared = float(shared_ratio(self._mass[kept] / old_mass[kept], np.ones(int(kept.sum()), bool)))
             ratio = self._mass[back] / old_mass[back] / shared
-            off = (ratio <= MASS_RANGE[0]) | (ratio >= MASS_RANGE[1])
+            off = ~mass_in_range(ratio)
             if off.any():
                 k = int(np.flatnonzero(back)[np.argmax(np.abs(np.log(ratio)))])
                 uncertain = (f"spot {k} came back with {self._mass[k] / old_mass[k] / shared:.0%} of its mass "
@@ -358,6 +379,7 @@ class GridTracker:
             events.extend(TrackEvent("recovered", int(i), self._frame) for i in np.flatnonzero(~was))
         self._acquired = True
         self._tracked[:] = True
+        self._seen = self._frame
         return True
 
     @staticmethod
@@ -406,37 +428,24 @@ class GridTracker:
         events: list[TrackEvent] = []
         if not self._acquired or not self._tracked.any():
             # Nothing to start from (or every spot lost: a spot found in its old window
-            # could be any spot of a grid that moved meanwhile): a full detection.
-            detected = self._detect(image, events)
+            # could be any spot of a grid that moved meanwhile): a detection, around
+            # where the grid's last motion carries it while it is held.
+            since = self._frame - self._seen
+            around = None
+            if self._acquired and since <= HOLD_FRAMES:
+                around = np.concatenate([self._pts, self._pts + since * self._vel if self.predict else self._pts])
+            detected = self._detect(image, events, around)
             return self._answer(events, detected)
 
         pred = self._pts + self._vel if self.predict else self._pts.copy()
         lost_before = ~self._tracked
         if lost_before.any() and self._tracked.sum() >= 4:
             pred[lost_before] = self._from_homography(lost_before)
-        ok, cen, mass, shape = self._measure(image, pred)
-        # A centroid far from its window's centre may have been cut by the disc's edge:
-        # measure those again around where they are.
-        with np.errstate(invalid="ignore"):
-            far = ok & (np.abs(cen - np.rint(pred)).max(axis=1) > self._radius - self._semi - DEFAULT_MARGIN)
-        if far.any():
-            ok2, cen2, mass2, shape2 = self._measure(image, cen, far)
-            cen[far], mass[far], shape[far], ok[far] = cen2[far], mass2[far], shape2[far], ok2[far]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            common = self._common(mass, ok)
-            good = ok & (mass > MASS_RANGE[0] * common * self._mass) & (mass < MASS_RANGE[1] * common * self._mass)
-            shape = self._spot_shapes(shape, good)
-            change = np.maximum(np.abs(shape[:, 0] / self._spot_shape[:, 0] - 1),
-                                np.hypot(*(shape[:, 1:] - self._spot_shape[:, 1:]).T))
-            # A spot with no reference shape yet (its window was outside the image when
-            # the grid was found) takes this frame's.
-            unknown = ~np.isfinite(self._spot_shape).all(axis=1)
-            change[unknown] = 0.0
-            good &= change <= SHAPE_TOLERANCE
-            self._spot_shape[unknown & good] = shape[unknown & good]
+        ok, cen, mass, shape, common, change, other, good = self._judge(image, pred)
         if not (good.all() and self._tracked.all()):
             for i in np.flatnonzero(self._tracked & ~good):
-                events.append(TrackEvent("lost", int(i), self._frame, self._why(i, ok, mass, common, change)))
+                events.append(TrackEvent("lost", int(i), self._frame,
+                                         self._why(i, ok, mass, common, change, other, cen, pred)))
             for i in np.flatnonzero(lost_before & good):
                 events.append(TrackEvent("recovered", int(i), self._frame))
             self._vel[good & lost_before] = 0.0
@@ -452,14 +461,56 @@ class GridTracker:
         self._tracked = good
         self._fast = self._one_radius and not self._crowded.any() and bool(good.all())
         detected = False
+        if good.sum() >= min(HOLD_SPOTS, len(good)):
+            self._seen = self._frame
         if not good.all():
-            detected = self._detect(image, events)
+            # Around where the spots were predicted and those tracked were measured (not
+            # where this frame's homography puts the lost ones: after a jump, the few
+            # windows that held a spot may be a neighbour's, in a line).
+            held = self._frame - self._seen <= HOLD_FRAMES
+            detected = self._detect(image, events, np.concatenate([pred, cen[good]]) if held else None)
             if not detected and self._tracked.sum() >= 4:
                 # Next frame, search the lost spots where the others say they are.
                 lost = ~self._tracked
                 self._pts[lost] = self._from_homography(lost)
                 self._vel[lost] = 0.0
         return self._answer(events, detected)
+
+    def _judge(self, image, pred) -> tuple:
+        """Measure every spot around its prediction ``pred`` (px) and test it against
+        its running values: ``ok`` (its window was inside the image), centroid, mass,
+        shape relative to the grid's, the mass ratio the spots share, the ``change`` of
+        the spot's shape, ``other`` (the spot whose prediction it lies nearer to than
+        to its own, -1 if none) and ``good``, whether it passed every test."""
+        ok, cen, mass, shape = self._measure(image, pred)
+        # A centroid far from its window's centre may have been cut by the disc's edge:
+        # measure those again around where they are.
+        with np.errstate(invalid="ignore"):
+            far = ok & (np.abs(cen - np.rint(pred)).max(axis=1) > self._radius - self._semi - DEFAULT_MARGIN)
+        if far.any():
+            ok2, cen2, mass2, shape2 = self._measure(image, cen, far)
+            cen[far], mass[far], shape[far], ok[far] = cen2[far], mass2[far], shape2[far], ok2[far]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            common = float(shared_ratio(mass / self._mass, ok))
+            good = ok & mass_in_range(mass / self._mass / common)
+            shape = self._spot_shapes(shape, good)
+            change = np.maximum(np.abs(shape[:, 0] / self._spot_shape[:, 0] - 1),
+                                anisotropy_change(shape[:, 1:], self._spot_shape[:, 1:]))
+            # A spot with no reference shape yet (its window was outside the image when
+            # the grid was found) takes this frame's.
+            unknown = ~np.isfinite(self._spot_shape).all(axis=1)
+            change[unknown] = 0.0
+            good &= change <= SHAPE_TOLERANCE
+            # Nearer to another spot's prediction than to its own: an empty window's
+            # noise led its second look onto a neighbour, or the grid moved by more than
+            # half a spacing. Either way it is not this spot.
+            d = np.sqrt(((cen[:, None] - pred[None]) ** 2).sum(axis=2))
+            nearer = d < d.diagonal()[:, None]
+        np.fill_diagonal(nearer, False)
+        other = np.where(nearer.any(axis=1), np.where(nearer, d, np.inf).argmin(axis=1), -1)
+        good &= other < 0
+        self._spot_shape[unknown & good] = shape[unknown & good]
+        return ok, cen, mass, shape, common, change, other, good
 
     def _fast_update(self, image):
         """The usual frame: every spot tracked, one window size, nothing odd, in one
@@ -506,14 +557,6 @@ class GridTracker:
                 cen[i], mass[i], shape[i] = w.centroids[0], w.mass[0], spot_shape(w.cov)[0]
         return ok, cen, mass, shape
 
-    def _common(self, mass, usable) -> float:
-        """The ratio to their running means that the grid's spots share (their median),
-        when it is in ``MASS_JUMP``; otherwise, or with fewer than three spots to tell, 1."""
-        if usable.sum() < 3:
-            return 1.0
-        common = float(np.median(mass[usable] / self._mass[usable]))
-        return common if MASS_JUMP[0] < common < MASS_JUMP[1] else 1.0
-
     @staticmethod
     def _spot_shapes(shape, usable) -> np.ndarray:
         """Each spot's shape relative to the grid's: its spread over the median spread
@@ -522,22 +565,24 @@ class GridTracker:
         out = np.zeros_like(shape)
         out[:, 0] = 1.0
         if usable.any():
-            median = np.median(shape[usable], axis=0)
-            out[:, 0] = shape[:, 0] / median[0]
-            out[:, 1:] = shape[:, 1:] - median[1:]
+            mid = median(shape[usable])
+            out[:, 0] = shape[:, 0] / mid[0]
+            out[:, 1:] = shape[:, 1:] - mid[1:]
         return out
 
-    def _why(self, i, ok, mass, common, change) -> str:
+    def _why(self, i, ok, mass, common, change, other, cen, pred) -> str:
         if not ok[i]:
             return "its window left the image"
+        if other[i] >= 0:
+            j = other[i]
+            return (f"it lies nearer to where spot {j} should be ({np.hypot(*(cen[i] - pred[j])):.1f} px) than to "
+                    f"where it should be ({np.hypot(*(cen[i] - pred[i])):.1f} px): another spot in its window")
         ratio = mass[i] / self._mass[i] if self._mass[i] > 0 else np.nan
         if not ratio > _EMPTY_WINDOW:
             return "no spot in its window (hidden, or moved out of the window)"
         ratio /= common
-        if ratio <= MASS_RANGE[0]:
-            return f"the window holds {ratio:.0%} of the spot (hidden or out of the window)"
-        if ratio >= MASS_RANGE[1]:
-            return f"the window holds {ratio:.0%} of the spot (another blob or shadow in it)"
+        if not mass_in_range(ratio):
+            return mass_reason(ratio)
         return (f"its shape changed by {change[i]:.2f} against the other spots' (tolerance "
                 f"{SHAPE_TOLERANCE}): another blob touching it, or partly hidden")
 
