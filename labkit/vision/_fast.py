@@ -32,6 +32,16 @@ from numba import njit
 #: OpenCV reference path (the tests compare the two).
 ENABLED = True
 
+# What :func:`detect` and :func:`detect_grid` found (their first value), one name per
+# outcome for the kernels and their callers.
+NO_CONTRAST = 0  # the shrunk image's contrast is below the least a spot needs
+NO_BLOBS = 1  # contrast, but no blob that could be a spot
+UNUSUAL = 2  # windows of different sizes, no room, a crowded spot: measure the blobs one radius at a time
+OTHER_RADIUS = 3  # the windows want the matrices of another outer radius: run again with those
+MEASURED = 4  # every blob measured
+NOT_THE_GRID = 5  # measured, but not the usual grid (a count, the ordering or a test): the reference decides
+GRID = 6  # the grid, ordered and checked
+
 # Every kernel uses error_model="numpy": a division by zero gives inf or NaN, as in
 # numpy (an empty window's moments), not an exception.
 
@@ -849,10 +859,10 @@ def detect(trimmed, image, halvings, dark, min_contrast, tile, min_area, max_are
     Returns
     -------
     status : int
-        0: no contrast; 1: no blobs; 2: not the usual case (windows of different sizes,
-        no room, a crowded spot): the blobs are measured one radius at a time
-        (:func:`labkit.vision.spots.measure_blobs`); 3: the outer radius is not
-        ``r_blocks``, measure ``ic`` with that radius's matrices; 4: measured.
+        :data:`NO_CONTRAST`, :data:`NO_BLOBS`, :data:`UNUSUAL` (the blobs are measured
+        one radius at a time, :func:`labkit.vision.blobs.measure`),
+        :data:`OTHER_RADIUS` (the outer radius is not ``r_blocks``: measure ``ic``
+        with that radius's matrices) or :data:`MEASURED`.
     lo, hi, level, at_border, R, ic, centroids, props, blobs
         As :func:`find_windows` and :func:`measure_windows` give them (empty where
         the status says they were not computed).
@@ -863,21 +873,21 @@ def detect(trimmed, image, halvings, dark, min_contrast, tile, min_area, max_are
     cen = np.empty((0, 2))
     props = np.empty((7, 0))
     if hi - lo < min_contrast:
-        return 0, lo, hi, level, at_border, 0, ic, cen, props, blobs
+        return NO_CONTRAST, lo, hi, level, at_border, 0, ic, cen, props, blobs
     n = ic.shape[0]
     if n == 0:
-        return 1, lo, hi, level, at_border, 0, ic, cen, props, blobs
+        return NO_BLOBS, lo, hi, level, at_border, 0, ic, cen, props, blobs
     R = outer[0]
     if R < 2 or not (outer == R).all():
-        return 2, lo, hi, level, at_border, R, ic, cen, props, blobs
+        return UNUSUAL, lo, hi, level, at_border, R, ic, cen, props, blobs
     if R != r_blocks:
-        return 3, lo, hi, level, at_border, R, ic, cen, props, blobs
+        return OTHER_RADIUS, lo, hi, level, at_border, R, ic, cen, props, blobs
     cen, props = measure_windows(image, ic, R + ring, blocks, first, step, max(2, R - inner_span), margin, dark,
                                  plateau, min_area, max_area, min_roundness)
     for i in range(n):
         if props[5, i] != 0:
-            return 2, lo, hi, level, at_border, R, ic, cen, props, blobs
-    return 4, lo, hi, level, at_border, R, ic, cen, props, blobs
+            return UNUSUAL, lo, hi, level, at_border, R, ic, cen, props, blobs
+    return MEASURED, lo, hi, level, at_border, R, ic, cen, props, blobs
 
 
 @njit(cache=True, error_model="numpy")
@@ -976,30 +986,30 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, tile, min_area, ma
     Returns
     -------
     status : int
-        As :func:`detect` (3: measure again with the matrices of radius ``R``), or 5:
-        not the usual grid (another count of spots, an ordering or a test that failed),
-        take the reference; 6: found.
+        As :func:`detect` (:data:`OTHER_RADIUS`: measure again with the matrices of
+        radius ``R``), or :data:`NOT_THE_GRID` (another count of spots, an ordering or
+        a test that failed: take the reference), or :data:`GRID`.
     lo, hi, level, at_border, R, ic, centroids, props, blobs
         As :func:`detect` (so that the reference carries on from these spots).
     points : (rows*cols, 2) float64
-        The grid's centroids in grid order (status 6; empty otherwise).
+        The grid's centroids in grid order (:data:`GRID`; empty otherwise).
     """
     status, lo, hi, level, at_border, R, ic, cen, props, blobs = detect(
         trimmed, image, halvings, dark, min_contrast, tile, min_area, max_area, margin, ring, blocks, first, step,
         r_blocks, inner_span, plateau, min_roundness)
     none = np.empty((0, 2))
-    if status != 4:
+    if status != MEASURED:
         return status, lo, hi, level, at_border, R, ic, cen, props, blobs, none
     good = np.flatnonzero(props[6])
     need = rows * cols
     if good.size != need:
-        return 5, lo, hi, level, at_border, R, ic, cen, props, blobs, none
+        return NOT_THE_GRID, lo, hi, level, at_border, R, ic, cen, props, blobs, none
     pts = np.empty((need, 2))
     for k in range(need):
         pts[k] = cen[good[k]]
     order = order_grid(pts, rows, cols, tolerance, rotations)
     if order.size == 0:
-        return 5, lo, hi, level, at_border, R, ic, cen, props, blobs, none
+        return NOT_THE_GRID, lo, hi, level, at_border, R, ic, cen, props, blobs, none
     ordered = np.empty((need, 2))
     areas = np.empty(need)
     roundness = np.empty(need)
@@ -1017,8 +1027,8 @@ def detect_grid(trimmed, image, halvings, dark, min_contrast, tile, min_area, ma
     # (Each test as grid_spots makes it: passed when not above its bound.)
     lopsided = skew > max(shape_floor, shape_factor * typical)
     if not (dev <= gate and a_dev <= area_tolerance and r_dev <= roundness_tolerance) or lopsided:
-        return 5, lo, hi, level, at_border, R, ic, cen, props, blobs, none
-    return 6, lo, hi, level, at_border, R, ic, cen, props, blobs, ordered
+        return NOT_THE_GRID, lo, hi, level, at_border, R, ic, cen, props, blobs, none
+    return GRID, lo, hi, level, at_border, R, ic, cen, props, blobs, ordered
 
 
 @njit(cache=True, error_model="numpy")

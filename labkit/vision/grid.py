@@ -354,9 +354,9 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
         found = compiled(_fast.detect_grid, s, rows, cols, LATTICE_TOLERANCE, _rotation_table(rows, cols),
                          RESIDUAL_GATE, AREA_TOLERANCE, ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)
         if found is not None:
-            if found[0] == 6:
+            if found[0] == _fast.GRID:
                 return found[10]
-            # Not the usual grid: carry on from the spots found (5: all measured; 0, 1:
-            # none) and say why, or from the blobs still to measure (2).
+            # Not the usual grid: carry on from the spots found (all measured, or none)
+            # and say why, or from the blobs still to measure (UNUSUAL).
             return _grid_of(s, from_kernel(found), (rows, cols), None).centroids
     return grid_spots(image, shape, polarity, reference, **spot_options).centroids

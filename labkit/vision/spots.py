@@ -278,11 +278,11 @@ def first_stage(s: "_Settings") -> Found:
 def from_kernel(found) -> Found:
     """The :class:`Found` of a kernel's answer that starts as :func:`labkit.vision._fast.detect`'s."""
     status, lo, hi, level, at_border, _, _, cen, props, blobs = found[:10]
-    if status == 2:
+    if status == _fast.UNUSUAL:
         # Windows of different sizes, or crowded spots: measured one radius at a time.
         return Found(None, kernel_blobs(lo, hi, level, at_border, blobs), True)
     lo, hi = float(lo), float(hi)
-    if status == 0:
+    if status == _fast.NO_CONTRAST:
         return Found(_empty(0, hi - lo, np.nan), None, True)
     return Found(_spots(cen, props, at_border, hi - lo, level), None, True)
 
@@ -372,7 +372,7 @@ def compiled(kernel, s: _Settings, *extra):
     shrink factor is not a power of two (the kernels halve).
 
     The kernels take the window matrices of the outer radius they guess, the last
-    image's; when the windows of this image want another (status 3), its matrices are
+    image's; when the windows of this image want another (``OTHER_RADIUS``), its matrices are
     made, kept for the next image, and the kernel runs again.
     """
     f = s.downsample
@@ -386,7 +386,7 @@ def compiled(kernel, s: _Settings, *extra):
         r_blocks, blocks, first = _last_blocks.get(s.dark, _NO_BLOCKS)
         found = kernel(trimmed, image, halvings, s.dark, MIN_CONTRAST, s.tile, s.min_area, s.max_area, s.margin,
                        RING, blocks, first, FIRST_LOOK_STEP, r_blocks, INNER_SPAN, PLATEAU, s.min_roundness, *extra)
-        if found[0] != 3:
+        if found[0] != _fast.OTHER_RADIUS:
             return found
         R = int(found[5])
         _last_blocks[s.dark] = (R, stacked_blocks(R, s.dark), moment_matrix(R, s.dark, FIRST_LOOK_STEP))
