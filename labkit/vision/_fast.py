@@ -548,6 +548,73 @@ def measure_windows(image, ic, half, blocks, first, step, r_first, margin, dark,
 
 
 @njit(cache=True, error_model="numpy")
+def plateau_levels(background, contrast, plateau, dark):
+    """The plateau of :func:`labkit.vision.moments.plateau_level`: ``plateau`` times
+    the contrast beyond the background, in whole grey levels 0 to 255 (no usable
+    contrast: 0 for dark spots, 255 for bright, which clips nothing)."""
+    n = background.size
+    out = np.empty(n, np.uint8)
+    for i in range(n):
+        b, c = np.float64(background[i]), np.float64(contrast[i])
+        level = b - plateau * c if dark else b + plateau * c
+        if not np.isfinite(level):
+            level = 0.0 if dark else 255.0
+        out[i] = np.uint8(np.rint(min(max(level, 0.0), 255.0)))
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def first_look(S1, margin, r_first, outer, plateau, dark):
+    """From the first look's sums (:func:`labkit.vision.moments.moment_matrix`'s
+    columns, over each blob's whole window) to the disc each spot is measured over.
+
+    The disc is centred on the first look's centroid, rounded to a pixel (``shift``
+    from the window's centre), and is the smallest that holds the spot and its blur
+    margin there: ``ceil(semi + margin + rounding offset)``, at least ``r_first``. It
+    must fit inside the window, whose room the neighbours and the image border set:
+    when it does not (``short``) the spot is *crowded* and keeps the window's centre and
+    its largest disc, ``outer``. A window with no usable first look (NaN: an empty
+    window) also keeps both, not crowded.
+
+    Returns
+    -------
+    shift : (n, 2) intp
+    radius : (n,) intp
+    short : (n,) bool
+    semi : (n,) float64
+        The first look's semi-major axis, px.
+    level : (n,) float32
+        The plateau the second look clips to (:func:`plateau_levels`).
+    """
+    n = S1.shape[0]
+    shift = np.zeros((n, 2), np.intp)
+    radius = np.full(n, outer, np.intp)
+    short = np.zeros(n, np.bool_)
+    semi = np.empty(n)
+    contrast = np.empty(n)
+    for i in range(n):
+        m0 = np.float64(S1[i, 0])
+        du, dv = S1[i, 1] / m0, S1[i, 2] / m0
+        uu = S1[i, 3] / m0 - du * du
+        vv = S1[i, 4] / m0 - dv * dv
+        uv = S1[i, 5] / m0 - du * dv
+        hd = np.sqrt(((uu - vv) / 2) ** 2 + uv * uv)
+        a = 2 * np.sqrt(max((uu + vv) / 2 + hd, 0.0))
+        contrast[i] = m0 / (4 * np.pi * np.sqrt(max(uu * vv - uv * uv, 0.0)))
+        semi[i] = a
+        if np.isfinite(du) and np.isfinite(dv) and np.isfinite(a):
+            su, sv = np.rint(du), np.rint(dv)
+            r = max(np.ceil(a + margin + max(abs(du - su), abs(dv - sv))), r_first)
+            if r + max(abs(su), abs(sv)) <= outer:
+                radius[i] = int(r)
+                shift[i, 0], shift[i, 1] = int(su), int(sv)
+            else:
+                short[i] = True
+    level = plateau_levels(S1[:, 6].copy(), contrast, plateau, dark).astype(np.float32)
+    return shift, radius, short, semi, level
+
+
+@njit(cache=True, error_model="numpy")
 def window_sums(image, ic, half, blocks, first, step, r_first, margin, dark, plateau):
     """The numpy sums of :func:`labkit.vision.blobs.measure` for blobs that all share one outer radius:
     the first look over each whole window, then the nine sums over the disc that holds
@@ -585,38 +652,10 @@ def window_sums(image, ic, half, blocks, first, step, r_first, margin, dark, pla
     R = r_first + nr - 1
     # Both products are BLAS's sgemm, as numpy's ``@`` is.
     S1 = np.dot(gather(image, ic, half, np.float32, step), first)
-    pick = np.empty(n, np.intp)
-    semi = np.empty(n)
-    lv = np.empty(n, np.float32)
-    crowded = np.zeros(n, np.bool_)
+    shift, radius, crowded, semi, lv = first_look(S1, margin, r_first, R, plateau, dark)
     # Each spot's own window: around the first look's centroid, rounded.
-    ic2 = ic.copy()
-    for i in range(n):
-        m0 = np.float64(S1[i, 0])
-        du, dv = S1[i, 1] / m0, S1[i, 2] / m0
-        uu = S1[i, 3] / m0 - du * du
-        vv = S1[i, 4] / m0 - dv * dv
-        uv = S1[i, 5] / m0 - du * dv
-        hd = np.sqrt(((uu - vv) / 2) ** 2 + uv * uv)
-        a = 2 * np.sqrt(max((uu + vv) / 2 + hd, 0.0))
-        contrast = m0 / (4 * np.pi * np.sqrt(max(uu * vv - uv * uv, 0.0)))
-        # recentred(): the disc that holds the spot around the rounded centroid.
-        pick[i] = nr - 1
-        if np.isfinite(du) and np.isfinite(dv) and np.isfinite(a):
-            su, sv = np.rint(du), np.rint(dv)
-            r = max(np.ceil(a + margin + max(abs(du - su), abs(dv - sv))), r_first)
-            if r + max(abs(su), abs(sv)) <= R:
-                pick[i] = int(r) - r_first
-                ic2[i, 0] += int(su)
-                ic2[i, 1] += int(sv)
-            else:
-                crowded[i] = True
-        semi[i] = a
-        # clip_to_plateau: whole grey levels; no usable contrast clips nothing.
-        level = np.float64(S1[i, 6]) - plateau * contrast if dark else np.float64(S1[i, 6]) + plateau * contrast
-        if not np.isfinite(level):
-            level = 0.0 if dark else 255.0
-        lv[i] = np.float32(np.rint(min(max(level, 0.0), 255.0)))
+    ic2 = ic + shift
+    pick = radius - r_first
     # The second product over only the square of the disc each spot was given (its
     # own moment matrix, not the outer window's zero-padded one): the pixels beyond it
     # carry no weight. Clipped as they are read.

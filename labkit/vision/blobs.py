@@ -5,7 +5,7 @@ labelling (:func:`reference_blobs`) or by the compiled kernel (:func:`kernel_blo
 its coarse centre and extent, and the room its neighbours leave it. It is then
 measured at full resolution (:func:`measure`): a first look over a window wide enough
 for the coarse extent, then the moments over the smallest disc that holds the spot
-(:func:`recentred`), and, for a spot whose neighbours leave no room for that disc, over
+(:func:`labkit.vision._fast.first_look`), and, for a spot whose neighbours leave no room for that disc, over
 ellipses fitted to its own shape (:func:`refine_crowded`). In a cluttered scene most
 blobs are no grid's spots: :func:`candidates` picks those that could be.
 
@@ -32,10 +32,9 @@ from labkit.vision.moments import (
     _gather as gather,
     _moment_matrix as moment_matrix,
     _moments_from_sums as moments_from_sums,
-    _plateau_level as plateau_level,
 )
 
-__all__ = ["Blobs", "reference_blobs", "kernel_blobs", "candidates", "measure", "recentred", "refine_crowded",
+__all__ = ["Blobs", "reference_blobs", "kernel_blobs", "candidates", "measure", "refine_crowded",
            "stacked_blocks", "FIRST_LOOK_STEP", "INNER_SPAN", "CANDIDATE_ALIKE"]
 
 # Pixel step of the first look at each blob (its offset, size and depth, which choose
@@ -178,14 +177,16 @@ def _radius_groups(outer: np.ndarray, ok: np.ndarray) -> list:
     return [(int(R), np.flatnonzero(ok & (outer == R))) for R in np.unique(outer[ok])]
 
 
+def _blank(ic, outer, extent):
+    """Before any blob is measured: which have room for a window (an outer radius of 2
+    or more), their sums, disc centres, semi-axes and crowding as they stand."""
+    n = len(ic)
+    return outer >= 2, np.zeros((n, 9)), ic.copy(), np.array(extent, dtype=np.float64), np.zeros(n, dtype=bool)
+
+
 def _sums_compiled(image, ic, outer, extent, margin, dark):
     """:func:`_sums_numpy` by :func:`labkit.vision._fast.window_sums`, one call per radius."""
-    n = len(ic)
-    ok = outer >= 2
-    S = np.zeros((n, 9))
-    centres = ic.copy()
-    semi = np.array(extent, dtype=np.float64)
-    crowded = np.zeros(n, dtype=bool)
+    ok, S, centres, semi, crowded = _blank(ic, outer, extent)
     for R, sel in _radius_groups(outer, ok):
         S[sel], centres[sel], semi[sel], crowded[sel] = _fast.window_sums(
             image, np.ascontiguousarray(ic[sel]), R + RING, stacked_blocks(R, dark),
@@ -197,28 +198,16 @@ def _sums_compiled(image, ic, outer, extent, margin, dark):
 def _sums_numpy(image, ic, outer, extent, margin, dark):
     """Every blob's sums, in numpy: a first look in its window (every
     :data:`FIRST_LOOK_STEP`-th pixel), then the moments over the smallest disc that
-    holds the spot around where that first look found it (:func:`recentred`).
+    holds the spot around where that first look found it
+    (:func:`labkit.vision._fast.first_look`, as the compiled path).
 
     Returns the moments, the first look's semi-axes, which spots are crowded and which
     had room for a window at all."""
-    n = len(ic)
-    ok = outer >= 2
-    S = np.zeros((n, 9))
-    centres = ic.copy()
-    semi = np.array(extent, dtype=np.float64)
-    crowded = np.zeros(n, dtype=bool)
+    ok, S, centres, semi, crowded = _blank(ic, outer, extent)
     for R, sel in _radius_groups(outer, ok):
-        radii = tuple(range(max(2, R - INNER_SPAN), R + 1))
         S1 = (gather(image, ic[sel], R, FIRST_LOOK_STEP) @ moment_matrix(R, dark, FIRST_LOOK_STEP)).astype(np.float64)
-        m0 = S1[:, 0]
-        d = S1[:, 1:3] / m0[:, None]
-        uu, vv, uv = (S1[:, 3:6] / m0[:, None] - d[:, [0, 1, 0]] * d[:, [0, 1, 1]]).T
-        half = np.sqrt(((uu - vv) / 2) ** 2 + uv**2)
-        a = 2 * np.sqrt(np.maximum((uu + vv) / 2 + half, 0.0))
-        contrast = m0 / (4 * np.pi * np.sqrt(np.maximum(uu * vv - uv**2, 0.0)))
-        shift, r, short = recentred(d, a, margin, radii[0], R)
+        shift, r, short, a, level = _fast.first_look(S1, float(margin), max(2, R - INNER_SPAN), R, PLATEAU, dark)
         centres[sel] = ic[sel] + shift
-        level = plateau_level(S1[:, 6], contrast, dark)
         for radius in np.unique(r):
             these = r == radius
             W = clip_to_plateau(gather(image, centres[sel[these]], radius), level[these], dark)
@@ -226,38 +215,6 @@ def _sums_numpy(image, ic, outer, extent, margin, dark):
         semi[sel] = a
         crowded[sel] = short
     return moments_from_sums(S, centres), semi, crowded & ok, ok
-
-
-def recentred(offset, semi, margin, smallest, outer):
-    """Where and how large each spot's measuring disc is, from the first look at it.
-
-    The disc is centred on the first look's centroid, rounded to a pixel (``shift``
-    from the first window's centre), and is the smallest that holds the spot and its
-    blur margin there: ``ceil(semi + margin + rounding offset)``, at least
-    ``smallest``. It must fit inside the first window, whose room the neighbours and the
-    image border set: when it does not (``short``) the spot is *crowded* and keeps the
-    first window's centre and its largest disc, ``outer``. A window with no usable
-    first look (NaN: an empty window) also keeps both, not crowded.
-
-    Returns
-    -------
-    shift : (n, 2) intp
-    radius : (n,) int
-    short : (n,) bool
-    """
-    n = len(semi)
-    shift = np.zeros((n, 2), np.intp)
-    radius = np.full(n, int(outer))
-    short = np.zeros(n, bool)
-    usable = np.isfinite(offset).all(axis=1) & np.isfinite(semi)
-    s = np.rint(offset[usable])
-    r = np.maximum(np.ceil(semi[usable] + margin + np.abs(offset[usable] - s).max(axis=1)), smallest)
-    fits = r + np.abs(s).max(axis=1) <= outer
-    idx = np.flatnonzero(usable)
-    shift[idx[fits]] = s[fits].astype(np.intp)
-    radius[idx[fits]] = r[fits].astype(int)
-    short[idx[~fits]] = True
-    return shift, radius, short
 
 
 def refine_crowded(image, m: WindowMoments, semi, crowded, margin, dark, rounds: int = 3):

@@ -108,9 +108,8 @@ PLATEAU = 0.95
 def _plateau_level(background, contrast, dark: bool = True) -> np.ndarray:
     """:func:`plateau_level`, arguments unchecked."""
     b, c = np.asarray(background, dtype=np.float64), np.asarray(contrast, dtype=np.float64)
-    level = b - PLATEAU * c if dark else b + PLATEAU * c
-    level = np.where(np.isfinite(level), level, 0.0 if dark else 255.0).clip(0.0, 255.0)
-    return np.rint(level).astype(np.uint8)
+    b, c = np.broadcast_arrays(b, c)
+    return _fast.plateau_levels(b.ravel().copy(), c.ravel().copy(), PLATEAU, bool(dark)).reshape(b.shape)
 
 
 def _clip_to_plateau(windows: np.ndarray, level, dark: bool = True) -> np.ndarray:

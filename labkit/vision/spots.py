@@ -8,7 +8,7 @@ the background-corrected moments of :mod:`labkit.vision.moments`, in two looks. 
 window wide enough for the coarse extent (and the coarse centre's error) gives a first
 look at every second pixel: the spot's offset, size and depth. The moments are then
 taken over the smallest disc that holds the spot and its blur, centred on the first
-look's centroid (:func:`recentred`), which keeps the noise down. Spots whose
+look's centroid (:func:`labkit.vision._fast.first_look`), which keeps the noise down. Spots whose
 neighbours (a steep tilt) or the image border leave no room for that disc are measured
 over ellipses fitted to their own shape, one by one.
 """
