@@ -171,14 +171,18 @@ def test_a_jump_of_several_spacings_out_of_the_region_is_found_in_the_whole_fram
     # lies beyond the region around where it was.
     far = frames[-1]
     assert np.min(np.linalg.norm(far.centres[:, None] - start[None], axis=2), axis=1).max() > 2.5 * 36
+    edge = []
     for k in range(1, HOLD_FRAMES + 1):
         update = tracker.update(far.image)
         # (A few windows may have caught other spots of the grid: too few to hold it.)
         assert update.tracked.sum() < HOLD_SPOTS and not update.detected
         failed = [e.reason for e in update.events if e.kind == "detection failed"]
         assert len(failed) == 1 and "around the held grid" in failed[0], k
-    # Each of those detections read only a region around the grid's last place.
+        edge.append("at the region's edge" in failed[0])
+    # Each of those detections read only a region around the grid's last place, and
+    # left out the spots its edge cut (the grid is not found cut).
     assert len(shapes) == HOLD_FRAMES and all(h < 576 and w < 768 for h, w in shapes)
+    assert all(edge)
     update = tracker.update(far.image)  # every spot lost for more than HOLD_FRAMES frames
     assert shapes[-1] == (576, 768)
     assert update.detected and update.complete
@@ -188,11 +192,12 @@ def test_a_jump_of_several_spacings_out_of_the_region_is_found_in_the_whole_fram
     assert "identity uncertain" in update.events[0].reason
 
 
-def test_after_a_reset_the_whole_frame_is_read(frames, monkeypatch):
+def test_a_grid_tracked_then_hidden_is_held_and_after_a_reset_the_whole_frame_is_read(frames, monkeypatch):
     tracker = GridTracker((5, 5))
-    tracker.update(frames[0].image)
+    for frame in frames[:HOLD_FRAMES + 3]:  # (the compiled frames hold it too)
+        assert tracker.update(frame.image).complete
     shapes = _record_detections(monkeypatch)
-    tracker.update(np.full((576, 768), 220, np.uint8))  # held: a region
+    tracker.update(np.full((576, 768), 220, np.uint8))  # every spot lost, the grid held: a region
     tracker.reset()
     update = tracker.update(frames[1].image)
     assert shapes == [shapes[0], (576, 768)] and shapes[0] != (576, 768)

@@ -13,8 +13,9 @@ alike): :func:`_shared_ratio`, counted only from :data:`MIN_SHARED` spots and wi
 :data:`SHARED_RANGE`. Its mass must then lie within :data:`MASS_RANGE`
 (:func:`_mass_in_range`, :func:`_mass_reason` for why not) and its anisotropy within a
 tracker's own tolerance of its reference (:func:`_anisotropy_change`). The trackers
-differ in how they follow the shape (a grid's spots against the grid's median shape,
-any spots against their own running shape), and each says so.
+differ in how they follow the shape: a grid's spots relative to the grid's median shape
+(:func:`_relative_shapes`), any spots against their own running shape relative to the
+change they share.
 """
 
 from __future__ import annotations
@@ -188,3 +189,29 @@ def _anisotropy_change(a, b) -> np.ndarray:
     numpy.ndarray, shape (n,)
     """
     return np.sqrt(((a - b) ** 2).sum(axis=1))
+
+
+def _relative_shapes(shape, usable) -> np.ndarray:
+    """Each spot's shape relative to its grid's (the grid tracker's shape, which is the
+    same for every spot of a grid whatever its scale and nearly whatever its tilt): its
+    spread over the median spread of the ``usable`` spots, its anisotropy less theirs.
+
+    Parameters
+    ----------
+    shape : numpy.ndarray, shape (n, 3)
+        Each spot's spread, px², and anisotropy ``(e1, e2)``.
+    usable : numpy.ndarray, shape (n,), bool
+        The spots that tell the grid's shape.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+        ``(1, 0, 0)`` for every spot where none is usable.
+    """
+    out = np.zeros_like(shape)
+    out[:, 0] = 1.0
+    if usable.any():
+        mid = _median(shape[usable])
+        out[:, 0] = shape[:, 0] / mid[0]
+        out[:, 1:] = shape[:, 1:] - mid[1:]
+    return out

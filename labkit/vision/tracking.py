@@ -60,7 +60,7 @@ from labkit.vision.track_checks import (
     _anisotropy_change as anisotropy_change,
     _mass_in_range as mass_in_range,
     _mass_reason as mass_reason,
-    _median as median,
+    _relative_shapes as relative_shapes,
     _shared_ratio as shared_ratio,
 )
 
@@ -169,7 +169,8 @@ class GridTracker:
         Pixels around a spot's semi-major axis for the blur's tail and for motion the
         prediction did not foresee; a spot moving further than about this between
         frames, beyond its predicted motion, is re-measured and, if it has left its
-        window, lost and searched for.
+        window, lost and searched for. The region a detection of the held grid reads
+        grows by this much for each frame since the grid was last held.
     predict : bool
         Predict each spot's position from its last motion (constant velocity in the
         image); without it, windows open at the last positions.
@@ -358,7 +359,7 @@ class GridTracker:
         # few per cent: other windows, plateau clipping).
         ok, _, mass, shape = self._measure(image, pts)
         self._mass = np.where(ok & (mass > 0), mass, (spots.contrast * spots.areas)[perm])
-        self._spot_shape = self._spot_shapes(shape, ok & (mass > 0))
+        self._spot_shape = relative_shapes(shape, ok & (mass > 0))
         if self._acquired and not uncertain:
             back = ~was & (old_mass > 0)
             # Relative to the ratio the spots tracked until now share (the grid came
@@ -411,6 +412,9 @@ class GridTracker:
         Returns
         -------
         TrackUpdate
+            The spots in grid order; when spots were lost, the detection's outcome
+            (``detected``, or a ``"detection failed"`` event saying where it looked:
+            the region around the held grid, or the whole frame).
 
         Raises
         ------
@@ -493,7 +497,7 @@ class GridTracker:
         with np.errstate(invalid="ignore", divide="ignore"):
             common = float(shared_ratio(mass / self._mass, ok))
             good = ok & mass_in_range(mass / self._mass / common)
-            shape = self._spot_shapes(shape, good)
+            shape = relative_shapes(shape, good)
             change = np.maximum(np.abs(shape[:, 0] / self._spot_shape[:, 0] - 1),
                                 anisotropy_change(shape[:, 1:], self._spot_shape[:, 1:]))
             # A spot with no reference shape yet (its window was outside the image when
@@ -523,6 +527,7 @@ class GridTracker:
                           _MASS_RATE, _SHAPE_RATE)
         if not len(cen):
             return None
+        self._seen = self._frame
         return TrackUpdate(self._frame, cen, self._all, (), False)
 
     def _measure(self, image, centres, which=None):
@@ -556,19 +561,6 @@ class GridTracker:
             else:
                 cen[i], mass[i], shape[i] = w.centroids[0], w.mass[0], spot_shape(w.cov)[0]
         return ok, cen, mass, shape
-
-    @staticmethod
-    def _spot_shapes(shape, usable) -> np.ndarray:
-        """Each spot's shape relative to the grid's: its spread over the median spread
-        of the ``usable`` ones, its anisotropy less theirs (``(1, 0, 0)`` where none is
-        usable)."""
-        out = np.zeros_like(shape)
-        out[:, 0] = 1.0
-        if usable.any():
-            mid = median(shape[usable])
-            out[:, 0] = shape[:, 0] / mid[0]
-            out[:, 1:] = shape[:, 1:] - mid[1:]
-        return out
 
     def _why(self, i, ok, mass, common, change, other, cen, pred) -> str:
         if not ok[i]:
