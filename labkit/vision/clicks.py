@@ -48,8 +48,8 @@ class Clicks:
     n : int
         Positions wanted.
     source : str
-        ``"clicks"`` (collected from the figure) or ``"defaults"`` (the backend takes
-        no clicks: the defaults given were used).
+        ``"clicks"`` (collected from the figure) or ``"defaults"`` (no clicks could be
+        taken, or ``interactive=False``: the defaults given were used).
     clicked : list of (float, float)
         The positions so far, ``(u, v)``, px, in the order given; a figure still taking
         clicks adds to it.
