@@ -528,6 +528,31 @@ CASES += [
     case(recording.check_new, 3, raises=T, match=r"path must be a path"),
 ]
 
+from labkit import geometry  # noqa: E402
+
+CASES += [
+    case(geometry.as_transform, "H", "x", raises=T, match=r"H must hold numbers \(a number in m\)"),
+    case(geometry.as_transform, "H", np.diag([2.0, 1, 1, 1]), raises=V, match=r"H's rotation block must be orthonormal"),
+    case(geometry.transform, "R", raises=T, match=r"rotation must hold numbers"),
+    case(geometry.transform, None, (1.0, 2.0), raises=V, match=r"translation must hold 3 values \(m\)"),
+    case(geometry.inverse, [["a"] * 4] * 4, raises=T, match=r"H must hold"),
+    case(geometry.inverse, np.eye(3), raises=V, match=r"H must be a 4x4 homogeneous transform, got shape \(3, 3\)"),
+    case(geometry.compose, np.eye(4), "x", raises=T, match=r"transforms\[1\] must hold"),
+    case(geometry.compose, np.eye(4), np.zeros((4, 4)), raises=V, match=r"transforms\[1\] must have the last row"),
+    case(geometry.apply, np.eye(4), "p", raises=T, match=r"points must hold"),
+    case(geometry.apply, np.eye(4), np.zeros((2, 2)), raises=V, match=r"points must have shape \(n, 3\)"),
+    case(geometry.pose_vector, "H", raises=T, match=r"H must hold"),
+    case(geometry.pose_vector, np.zeros((4, 4)), raises=V, match=r"H must have the last row"),
+    case(geometry.from_pose_vector, ["a"] * 6, raises=T, match=r"p must hold"),
+    case(geometry.from_pose_vector, [0.0] * 5, raises=V, match=r"p must hold 6 values \(m and rad\)"),
+    case(geometry.rpy, "H", raises=T, match=r"H must hold"),
+    case(geometry.rpy, np.eye(5), raises=V, match=r"H must be a 4x4"),
+    case(geometry.difference, np.eye(4), "H", raises=T, match=r"desired must hold"),
+    case(geometry.difference, np.eye(4), np.eye(3), raises=V, match=r"desired must be a 4x4"),
+    case(geometry.average, "poses", raises=T, match=r"transforms must hold"),
+    case(geometry.average, [np.eye(4)], [-1.0], raises=V, match=r"weights must be >= 0 and not all zero"),
+]
+
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
     "labkit.cli.main": "reports every failure as an exit status, never raises",

@@ -40,6 +40,7 @@ MODULES = [
     "labkit.alter.serial_link",
     "labkit.alter.server",
     "labkit.experiment",
+    "labkit.geometry",
     "labkit.analysis",
     "labkit.batch",
     "labkit.cli",

@@ -49,7 +49,7 @@ from hypothesis.extra import numpy as hnp  # noqa: E402
 import control  # noqa: E402
 
 from labkit import analysis, batch, controllers, design, metrics, models, motion, params, plots, polynomials  # noqa: E402
-from labkit import report, sim  # noqa: E402
+from labkit import geometry, report, sim  # noqa: E402
 from labkit.alter import protocol  # noqa: E402
 from labkit import vision  # noqa: E402
 from labkit.vision import moments  # noqa: E402
@@ -408,6 +408,22 @@ ENTRIES += [
      dict(acked=st.integers(0, 255), position=st.lists(finite(-1, 1), min_size=6, max_size=6))),
     ("protocol.Start", protocol.Start, dict(period=finite(1e-3, 1))),
     ("protocol.Fault", protocol.Fault, dict(code=st.integers(0, 255), text=st.text(max_size=20))),
+]
+
+_POSE_VECTOR = st.lists(finite(-3, 3), min_size=6, max_size=6)
+ENTRIES += [
+    ("geometry.as_transform", geometry.as_transform, dict(name=st.just("H"), value=POSE_OF)),
+    ("geometry.transform", geometry.transform,
+     dict(rotation=st.one_of(st.none(), st.just(np.eye(3))), translation=float_arrays(3))),
+    ("geometry.inverse", geometry.inverse, dict(H=POSE_OF)),
+    ("geometry.compose", geometry.compose, dict()),
+    ("geometry.apply", geometry.apply, dict(H=POSE_OF, points=float_arrays((4, 3)))),
+    ("geometry.pose_vector", geometry.pose_vector, dict(H=POSE_OF)),
+    ("geometry.from_pose_vector", geometry.from_pose_vector, dict(p=_POSE_VECTOR)),
+    ("geometry.rpy", geometry.rpy, dict(H=POSE_OF)),
+    ("geometry.difference", geometry.difference, dict(H=POSE_OF, desired=POSE_OF)),
+    ("geometry.average", geometry.average,
+     dict(transforms=st.lists(POSE_OF, min_size=1, max_size=4), weights=st.none())),
 ]
 
 
