@@ -44,6 +44,7 @@ nan, inf = math.nan, math.inf
 LL = models.AlterLowLevel()
 PAL = vision.Camera.pal()
 GRID = vision.DotGrid()
+RING = vision.DotTarget.square_ring()
 POSE = vision.target_pose(0.5, 0.2)
 BEHIND = np.diag([1.0, 1.0, -1.0, 1.0]) @ vision.target_pose(0.5)  # the target behind the camera
 EDGE_ON = vision.target_pose(0.5, math.pi / 2)
@@ -185,6 +186,25 @@ CASES = [
     case(GRID.boundaries, 2.5, raises=T, match=r"samples must be an integer"),
     case(GRID.boundaries, 2, raises=V, match=r"samples must be >= 3"),
     case(GRID.boundaries, 10**6, raises=V, match=r"boundaries asks for 25,000,000 edge points; the limit is 10,000,000"),
+    case(vision.DotTarget, [["a", "b"]], raises=T, match=r"positions must hold real numbers \(a number in m\)"),
+    case(vision.DotTarget, [[0.0, 0.0]], "1cm", raises=T, match=r"diameters must hold numbers \(a number in m\)"),
+    case(vision.DotTarget, np.zeros((3, 3)), raises=V, match=r"positions must have shape \(N, 2\)"),
+    case(vision.DotTarget, np.zeros((0, 2)), raises=V, match=r"positions must hold at least one spot"),
+    case(vision.DotTarget, [[0.0, 0.0], [0.005, 0.0]], 0.01, raises=V, match=r"spots 0 and 1 overlap"),
+    case(vision.DotTarget, [[0.0, 0.0], [0.05, 0.0]], [0.01, 0.01, 0.01], raises=V,
+         match=r"diameters must be one number or one per spot, shape \(2,\), m"),
+    case(vision.DotTarget, [[0.0, 0.0]], [-0.01], raises=V, match=r"diameters must be from 1e-06 to 10 m"),
+    case(vision.DotTarget, [[20.0, 0.0]], raises=V, match=r"positions must lie within ±10 m"),
+    case(vision.DotTarget.grid, 4.0, raises=T, match=r"rows must be an integer"),
+    case(vision.DotTarget.grid, 4, 6, 0.01, 0.02, raises=V, match=r"spacing \(0.01 m\) must exceed the diameter"),
+    case(vision.DotTarget.four_dots, "12cm", raises=T, match=r"side must be a number in m"),
+    case(vision.DotTarget.four_dots, 0.12, 0.2, raises=V, match=r"spots 0 and 1 overlap"),
+    case(vision.DotTarget.square_ring, 4.0, raises=T, match=r"side must be an integer"),
+    case(vision.DotTarget.square_ring, 1, raises=V, match=r"side must be >= 2"),
+    case(vision.DotTarget.marked_grid, marks=((0, 0.5),), raises=T, match=r"mark col must be an integer"),
+    case(vision.DotTarget.marked_grid, marks=((0, 9),), raises=V, match=r"mark col must be <= 4"),
+    case(vision.DotTarget.marked_grid, marks=((0, 0), (0, 0)), raises=V, match=r"marks holds the spot at row 0"),
+    case(vision.DotTarget.marked_grid, mark_diameter=0.05, raises=V, match=r"spots 0 and [15] overlap"),
     case(vision.target_pose, "1", raises=T, match=r"distance must be a number in m"),
     case(vision.target_pose, 0.5, offset="ab", raises=T, match=r"offset must hold numbers"),
     case(vision.target_pose, 0.0, raises=V, match=r"distance must be > 0 m"),
@@ -209,7 +229,7 @@ CASES = [
          match=r"camera asks for 4,294,967,296 pixels; the limit is 33,554,432"),
     case(vision.render, vision.Camera(900.0, 900.0, 1.0, 1.0, 8192, 4096), GRID, POSE, velocity=[5, 0, 0, 0, 0, 0],
          exposure=1.0, raises=V, match=r"render asks for .* pixel-instants .* the limit is 268,435,456"),
-    case(vision.spot_coverage, PAL, "grid", POSE, raises=T, match=r"target must be a labkit.vision.DotGrid"),
+    case(vision.spot_coverage, PAL, "grid", POSE, raises=T, match=r"target must be a labkit.vision.DotTarget"),
     case(vision.spot_coverage, PAL, GRID, POSE, supersample=0, raises=V, match=r"supersample must be >= 1"),
     case(vision.crop_to_target, PAL, GRID, POSE, margin=1.5, raises=T, match=r"margin must be an integer in px"),
     case(vision.crop_to_target, PAL, GRID, POSE, margin=-1, raises=V, match=r"margin must be >= 0 px"),
@@ -266,6 +286,14 @@ CASES = [
     case(vision.order_grid, np.zeros((10**5, 2)), (5, 5), raises=V, match=r"points may hold at most 10,000 points"),
     case(vision.grid_rotations, 5, raises=T, match=r"shape must be a pair \(rows, cols\)"),
     case(vision.grid_rotations, (1, 2), raises=V, match=r"at least 2 rows"),
+    case(vision.detect_target, IMG, "ring", raises=T, match=r"target must be a labkit.vision.DotTarget"),
+    case(vision.detect_target, IMG, RING, foo=1, raises=T, match=r"unknown spot option\(s\) 'foo'"),
+    case(vision.detect_target, IMG, RING, reference=np.zeros((3, 2)), raises=V,
+         match=r"reference must have shape \(12, 2\)"),
+    case(vision.detect_target, IMG, vision.DotGrid(1, 5), raises=V, match=r"no four in convex position"),
+    case(vision.target_spots, IMG.astype(float), RING, raises=T, match=r"image must be 8-bit grey"),
+    case(vision.target_spots, IMG, RING, "grey", raises=V, match=r"polarity must be one of"),
+    case(vision.target_symmetries, (5, 5), raises=T, match=r"target must be a labkit.vision.DotTarget"),
     case(grid.match_rotation, POINTS, "x", (5, 5), raises=T, match=r"reference must hold numbers"),
     case(grid.match_rotation, POINTS[:3], POINTS, (5, 5), raises=V, match=r"points must have shape \(25, 2\)"),
     case(grid.homography_residual, [[1j, 0]] * 4, grid.lattice(2, 2), raises=T, match=r"src must hold real numbers"),
@@ -555,6 +583,7 @@ CASES += [
 
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
+    "labkit.vision.target_symmetries": "takes a DotTarget, which has no bad values",
     "labkit.cli.main": "reports every failure as an exit status, never raises",
     "labkit.start.main": "likewise: status 2 for a usage error, 1 for a failed set-up",
     "labkit.lab.main": "replaces the process with JupyterLab; its arguments are lab.command's",

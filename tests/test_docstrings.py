@@ -66,6 +66,7 @@ MODULES = [
     "labkit.vision.clicks",
     "labkit.vision.exposure",
     "labkit.vision.grid",
+    "labkit.vision.layouts",
     "labkit.vision.moments",
     "labkit.vision.poses",
     "labkit.vision.render",
@@ -73,6 +74,7 @@ MODULES = [
     "labkit.vision.spot_tracker",
     "labkit.vision.spots",
     "labkit.vision.target",
+    "labkit.vision.target_detect",
     "labkit.vision.track_checks",
     "labkit.vision.tracking",
 ]

@@ -125,7 +125,8 @@ CAMERAS = [
     PAL.crop(330, 240, 110, 100),
     vision.Camera(300.0, 300.0, 59.5, 49.5, 120, 100, (-0.2, 0.05, 0.001, -0.001, 0.0)),
 ]
-TARGETS = [vision.DotGrid(3, 3, 0.02, 0.01), vision.DotGrid.single_spot()]
+TARGETS = [vision.DotGrid(3, 3, 0.02, 0.01), vision.DotGrid.single_spot(),
+           vision.DotTarget([[-0.02, 0.0], [0.0, 0.01], [0.02, -0.01]], [0.01, 0.015, 0.008])]
 POSES = [vision.target_pose(1.5), vision.target_pose(1.5, 0.3, 0.2, 0.1, (0.002, -0.001))]
 GENERATORS = [np.random.default_rng(0)]
 TWIST = float_arrays(6, -0.2, 0.2)
@@ -233,6 +234,14 @@ ENTRIES = [
      dict(rows=st.integers(1, 6), cols=st.integers(1, 6), spacing=finite(0.03, 0.05), diameter=finite(0.005, 0.02))),
     ("DotGrid.single_spot", vision.DotGrid.single_spot, dict(diameter=finite(0.001, 0.05))),
     ("DotGrid.boundaries", vision.DotGrid().boundaries, dict(samples=st.integers(3, 64))),
+    ("vision.DotTarget", vision.DotTarget,
+     dict(positions=float_arrays((4, 2), -0.1, 0.1), diameters=st.one_of(finite(0.001, 0.05), float_arrays(4, 0.001, 0.05)))),
+    ("DotTarget.four_dots", vision.DotTarget.four_dots, dict(side=finite(0.01, 0.5), diameter=finite(0.001, 0.05))),
+    ("DotTarget.square_ring", vision.DotTarget.square_ring,
+     dict(side=st.integers(2, 8), spacing=finite(0.01, 0.05), diameter=finite(0.001, 0.02))),
+    ("DotTarget.marked_grid", vision.DotTarget.marked_grid,
+     dict(rows=st.integers(1, 6), cols=st.integers(1, 6), marks=st.just(((0, 0),)), mark_diameter=finite(0.005, 0.03))),
+    ("vision.target_symmetries", vision.target_symmetries, dict(target=st.sampled_from(TARGETS))),
     ("vision.target_pose", vision.target_pose,
      dict(distance=finite(0.1, 2), tilt=finite(-1, 1), tilt_axis=finite(-3, 3), roll=finite(-3, 3),
           offset=st.tuples(finite(-0.1, 0.1), finite(-0.1, 0.1)))),
@@ -280,6 +289,13 @@ ENTRIES = [
     ("vision.grid_spots", vision.grid_spots,
      dict(image=IMAGE, shape=SHAPE, polarity=POLARITY, reference=st.one_of(st.none(), st.just(GRID_POINTS)),
           min_area=finite(0, 50), bogus_option=st.just(1))),
+    ("vision.detect_target", vision.detect_target,
+     dict(image=IMAGE, target=st.sampled_from([vision.DotTarget.square_ring(), vision.DotTarget.marked_grid(),
+                                               vision.DotGrid()]),
+          polarity=POLARITY, reference=st.one_of(st.none(), st.just(GRID_POINTS)), downsample=st.sampled_from([2, 4]))),
+    ("vision.target_spots", vision.target_spots,
+     dict(image=IMAGE, target=st.sampled_from([vision.DotTarget.four_dots(), vision.DotTarget.marked_grid()]),
+          polarity=POLARITY, min_area=finite(0, 50))),
     ("vision.order_grid", vision.order_grid,
      dict(points=POINTS, shape=SHAPE, reference=st.one_of(st.none(), st.just(GRID_POINTS)))),
     ("vision.grid_rotations", vision.grid_rotations, dict(shape=SHAPE)),

@@ -1,5 +1,6 @@
-"""Image processing for the visual loop: camera model, synthetic images, spot and grid
-detection, the projected-centre correction, exposure compensation and tracking.
+"""Image processing for the visual loop: camera model, dot targets of any layout,
+synthetic images, spot, grid and target detection, the projected-centre correction,
+exposure compensation and tracking.
 
 The public API, re-exported here::
 
@@ -8,6 +9,9 @@ The public API, re-exported here::
     target = vision.DotGrid()                    # 5×5 spots (§2.2)
     frame = vision.render(camera, target, vision.target_pose(0.5, tilt=0.3), rng=rng, noise=2)
     points = vision.detect_grid(frame.image, (5, 5))
+    ring = vision.DotTarget.square_ring()        # any layout: 12 spots, a 4×4 grid's border
+    frame = vision.render(camera, ring, vision.target_pose(0.5, tilt=0.3), rng=rng, noise=2)
+    points = vision.detect_target(frame.image, ring)  # in the ring's order
 """
 
 from labkit.vision.camera import Camera
@@ -22,17 +26,21 @@ from labkit.vision.poses import random_target_pose, target_pose, tilt_of, twist_
 from labkit.vision.render import Frame, crop_to_target, render, spot_coverage
 from labkit.vision.spot_tracker import SpotTracker
 from labkit.vision.spots import Spots, detect_spots
-from labkit.vision.target import DotGrid
+from labkit.vision.layouts import target_symmetries
+from labkit.vision.target import DotGrid, DotTarget
+from labkit.vision.target_detect import TargetNotFound, detect_target, target_spots
 from labkit.vision.tracking import GridTracker, TrackEvent, TrackUpdate
 
 __all__ = [
     "Camera",
     "DotGrid",
+    "DotTarget",
     "Frame",
     "GridNotFound",
     "GridTracker",
     "SpotTracker",
     "Spots",
+    "TargetNotFound",
     "TrackEvent",
     "TrackUpdate",
     "compensate_exposure",
@@ -40,6 +48,7 @@ __all__ = [
     "crop_to_target",
     "detect_grid",
     "detect_spots",
+    "detect_target",
     "exposure_shift",
     "grid_rotations",
     "grid_spots",
@@ -51,6 +60,8 @@ __all__ = [
     "render",
     "spot_coverage",
     "target_pose",
+    "target_spots",
+    "target_symmetries",
     "tilt_of",
     "twist_motion",
 ]

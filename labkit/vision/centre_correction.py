@@ -21,7 +21,7 @@ import numpy as np
 
 from labkit import _checks
 from labkit.vision.camera import Camera, _as_points, _as_pose
-from labkit.vision.target import DotGrid
+from labkit.vision.target import DotTarget
 
 __all__ = ["projected_centre_bias", "projected_spot_centroids", "correct_centroids"]
 
@@ -32,17 +32,17 @@ _EDGE_SAMPLES = 256
 
 def _scene(camera, target) -> None:
     _checks.instance("camera", camera, Camera, "a labkit.vision.Camera")
-    _checks.instance("target", target, DotGrid, "a labkit.vision.DotGrid")
+    _checks.instance("target", target, DotTarget, "a labkit.vision.DotTarget (a DotGrid, or any layout)")
 
 
-def projected_spot_centroids(camera: Camera, target: DotGrid, cam_H_obj) -> np.ndarray:
+def projected_spot_centroids(camera: Camera, target: DotTarget, cam_H_obj) -> np.ndarray:
     """Area centroids of the spots' images (what an ideal centroid detector measures).
 
     Parameters
     ----------
     camera : Camera
         The camera.
-    target : DotGrid
+    target : DotTarget
         The target seen.
     cam_H_obj : array_like, shape (4, 4)
         ᶜH_o.
@@ -65,7 +65,7 @@ def projected_spot_centroids(camera: Camera, target: DotGrid, cam_H_obj) -> np.n
     return _projected_spot_centroids(camera, target, _as_pose(cam_H_obj, "cam_H_obj"))
 
 
-def _projected_spot_centroids(camera: Camera, target: DotGrid, H: np.ndarray) -> np.ndarray:
+def _projected_spot_centroids(camera: Camera, target: DotTarget, H: np.ndarray) -> np.ndarray:
     ring = target.boundaries(_EDGE_SAMPLES)
     P = ring.reshape(-1, 3) @ H[:3, :3].T + H[:3, 3]
     if not (P[:, 2] > 0).all():
@@ -84,14 +84,14 @@ def _projected_spot_centroids(camera: Camera, target: DotGrid, H: np.ndarray) ->
     return out
 
 
-def projected_centre_bias(camera: Camera, target: DotGrid, cam_H_obj) -> np.ndarray:
+def projected_centre_bias(camera: Camera, target: DotTarget, cam_H_obj) -> np.ndarray:
     """Centroid of each spot's image minus the projection of its centre.
 
     Parameters
     ----------
     camera : Camera
         The camera.
-    target : DotGrid
+    target : DotTarget
         The target seen.
     cam_H_obj : array_like, shape (4, 4)
         ᶜH_o, true or estimated.
@@ -115,7 +115,7 @@ def projected_centre_bias(camera: Camera, target: DotGrid, cam_H_obj) -> np.ndar
     return _projected_spot_centroids(camera, target, H) - camera.project_object(target.centres(), H)
 
 
-def correct_centroids(centroids, camera: Camera, target: DotGrid, cam_H_obj) -> np.ndarray:
+def correct_centroids(centroids, camera: Camera, target: DotTarget, cam_H_obj) -> np.ndarray:
     """Estimates of the projected spot centres from measured centroids.
 
     Parameters
@@ -125,7 +125,7 @@ def correct_centroids(centroids, camera: Camera, target: DotGrid, cam_H_obj) -> 
         returns them, matched to the pose's spot numbering), px.
     camera : Camera
         The camera.
-    target : DotGrid
+    target : DotTarget
         The target seen.
     cam_H_obj : array_like, shape (4, 4)
         A pose estimate, e.g. from ``cv2.solvePnP`` on the uncorrected centroids; the

@@ -25,7 +25,7 @@ from labkit._checks import number
 from labkit.vision.camera import Camera, _as_points, _as_pose
 from labkit.vision.centre_correction import _projected_spot_centroids, _scene
 from labkit.vision.poses import twist_motion
-from labkit.vision.target import DotGrid
+from labkit.vision.target import DotTarget
 
 __all__ = ["image_velocity", "exposure_shift", "compensate_exposure", "MAX_EXPOSURE_SAMPLES", "MAX_EXPOSURE"]
 
@@ -36,14 +36,14 @@ MAX_EXPOSURE_SAMPLES = 10_000
 MAX_EXPOSURE = 60.0
 
 
-def image_velocity(camera: Camera, target: DotGrid, cam_H_obj, velocity, dt: float = 1e-4) -> np.ndarray:
+def image_velocity(camera: Camera, target: DotTarget, cam_H_obj, velocity, dt: float = 1e-4) -> np.ndarray:
     """Velocity of each spot centre's image for a camera moving at ``velocity``.
 
     Parameters
     ----------
     camera : Camera
         The camera.
-    target : DotGrid
+    target : DotTarget
         The target seen.
     cam_H_obj : array_like, shape (4, 4)
         ᶜH_o now.
@@ -78,7 +78,7 @@ def image_velocity(camera: Camera, target: DotGrid, cam_H_obj, velocity, dt: flo
     return v
 
 
-def exposure_shift(camera: Camera, target: DotGrid, cam_H_obj, velocity, exposure: float,
+def exposure_shift(camera: Camera, target: DotTarget, cam_H_obj, velocity, exposure: float,
                    samples: int = 64) -> np.ndarray:
     """How far the camera's motion moves each spot's centroid, exactly.
 
@@ -89,7 +89,7 @@ def exposure_shift(camera: Camera, target: DotGrid, cam_H_obj, velocity, exposur
     ----------
     camera : Camera
         The camera.
-    target : DotGrid
+    target : DotTarget
         The target seen.
     cam_H_obj : array_like, shape (4, 4)
         ᶜH_o at the time stamp (end of the exposure).

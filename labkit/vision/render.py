@@ -1,4 +1,4 @@
-"""Synthetic camera images of a dot target, with known truth.
+"""Synthetic camera images of a dot target (any :class:`~labkit.vision.DotTarget`), with known truth.
 
 What the camera would grab: the target's spots, anti-aliased by supersampling every
 pixel they touch (each sub-sample's ray is traced back through the lens model to the
@@ -23,7 +23,7 @@ from labkit._checks import number
 from labkit import _checks
 from labkit.vision.camera import Camera, _as_pose
 from labkit.vision.poses import twist_motion
-from labkit.vision.target import DotGrid
+from labkit.vision.target import DotTarget
 
 __all__ = ["Frame", "render", "spot_coverage", "crop_to_target", "WHITE", "BLACK", "MAX_PIXELS",
            "MAX_RENDER_WORK", "MAX_SUPERSAMPLE", "MAX_NOISE", "MAX_BLUR", "MAX_EXPOSURE", "MAX_MARGIN"]
@@ -62,7 +62,7 @@ MAX_MARGIN = 10_000
 
 def _scene(camera, target) -> None:
     _checks.instance("camera", camera, Camera, "a labkit.vision.Camera")
-    _checks.instance("target", target, DotGrid, "a labkit.vision.DotGrid")
+    _checks.instance("target", target, DotTarget, "a labkit.vision.DotTarget (a DotGrid, or any layout)")
 
 
 def _pixels(camera: Camera) -> int:
@@ -81,7 +81,7 @@ class Frame:
         The grey image.
     centres : numpy.ndarray, shape (n, 2)
         True projections of the spot centres at the frame's time stamp, px, in the
-        target's order (row by row).
+        target's order (row by row for a grid).
     inside : numpy.ndarray, shape (n,), bool
         Whether each spot lies wholly inside the image during the whole exposure.
     pose : numpy.ndarray, shape (4, 4)
@@ -94,7 +94,7 @@ class Frame:
     pose: np.ndarray
 
 
-def _spot_boxes(camera: Camera, target: DotGrid, pose: np.ndarray):
+def _spot_boxes(camera: Camera, target: DotTarget, pose: np.ndarray):
     """Pixel boxes ``(x0, y0, x1, y1)`` (exclusive ends) around each spot, clipped."""
     ring = target.boundaries(64).reshape(-1, 3)
     P = ring @ pose[:3, :3].T + pose[:3, 3]
@@ -117,7 +117,7 @@ def _spot_boxes(camera: Camera, target: DotGrid, pose: np.ndarray):
     return boxes, inside
 
 
-def crop_to_target(camera: Camera, target: DotGrid, pose, margin: int = 16) -> Camera:
+def crop_to_target(camera: Camera, target: DotTarget, pose, margin: int = 16) -> Camera:
     """The part of ``camera``'s image that holds ``target`` seen from ``pose``.
 
     Rendering only that region (:meth:`Camera.crop`) gives the same pixels as the
@@ -128,7 +128,7 @@ def crop_to_target(camera: Camera, target: DotGrid, pose, margin: int = 16) -> C
     ----------
     camera : Camera
         The whole camera.
-    target : DotGrid
+    target : DotTarget
         The target seen.
     pose : array_like, shape (4, 4)
         ᶜH_o.
@@ -165,14 +165,14 @@ def crop_to_target(camera: Camera, target: DotGrid, pose, margin: int = 16) -> C
     return camera.crop(x0, y0, x1 - x0, y1 - y0)
 
 
-def spot_coverage(camera: Camera, target: DotGrid, pose, supersample: int = 4) -> np.ndarray:
+def spot_coverage(camera: Camera, target: DotTarget, pose, supersample: int = 4) -> np.ndarray:
     """Fraction of each pixel covered by the spots, seen from ``pose``.
 
     Parameters
     ----------
     camera : Camera
         The camera, at most :data:`MAX_PIXELS` pixels.
-    target : DotGrid
+    target : DotTarget
         The target seen.
     pose : array_like, shape (4, 4)
         ᶜH_o.
@@ -205,7 +205,7 @@ def _supersample(value) -> int:
     return _checks.integer("supersample", value, minimum=1, maximum=MAX_SUPERSAMPLE)
 
 
-def _spot_coverage(camera: Camera, target: DotGrid, H: np.ndarray, s: int) -> np.ndarray:
+def _spot_coverage(camera: Camera, target: DotTarget, H: np.ndarray, s: int) -> np.ndarray:
     """:func:`spot_coverage` on checked arguments."""
     boxes, _ = _spot_boxes(camera, target, H)
     spots = np.flatnonzero((boxes[:, 2] > boxes[:, 0]))
@@ -224,7 +224,7 @@ def _spot_coverage(camera: Camera, target: DotGrid, H: np.ndarray, s: int) -> np
     u, v = np.concatenate(us).astype(np.float64), np.concatenate(vs).astype(np.float64)
     R, t = H[:3, :3], H[:3, 3]
     centres = target.centres()
-    r2 = target.radius**2
+    radius = target.radii[owner]  # each pixel's spot's radius, m
 
     # Pixel centres first: a pixel whose centre lies further from the spot's edge than
     # the pixel's own footprint on the target is wholly in or wholly out, and only the
@@ -236,8 +236,8 @@ def _spot_coverage(camera: Camera, target: DotGrid, H: np.ndarray, s: int) -> np
     # Footprint: a pixel's half-diagonal on the target, doubled for the change of scale
     # across the pixel under a steep perspective.
     foot = np.hypot(np.linalg.norm(ou - obj, axis=1), np.linalg.norm(ov - obj, axis=1))
-    per_pixel = ((d <= target.radius) & (lam > 0)).astype(np.float64)
-    edge = np.flatnonzero(np.abs(d - target.radius) < foot) if s > 1 else np.zeros(0, dtype=int)
+    per_pixel = ((d <= radius) & (lam > 0)).astype(np.float64)
+    edge = np.flatnonzero(np.abs(d - radius) < foot) if s > 1 else np.zeros(0, dtype=int)
     if edge.size:
         off = (np.arange(s) + 0.5) / s - 0.5
         ox, oy = np.meshgrid(off, off)
@@ -245,6 +245,7 @@ def _spot_coverage(camera: Camera, target: DotGrid, H: np.ndarray, s: int) -> np
         sv = (v[edge, None] + oy.ravel()[None, :]).ravel()
         sobj, slam = _on_target(camera, R, t, su, sv)
         c = centres[np.repeat(owner[edge], s * s)]
+        r2 = np.repeat(radius[edge], s * s) ** 2
         hit = ((sobj[:, 0] - c[:, 0]) ** 2 + (sobj[:, 1] - c[:, 1]) ** 2 <= r2) & (slam > 0)
         per_pixel[edge] = hit.reshape(-1, s * s).mean(axis=1)
     cov = np.bincount(flat, weights=per_pixel, minlength=camera.width * camera.height).astype(np.float32)
@@ -265,7 +266,7 @@ def _on_target(camera: Camera, R: np.ndarray, t: np.ndarray, u: np.ndarray, v: n
     return X @ R, lam  # R^T (X - t), row-wise
 
 
-def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | None = None,
+def render(camera: Camera, target: DotTarget, pose, *, rng: np.random.Generator | None = None,
            noise: float = 0.0, blur: float = 0.0, white: float = WHITE, black: float = BLACK,
            polarity: str = "dark", illumination=(0.0, 0.0), velocity=None, exposure: float = 0.0,
            supersample: int = 4) -> Frame:
@@ -275,7 +276,7 @@ def render(camera: Camera, target: DotGrid, pose, *, rng: np.random.Generator | 
     ----------
     camera : Camera
         The camera, at most :data:`MAX_PIXELS` pixels.
-    target : DotGrid
+    target : DotTarget
         The target seen.
     pose : array_like, shape (4, 4)
         ᶜH_o at the frame's time stamp (the end of the exposure).
