@@ -581,6 +581,17 @@ CASES += [
     case(geometry.average, [np.eye(4)], [-1.0], raises=V, match=r"weights must be >= 0 and not all zero"),
 ]
 
+_UV = vision.Camera.pal().project_object(vision.DotGrid().centres(), vision.target_pose(0.5))
+CASES += [
+    case(vision.estimate_pose, _UV, vision.DotGrid(), "camera", raises=T, match=r"camera must be a labkit.vision.Camera"),
+    case(vision.estimate_pose, _UV[:5], vision.DotGrid(), vision.Camera.pal(), raises=V,
+         match=r"points must have shape \(25, 2\), got \(5, 2\)"),
+    case(vision.reprojection_error, _UV, "grid", vision.Camera.pal(), np.eye(4), raises=T,
+         match=r"target must be a labkit.vision.DotTarget"),
+    case(vision.reprojection_error, _UV, vision.DotGrid(), vision.Camera.pal(), np.eye(3), raises=V,
+         match=r"cam_H_obj must be a 4x4"),
+]
+
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
     "labkit.vision.target_symmetries": "takes a DotTarget, which has no bad values",

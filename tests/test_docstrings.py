@@ -68,6 +68,7 @@ MODULES = [
     "labkit.vision.grid",
     "labkit.vision.layouts",
     "labkit.vision.moments",
+    "labkit.vision.pose",
     "labkit.vision.poses",
     "labkit.vision.render",
     "labkit.vision.scenes",

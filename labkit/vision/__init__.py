@@ -22,6 +22,7 @@ from labkit.vision.centre_correction import (
 )
 from labkit.vision.exposure import compensate_exposure, exposure_shift, image_velocity
 from labkit.vision.grid import GridNotFound, detect_grid, grid_rotations, grid_spots, order_grid
+from labkit.vision.pose import estimate_pose, reprojection_error
 from labkit.vision.poses import random_target_pose, target_pose, tilt_of, twist_motion
 from labkit.vision.render import Frame, crop_to_target, render, spot_coverage
 from labkit.vision.spot_tracker import SpotTracker
@@ -49,6 +50,7 @@ __all__ = [
     "detect_grid",
     "detect_spots",
     "detect_target",
+    "estimate_pose",
     "exposure_shift",
     "grid_rotations",
     "grid_spots",
@@ -57,6 +59,7 @@ __all__ = [
     "projected_centre_bias",
     "projected_spot_centroids",
     "random_target_pose",
+    "reprojection_error",
     "render",
     "spot_coverage",
     "target_pose",
