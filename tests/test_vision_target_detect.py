@@ -43,8 +43,9 @@ LAYOUTS = {"ring of 12": RING, "four dots": FOUR, "marked 5x5": MARKED, "5x5 gri
 DISTANCE = {"four dots": 1.2}
 MAX_TILT = np.radians(35.0)
 #: Largest distance, px, of a detected point from its spot's projected centre: the
-#: centroid's projected-centre bias at 35° of tilt (up to 0.1 px for these spots) and
-#: the noise's (0.02 px). Measured at most 0.12 px over the poses below.
+#: centroid's projected-centre bias at 35° of tilt (largest for the marked grid's large
+#: spot) and the noise's (0.02 px). Measured over 100 seeded poses per layout: at most
+#: 0.08 px (ring), 0.06 px (four dots), 0.16 px (marked grid).
 POINT_TOLERANCE = 0.25
 
 

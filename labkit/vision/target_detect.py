@@ -9,7 +9,8 @@ the layout, near each other and far from collinear (its *basis*,
 :func:`labkit.vision.layouts.basis`), are imaged somewhere among them: each image spot
 ``c`` is tried as the first, and every three of its ``reach + CLUTTER_SLACK`` nearest
 spots as the other three, in the one order that turns round them the way the basis
-turns (a camera sees the printed face, never its mirror image). The count of hypotheses
+turns (a camera sees the printed face, never its mirror image), and only when their
+areas over the basis spots' diameters squared are alike (sizes prune). The count of hypotheses
 is so bounded by ``m · C(reach + CLUTTER_SLACK, 3)`` for ``m`` image spots (at most
 :data:`MAX_CANDIDATES`), whatever the clutter. The four pairs give a homography (OpenCV's
 ``getPerspectiveTransform`` formula, batched); it must keep the face's orientation
@@ -259,6 +260,11 @@ _ORDERS = np.array([(0, 1, 2, 3), (0, 1, 3, 2), (0, 2, 1, 3), (0, 2, 3, 1), (0, 
 # Smallest conditioning (as :data:`labkit.vision.layouts.MIN_CONDITION`) of four image
 # spots for a hypothesis: a fifth of the flattest basis's, foreshortened at 70° of tilt.
 _IMAGE_CONDITION = 0.02
+# Largest factor between two basis spots' areas over their diameters squared, for a
+# hypothesis to be tried: SIZE_TOLERANCE, and perspective's change of scale across four
+# neighbouring spots (under 1.3 at 35° of tilt). Spots 1.6 times another's diameter
+# measure 2 to 2.6 times its area over it (blur inflates the small more).
+_BASIS_SIZE = 2.0
 # Spots of the layout placed first, the nearest to the basis: most hypotheses fail on
 # them, and the rest are placed only for those that pass.
 _PROBES = 4
@@ -347,8 +353,13 @@ def _matches(spots: Spots, target: DotTarget, b) -> tuple[list, int]:
     rest = rest[np.argsort(np.linalg.norm(pos[rest] - middle, axis=1), kind="stable")]
     probes, later = rest[:_PROBES], rest[_PROBES:]
     model = _frames(pos[b.spots])
+    want = target.diameters[b.spots] ** 2
     candidates, best = [], 4
     for quads in _hypotheses(c, tree, min(len(c) - 1, b.reach + CLUTTER_SLACK)):
+        # Sizes first: the four spots' areas over their diameters squared must be alike.
+        scale = spots.areas[quads] / want
+        scale /= scale[:, :1]
+        quads = quads[((scale < _BASIS_SIZE) & (scale > 1 / _BASIS_SIZE)).all(axis=1)]
         if not len(quads):
             continue
         H = _frames(c[quads]) @ np.linalg.inv(model)
