@@ -23,7 +23,8 @@ __all__ = ["Measurement", "benchmark", "best_time", "run", "count_setting", "MOD
 
 #: Modules that register benchmarks when imported; a module that is not built yet is
 #: simply not listed.
-MODULES: list[str] = ["labkit.bench.sim", "labkit.bench.vision", "labkit.bench.alter", "labkit.bench.clutter"]
+MODULES: list[str] = ["labkit.bench.sim", "labkit.bench.vision", "labkit.bench.alter", "labkit.bench.clutter",
+                      "labkit.bench.pose"]
 
 _REGISTRY: dict[str, Callable[[], list["Measurement"]]] = {}
 

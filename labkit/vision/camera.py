@@ -25,6 +25,7 @@ import numpy as np
 
 from labkit import _checks
 from labkit._checks import number
+from labkit.vision import _lens
 
 __all__ = ["Camera", "PAL_WIDTH", "PAL_HEIGHT", "PIXEL_PITCH", "DEFAULT_FOCAL_LENGTH", "MAX_IMAGE_SIDE",
            "MAX_FOCAL_LENGTH"]
@@ -294,15 +295,8 @@ class Camera:
         return self._distort(_as_points(normalised, 2, "normalised", unit=""))
 
     def _distort(self, xy: np.ndarray) -> np.ndarray:
-        d = self.dist + (0.0,) * (8 - len(self.dist))
-        k1, k2, p1, p2, k3, k4, k5, k6 = d
-        x, y = xy[:, 0], xy[:, 1]
-        with np.errstate(all="ignore"):
-            r2 = x * x + y * y
-            radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-            xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-            yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-        return _finite(np.stack([xd, yd], axis=1), "the distorted coordinates")
+        out = _lens.distort(np.ascontiguousarray(xy, dtype=np.float64), _lens.coefficients(self.dist))
+        return _finite(out, "the distorted coordinates")
 
     def project(self, points_camera) -> np.ndarray:
         """Project points given in the camera frame to pixels.

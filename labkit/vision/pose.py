@@ -17,7 +17,8 @@ normalisation), then scaled and made a rotation (the nearest orthonormal matrix)
 linear solution minimises an algebraic error, not the image error, so its accuracy
 trails what the points allow; the *refined* pose minimises the reprojection error in
 pixels, lens distortion included, by Levenberg–Marquardt from the linear one
-(OpenCV's ``solvePnPRefineLM``).
+(compiled here, :func:`_levenberg_marquardt`, on the camera model's own distortion,
+:mod:`labkit.vision._lens`; the tests hold it to OpenCV's ``solvePnP``).
 
 The centroid of a circular spot's image is not the image of its centre (§3.4,
 :mod:`labkit.vision.centre_correction`): with ``correct=True`` the refinement is repeated
@@ -27,11 +28,12 @@ correction models.
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from numba import njit
 
 from labkit import _checks
+from labkit.vision import _lens
+from labkit.vision._lens import distort_xy
 from labkit.vision.camera import Camera
 from labkit.vision.centre_correction import correct_centroids
 from labkit.vision.target import DotTarget
@@ -48,9 +50,10 @@ PLANARITY = 1e-3
 #: changes by a few thousandths of a pixel between poses a refinement apart, so the
 #: second round moves the pose by far less than the first.
 CORRECTION_ROUNDS = 2
-# Levenberg–Marquardt's stopping rule: 30 iterations or a step below 1e-10 (m, rad);
+# Levenberg–Marquardt's stopping rule: 30 iterations or a step below 1e-10 (rad, m);
 # from the linear pose it stops after 3 to 6.
-_LM_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 30, 1e-10)
+_LM_ITERATIONS = 30
+_LM_STEP = 1e-10
 
 
 @njit(cache=True)
@@ -151,32 +154,166 @@ def _general_dlt(P: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return out
 
 
-def _linear(P: np.ndarray, xy: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def _linear_kernel(P, xy):
+    """The linear pose, with the plane's relief and whether the spots span a plane
+    (the pose is NaN where they do not, or where relief needs six spots and has fewer)."""
     R, c, relief, spans = _plane_frame(P)
-    if not spans:
-        raise ValueError(f"points: the {len(P)} spots seen lie on a line of the target; "
-                         "a pose needs spots that span a plane")
     H = np.eye(4)
-    if relief > PLANARITY and len(P) < 6:
-        raise ValueError(f"points must hold at least 6 finite positions (px) for a target with relief, got {len(P)}")
+    if not spans or (relief > PLANARITY and P.shape[0] < 6):
+        return H * np.nan, relief, spans
     if relief <= PLANARITY:
         Rt = _planar_dlt((P - c) @ R.T, xy)
         # ᶜH_o = ᶜH_plane · ᵖˡᵃⁿᵉH_o, the plane's frame at c with axes the rows of R.
-        H[:3, :3] = Rt[:, :3] @ R
-        H[:3, 3] = Rt[:, 3] - H[:3, :3] @ c
+        H[:3, :3] = np.ascontiguousarray(Rt[:, :3]) @ R
+        H[:3, 3] = Rt[:, 3] - np.ascontiguousarray(H[:3, :3]) @ c
     else:
         H[:3, :] = _general_dlt(P, xy)
+    return H, relief, spans
+
+
+def _linear(P: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    H, relief, spans = _linear_kernel(P, xy)
+    if not spans:
+        raise ValueError(f"points: the {len(P)} spots seen lie on a line of the target; "
+                         "a pose needs spots that span a plane")
+    if relief > PLANARITY and len(P) < 6:
+        raise ValueError(f"points must hold at least 6 finite positions (px) for a target with relief, got {len(P)}")
     return H
 
 
-def _refine(P, uv, camera: Camera, H) -> np.ndarray:
-    rvec, _ = cv2.Rodrigues(H[:3, :3])
-    tvec = H[:3, 3].reshape(3, 1).copy()
-    rvec, tvec = cv2.solvePnPRefineLM(P, uv, camera.K, camera.dist_coeffs, rvec, tvec, criteria=_LM_CRITERIA)
+@njit(cache=True, error_model="numpy")
+def _rotation_into(r, R):
+    """``R`` := the rotation matrix of the rotation vector ``r`` (Rodrigues' formula)."""
+    theta = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    if theta < 1e-12:
+        kx, ky, kz, s, c1 = r[0], r[1], r[2], 1.0, 0.0  # first order: I + [r]x
+    else:
+        kx, ky, kz = r[0] / theta, r[1] / theta, r[2] / theta
+        s, c1 = np.sin(theta), 1 - np.cos(theta)
+    R[0, 0] = 1 - c1 * (ky * ky + kz * kz)
+    R[1, 1] = 1 - c1 * (kx * kx + kz * kz)
+    R[2, 2] = 1 - c1 * (kx * kx + ky * ky)
+    R[0, 1], R[1, 0] = c1 * kx * ky - s * kz, c1 * kx * ky + s * kz
+    R[0, 2], R[2, 0] = c1 * kx * kz + s * ky, c1 * kx * kz - s * ky
+    R[1, 2], R[2, 1] = c1 * ky * kz - s * kx, c1 * ky * kz + s * kx
+
+
+@njit(cache=True, error_model="numpy")
+def _rotation(r):
+    """The rotation matrix of a rotation vector."""
+    R = np.empty((3, 3))
+    _rotation_into(r, R)
+    return R
+
+
+@njit(cache=True, error_model="numpy")
+def _residuals(q, P, uv, f, d, out, R):
+    """Projected spots (pose ``q = (rx, ry, rz, tx, ty, tz)``) less the image points,
+    px, as ``(du₀, dv₀, du₁, …)``; the cost (sum of squares). ``R`` is scratch space."""
+    _rotation_into(q[:3], R)
+    cost = 0.0
+    for i in range(P.shape[0]):
+        X = R[0, 0] * P[i, 0] + R[0, 1] * P[i, 1] + R[0, 2] * P[i, 2] + q[3]
+        Y = R[1, 0] * P[i, 0] + R[1, 1] * P[i, 1] + R[1, 2] * P[i, 2] + q[4]
+        Z = R[2, 0] * P[i, 0] + R[2, 1] * P[i, 1] + R[2, 2] * P[i, 2] + q[5]
+        xd, yd = distort_xy(X / Z, Y / Z, d)
+        out[2 * i] = f[0] * xd + f[2] - uv[i, 0]
+        out[2 * i + 1] = f[1] * yd + f[3] - uv[i, 1]
+        cost += out[2 * i] ** 2 + out[2 * i + 1] ** 2
+    return cost
+
+
+@njit(cache=True, error_model="numpy")
+def _levenberg_marquardt(P, uv, f, d, q, iterations, step_tolerance):
+    """Minimise the squared pixel error over the pose ``q`` from a start near it.
+
+    The Jacobian by central differences (steps of 1e-6 rad and 1e-6 m, whose error,
+    of order 1e-12, leaves the minimum where the exact one is); damping λ times the
+    diagonal of JᵀJ, divided by 10 after a step that lowers the cost and multiplied by
+    10 (the step retried) after one that does not. Stops when a step moves the pose
+    by less than ``step_tolerance`` (rad, m) or lowers the cost by less than its
+    rounding (1e-12 of it), or after ``iterations``.
+    """
+    m = 2 * P.shape[0]
+    r = np.empty(m)
+    rp = np.empty(m)
+    rm = np.empty(m)
+    trial = np.empty(m)
+    J = np.empty((m, 6))
+    R = np.empty((3, 3))
+    cost = _residuals(q, P, uv, f, d, r, R)
+    lam = 1e-3
+    gain = 0.0
+    for _ in range(iterations):
+        for k in range(6):
+            h = 1e-6
+            q[k] += h
+            _residuals(q, P, uv, f, d, rp, R)
+            q[k] -= 2 * h
+            _residuals(q, P, uv, f, d, rm, R)
+            q[k] += h
+            J[:, k] = (rp - rm) / (2 * h)
+        A = J.T @ J
+        g = J.T @ r
+        moved = False
+        for _ in range(10):
+            M = A.copy()
+            for k in range(6):
+                M[k, k] += lam * A[k, k]
+            step = np.linalg.solve(M, -g)
+            q_new = q + step
+            new_cost = _residuals(q_new, P, uv, f, d, trial, R)
+            if new_cost <= cost:
+                gain = cost - new_cost
+                q[:] = q_new
+                r[:] = trial
+                cost = new_cost
+                lam = max(lam / 10, 1e-12)
+                moved = True
+                break
+            lam *= 10
+        # Converged: the step is negligible, or it no longer lowers the cost beyond
+        # the rounding of the cost itself.
+        if not moved or np.abs(step).max() < step_tolerance or gain <= 1e-12 * cost:
+            break
+    return q
+
+
+@njit(cache=True, error_model="numpy")
+def _rotation_vector(R):
+    """The rotation vector of a rotation matrix (the inverse of :func:`_rotation`)."""
+    cos = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2, -1.0), 1.0)
+    theta = np.arccos(cos)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if theta < 1e-6:
+        return w / 2  # sin θ ≈ θ
+    if theta < np.pi - 1e-3:
+        return w * (theta / (2 * np.sin(theta)))
+    # Near a half turn the skew part vanishes: the axis from R + I = 2 k kᵀ (near θ = π).
+    B = (R + np.eye(3)) / 2
+    k = np.argmax(np.array([B[0, 0], B[1, 1], B[2, 2]]))
+    axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
+    if axis @ w < 0:
+        axis = -axis
+    return axis * theta
+
+
+@njit(cache=True, error_model="numpy")
+def _refine_kernel(P, uv, f, d, H, iterations, step_tolerance):
+    q = np.empty(6)
+    q[:3] = _rotation_vector(H[:3, :3])
+    q[3:] = H[:3, 3]
+    q = _levenberg_marquardt(P, uv, f, d, q, iterations, step_tolerance)
     out = np.eye(4)
-    out[:3, :3] = cv2.Rodrigues(rvec)[0]
-    out[:3, 3] = tvec.ravel()
+    out[:3, :3] = _rotation(q[:3])
+    out[:3, 3] = q[3:]
     return out
+
+
+def _refine(P, uv, camera: Camera, H) -> np.ndarray:
+    f = np.array([camera.fx, camera.fy, camera.cx, camera.cy])
+    return _refine_kernel(P, uv, f, _lens.coefficients(camera.dist), H, _LM_ITERATIONS, _LM_STEP)
 
 
 def _inputs(points, target, camera, minimum: int):
@@ -231,9 +368,12 @@ def estimate_pose(points, target, camera, method: str = "refined", *, correct: b
     method = _checks.choice("method", method, METHODS)
     correct = _checks.flag("correct", correct)
     P, uv, seen = _inputs(points, target, camera, 4)
-    H = _linear(P, camera._undistort(uv))
     if method == "linear":
-        return H
+        return _linear(P, camera._undistort(uv))
+    # The refinement starts from the linear pose of the points as they are: the lens's
+    # distortion moves that start by far less than the refinement's reach, and taking
+    # it out first would cost more than the refinement.
+    H = _linear(P, (uv - [camera.cx, camera.cy]) / [camera.fx, camera.fy])
     H = _refine(P, uv, camera, H)
     if correct:
         all_points = np.full((target.n, 2), np.nan)
