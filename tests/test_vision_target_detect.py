@@ -132,6 +132,17 @@ def test_a_grid_is_found_by_detect_grid():
     assert isinstance(info.value, GridNotFound) and info.value.expected == 24
 
 
+def test_a_grid_given_spot_by_spot_is_found_as_detect_grid_finds_it():
+    """The hypothesis path on a grid's layout (a DotTarget, not a DotGrid) agrees with
+    the grid detector, up to the grid's rotations."""
+    grid = DotGrid()
+    same = DotTarget(grid.positions, grid.diameter)
+    for _, frame in _frames("5x5 grid", 5, seed=25):
+        points = detect_target(frame.image, same)
+        by_grid = vision.detect_grid(frame.image)
+        assert min(np.abs(points - by_grid[p]).max() for p in vision.grid_rotations((5, 5))) < 1e-9
+
+
 def test_target_spots_carry_each_spots_size():
     target, frame = next(_frames("marked 5x5", 1, seed=15))
     spots = target_spots(frame.image, target)

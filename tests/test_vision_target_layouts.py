@@ -6,6 +6,9 @@ grid's border, rotations tried by brute force, and the spots' images from
 ``Camera.project_object`` (polygon areas and centroids by OpenCV's moments).
 """
 
+import copy
+import pickle
+
 import cv2
 import numpy as np
 import pytest
@@ -85,6 +88,13 @@ def test_targets_are_values_and_cannot_be_changed():
         a.foo = 1
     with pytest.raises(ValueError):
         a.positions[0, 0] = 1.0  # read-only
+
+
+@pytest.mark.parametrize("target", [RING, DotGrid(4, 6, 0.03, 0.012), MARKED])
+def test_a_copied_or_pickled_target_is_the_same_and_read_only(target):
+    for other in (pickle.loads(pickle.dumps(target)), copy.deepcopy(target)):
+        assert type(other) is type(target) and other == target
+        assert not other.positions.flags.writeable and not other.diameters.flags.writeable
 
 
 @pytest.mark.parametrize("positions, diameters", [

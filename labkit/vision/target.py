@@ -181,6 +181,10 @@ class DotTarget:
     def __hash__(self):
         return hash((type(self).__name__, self._positions.tobytes(), self._diameters.tobytes()))
 
+    def __reduce__(self):
+        # Made again through the constructor (checked, its arrays read-only again).
+        return (DotTarget, (np.array(self._positions), np.array(self._diameters)))
+
     def __repr__(self):
         sizes = np.unique(self._diameters)
         size = f"{sizes[0]:g} m" if len(sizes) == 1 else f"{len(sizes)} sizes, {sizes[0]:g} to {sizes[-1]:g} m"
@@ -436,6 +440,9 @@ class DotGrid(DotTarget):
         x = (cr[:, 0] - (self.cols - 1) / 2) * self.spacing
         y = (cr[:, 1] - (self.rows - 1) / 2) * self.spacing
         self._store(np.stack([x, y], axis=1), np.full(self.rows * self.cols, self.diameter))
+
+    def __reduce__(self):
+        return (DotGrid, (self.rows, self.cols, self.spacing, self.diameter))
 
     @classmethod
     def single_spot(cls, diameter: float = DEFAULT_DIAMETER) -> "DotGrid":
