@@ -592,6 +592,12 @@ CASES += [
          match=r"cam_H_obj must be a 4x4"),
 ]
 
+CASES += [
+    case(vision.calibrate, "views", vision.DotGrid(), raises=T, match=r"views must be a list of images or of point"),
+    case(vision.calibrate, [_UV] * 2, vision.DotGrid(), image_size=(768, 576), raises=V,
+         match=r"views must hold 3 to 1000 views, got 2"),
+]
+
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
     "labkit.vision.target_symmetries": "takes a DotTarget, which has no bad values",

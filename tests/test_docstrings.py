@@ -61,6 +61,7 @@ MODULES = [
     "labkit.params",
     "labkit.plots",
     "labkit.vision",
+    "labkit.vision.calibration",
     "labkit.vision.camera",
     "labkit.vision.centre_correction",
     "labkit.vision.clicks",

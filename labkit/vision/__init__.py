@@ -14,6 +14,7 @@ The public API, re-exported here::
     points = vision.detect_target(frame.image, ring)  # in the ring's order
 """
 
+from labkit.vision.calibration import Calibration, calibrate
 from labkit.vision.camera import Camera
 from labkit.vision.centre_correction import (
     correct_centroids,
@@ -33,6 +34,7 @@ from labkit.vision.target_detect import TargetNotFound, detect_target, target_sp
 from labkit.vision.tracking import GridTracker, TrackEvent, TrackUpdate
 
 __all__ = [
+    "Calibration",
     "Camera",
     "DotGrid",
     "DotTarget",
@@ -44,6 +46,7 @@ __all__ = [
     "TargetNotFound",
     "TrackEvent",
     "TrackUpdate",
+    "calibrate",
     "compensate_exposure",
     "correct_centroids",
     "crop_to_target",
