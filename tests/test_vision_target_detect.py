@@ -122,6 +122,18 @@ def test_a_reference_picks_the_rotation_nearest_it():
                                frame.centres[np.roll(np.arange(12), -3)], atol=POINT_TOLERANCE)
 
 
+def test_the_batched_homographies_are_opencvs():
+    from labkit.vision.target_detect import _frames
+
+    rng = np.random.default_rng(26)
+    src = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]) + rng.normal(0, 0.1, (4, 2))
+    dst = rng.uniform(0, 500, (50, 4, 2))
+    H = _frames(dst) @ np.linalg.inv(_frames(src))
+    for h, d in zip(H, dst):
+        ref = cv2.getPerspectiveTransform(src.astype(np.float32), d.astype(np.float32))
+        np.testing.assert_allclose(h / h[2, 2], ref / ref[2, 2], rtol=1e-4, atol=1e-6 * np.abs(ref).max())
+
+
 def test_a_grid_is_found_by_detect_grid():
     target, frame = next(_frames("4x6 grid", 1, seed=14))
     np.testing.assert_array_equal(detect_target(frame.image, target), vision.detect_grid(frame.image, (4, 6)))

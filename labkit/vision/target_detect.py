@@ -299,7 +299,9 @@ def _hypotheses(c: np.ndarray, tree: cKDTree, reach: int):
 
 def _frames(p: np.ndarray) -> np.ndarray:
     """(..., 3, 3) matrices taking the projective basis e1, e2, e3, (1, 1, 1) to the four
-    points ``p`` (..., 4, 2): the construction of OpenCV's getPerspectiveTransform."""
+    points ``p`` (..., 4, 2). ``_frames(q) @ inv(_frames(p))`` is the homography of
+    OpenCV's getPerspectiveTransform from ``p`` to ``q``, for thousands of hypotheses at
+    once (OpenCV takes one at a time)."""
     P = np.concatenate([p, np.ones(p.shape[:-1] + (1,))], axis=-1)
     A = np.swapaxes(P[..., :3, :], -1, -2)
     lam = np.linalg.solve(A, P[..., 3, :, None])[..., 0]
