@@ -155,6 +155,14 @@ def test_a_grid_given_spot_by_spot_is_found_as_detect_grid_finds_it():
         assert min(np.abs(points - by_grid[p]).max() for p in vision.grid_rotations((5, 5))) < 1e-9
 
 
+def test_white_spots_on_black_are_found_with_bright_polarity():
+    pose = target_pose(0.5, 0.4, 1.1, 0.6)
+    frame = render(CAM, MARKED, pose, rng=np.random.default_rng(27), noise=2.0, blur=0.8, polarity="bright")
+    np.testing.assert_allclose(detect_target(frame.image, MARKED, "bright"), frame.centres, atol=POINT_TOLERANCE)
+    with pytest.raises(TargetNotFound):
+        detect_target(frame.image, MARKED, "dark")
+
+
 def test_target_spots_carry_each_spots_size():
     target, frame = next(_frames("marked 5x5", 1, seed=15))
     spots = target_spots(frame.image, target)

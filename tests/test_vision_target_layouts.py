@@ -152,6 +152,13 @@ def test_a_grids_symmetries_are_its_grid_rotations(shape):
     assert set(map(tuple, target_symmetries(grid))) == set(map(tuple, vision.grid_rotations(shape)))
 
 
+def test_two_marks_half_a_turn_apart_leave_half_a_turn():
+    marked = DotTarget.marked_grid(marks=((0, 0), (4, 4)))
+    group = target_symmetries(marked)
+    assert set(map(tuple, group)) == _brute_force_rotations(marked) and len(group) == 2
+    np.testing.assert_array_equal(group[1], np.arange(25)[::-1])
+
+
 def test_a_mirror_is_not_a_symmetry():
     # An arrow: symmetric about its axis, but no rotation maps it onto itself.
     arrow = DotTarget([[0.0, -0.04], [0.0, 0.0], [0.0, 0.04], [-0.02, -0.02], [0.02, -0.02]], 0.01)
