@@ -598,6 +598,22 @@ CASES += [
          match=r"views must hold 3 to 1000 views, got 2"),
 ]
 
+from labkit.vision import hand_eye  # noqa: E402
+
+_STATIONS = hand_eye.hand_eye_stations(np.random.default_rng(0), np.eye(4), vision.target_pose(0.5), 4)
+_W, _C = _STATIONS.world_H_gripper, _STATIONS.cam_H_target
+CASES += [
+    case(hand_eye.calibrate_hand_eye, "poses", _C, raises=T, match=r"world_H_gripper must hold numbers \(a number in m\)"),
+    case(hand_eye.calibrate_hand_eye, _W[:2], _C[:2], raises=V, match=r"at least 3 stations, got 2"),
+    case(hand_eye.compare_hand_eye, _W, [["a"] * 4] * 4, raises=T, match=r"cam_H_target must hold real numbers"),
+    case(hand_eye.compare_hand_eye, _W, _C[:3], raises=V, match=r"world_H_gripper holds 4 stations and cam_H_target 3"),
+    case(hand_eye.hand_eye_stations, 0, np.eye(4), np.eye(4), raises=T, match=r"rng must be a numpy.random.Generator"),
+    case(hand_eye.hand_eye_stations, np.random.default_rng(0), np.eye(4), np.eye(4), 2, raises=V,
+         match=r"n must be >= 3 stations"),
+    case(hand_eye.compare_hand_eye(_W, _C).table, "H", raises=T, match=r"reference must hold numbers"),
+    case(hand_eye.compare_hand_eye(_W, _C).table, np.eye(3), raises=V, match=r"reference must be a 4x4"),
+]
+
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
     "labkit.vision.target_symmetries": "takes a DotTarget, which has no bad values",

@@ -67,6 +67,7 @@ MODULES = [
     "labkit.vision.clicks",
     "labkit.vision.exposure",
     "labkit.vision.grid",
+    "labkit.vision.hand_eye",
     "labkit.vision.layouts",
     "labkit.vision.moments",
     "labkit.vision.pose",

@@ -442,6 +442,21 @@ ENTRIES += [
      dict(transforms=st.lists(POSE_OF, min_size=1, max_size=4), weights=st.none())),
 ]
 
+from labkit.vision import hand_eye  # noqa: E402
+
+_STATIONS = hand_eye.hand_eye_stations(np.random.default_rng(0), POSES[1], np.eye(4), 5)
+_W, _C = st.just(_STATIONS.world_H_gripper), st.just(_STATIONS.cam_H_target)
+ENTRIES += [
+    ("hand_eye.calibrate_hand_eye", hand_eye.calibrate_hand_eye,
+     dict(world_H_gripper=_W, cam_H_target=_C, method=st.sampled_from(sorted(hand_eye.METHODS)))),
+    ("hand_eye.compare_hand_eye", hand_eye.compare_hand_eye, dict(world_H_gripper=_W, cam_H_target=_C)),
+    ("hand_eye.hand_eye_stations", hand_eye.hand_eye_stations,
+     dict(rng=st.sampled_from(GENERATORS), cam_H_gripper=POSE_OF, world_H_target=POSE_OF, n=st.integers(3, 12),
+          distance=finite(0.1, 1.0), max_angle=finite(0.3, 1.0), max_offset=finite(0.0, 0.05))),
+    ("HandEyeComparison.table", hand_eye.compare_hand_eye(_STATIONS.world_H_gripper, _STATIONS.cam_H_target).table,
+     dict(reference=st.one_of(st.none(), POSE_OF))),
+]
+
 
 def _parameters(func):
     """Required and optional parameter names of ``func`` (keyword-passable ones)."""

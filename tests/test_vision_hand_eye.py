@@ -229,6 +229,10 @@ def test_wrong_arguments_are_refused_by_name():
     scaled[2, :3, :3] *= 1.01
     with pytest.raises(ValueError, match=r"world_H_gripper\[2\]'s rotation block must be orthonormal"):
         calibrate_hand_eye(scaled, C)
+    far = W.copy()
+    far[1, 0, 3] = 1e300
+    with pytest.raises(ValueError, match=r"world_H_gripper\[1\]'s translation must lie within ±1000 m"):
+        calibrate_hand_eye(far, C)
     with pytest.raises(ValueError, match=r"at most 200 stations"):
         calibrate_hand_eye([np.eye(4)] * 201, [np.eye(4)] * 201)
     with pytest.raises(ValueError, match=r"cam_H_target must be finite"):

@@ -45,6 +45,7 @@ from scipy.spatial.transform import Rotation
 
 from labkit import _checks
 from labkit.geometry import as_transform, average, compose, inverse, transform
+from labkit.vision.poses import MAX_DISTANCE
 
 __all__ = ["HandEye", "HandEyeComparison", "HandEyeStations", "calibrate_hand_eye", "compare_hand_eye",
            "hand_eye_stations", "METHODS", "DEFAULT_METHOD", "MIN_STATIONS", "MAX_STATIONS", "MIN_ROTATION",
@@ -244,13 +245,19 @@ class HandEyeStations:
 
 def _stations(name: str, value) -> np.ndarray:
     """``value`` as an (n, 4, 4) stack of rigid transforms, each checked, or raise."""
-    if hasattr(value, "__len__") and not isinstance(value, (str, bytes)) and len(value) > MAX_STATIONS:
-        raise ValueError(f"{name} may hold at most {MAX_STATIONS} stations, got {len(value)}")
+    count = len(value) if isinstance(value, (list, tuple)) or (isinstance(value, np.ndarray) and value.ndim) else 0
+    if count > MAX_STATIONS:
+        raise ValueError(f"{name} may hold at most {MAX_STATIONS} stations, got {count}")
     T = _checks.real_values(name, value, unit="m", max_size=16 * MAX_STATIONS)
     if T.ndim != 3 or T.shape[1:] != (4, 4):
         raise ValueError(f"{name} must hold one 4x4 transform per station, shape (n, 4, 4), m, got shape {T.shape}")
     for k in range(len(T)):
         as_transform(f"{name}[{k}]", T[k])
+    far = np.abs(T[:, :3, 3]).max(axis=1) > MAX_DISTANCE if len(T) else np.zeros(0, bool)
+    if far.any():
+        k = int(np.flatnonzero(far)[0])
+        raise ValueError(f"{name}[{k}]'s translation must lie within ±{MAX_DISTANCE:g} m, got "
+                         f"{np.round(T[k, :3, 3], 3).tolist()}")
     return T
 
 
@@ -382,7 +389,8 @@ def calibrate_hand_eye(world_H_gripper, cam_H_target, method: str = DEFAULT_METH
     TypeError
         If a pose does not hold real numbers, or ``method`` is not a string.
     ValueError
-        If a pose is not a rigid 4×4 transform (the message names it), the two hold
+        If a pose is not a rigid 4×4 transform (the message names it) or its
+        translation is beyond ±``labkit.vision.poses.MAX_DISTANCE``, the two hold
         different numbers of stations, fewer than ``MIN_STATIONS`` or more than
         ``MAX_STATIONS``, ``method`` is unknown, the gripper's motions are all smaller
         than :data:`MIN_ROTATION` or their axes spread less than
