@@ -23,6 +23,14 @@ from labkit.vision.centre_correction import (
 )
 from labkit.vision.exposure import compensate_exposure, exposure_shift, image_velocity
 from labkit.vision.grid import GridNotFound, detect_grid, grid_rotations, grid_spots, order_grid
+from labkit.vision.hand_eye import (
+    HandEye,
+    HandEyeComparison,
+    HandEyeStations,
+    calibrate_hand_eye,
+    compare_hand_eye,
+    hand_eye_stations,
+)
 from labkit.vision.pose import estimate_pose, reprojection_error
 from labkit.vision.poses import random_target_pose, target_pose, tilt_of, twist_motion
 from labkit.vision.render import Frame, crop_to_target, render, spot_coverage
@@ -41,12 +49,17 @@ __all__ = [
     "Frame",
     "GridNotFound",
     "GridTracker",
+    "HandEye",
+    "HandEyeComparison",
+    "HandEyeStations",
     "SpotTracker",
     "Spots",
     "TargetNotFound",
     "TrackEvent",
     "TrackUpdate",
     "calibrate",
+    "calibrate_hand_eye",
+    "compare_hand_eye",
     "compensate_exposure",
     "correct_centroids",
     "crop_to_target",
@@ -57,6 +70,7 @@ __all__ = [
     "exposure_shift",
     "grid_rotations",
     "grid_spots",
+    "hand_eye_stations",
     "image_velocity",
     "order_grid",
     "projected_centre_bias",
