@@ -36,12 +36,13 @@ def press(clicks: Clicks, u, v, button=MouseButton.LEFT):
 
 
 def test_agg_takes_no_clicks_and_the_defaults_are_returned_with_one_line(capsys):
+    before = set(plt.get_fignums())  # (figures other tests left open)
     clicks = click_points(IMAGE, 3, DEFAULTS)
     out = capsys.readouterr().out
     assert out.count("\n") == 1 and "takes no clicks" in out and "3 default positions" in out
     assert clicks.source == "defaults" and clicks.done and clicks.figure is None
     assert np.array_equal(clicks.points, DEFAULTS)
-    assert not plt.get_fignums()  # no figure left to show
+    assert set(plt.get_fignums()) == before  # no figure of its own left to show
 
 
 def test_interactive_false_uses_the_defaults_on_any_backend(capsys):
