@@ -113,6 +113,16 @@ def test_a_station_moved_after_the_fact_shows_in_its_pairs_residuals():
     assert result.translation_residuals[with_5].min() > result.translation_residuals[~with_5].max()
 
 
+def test_robot_poses_in_the_wrong_direction_show_in_the_residuals_or_are_refused():
+    # ᴳH_W given for ᵂH_G: no rigid X fits; what the methods answer leaves residuals of
+    # degrees where the right poses leave 1e-12, and Park's answer is a reflection.
+    s = _stations(13)
+    inverted = [np.linalg.inv(W) for W in s.world_H_gripper]
+    comparison = compare_hand_eye(inverted, s.cam_H_target)
+    assert "park" in comparison.failures and "ᵂH_G, gripper to world" in comparison.failures["park"]
+    assert comparison.results and all(r.rotation_rms > 5.0 for r in comparison.results.values())
+
+
 def test_noisy_poses_give_the_truth_within_a_tenth_of_a_degree_and_half_a_millimetre():
     # Both poses with noise: 0.1 mm per axis, 0.02 deg per axis.
     rng = np.random.default_rng(5)

@@ -72,24 +72,25 @@ MIN_STATIONS = 3
 MAX_STATIONS = 200
 #: Smallest rotation, rad, that a motion between two stations must reach for its axis
 #: to count (5°): with the template's pose noise of about 0.1°, a 5° turn's axis is
-#: known to about 1°. Stations within ±2° of one another (10, seeded, 0.1 px noise)
-#: gave errors of 1.2° and 9 mm, within ±30°: 0.07° and 0.25 mm.
+#: known to about 1°. Stations turned by up to ±2° about random axes (10 stations
+#: at 0.2 m, poses from spots with 0.1 px noise, Park's method, median of 20 seeded
+#: sets) gave errors of 1.2° and 9 mm; by up to ±30°, 0.07° and 0.25 mm.
 MIN_ROTATION = math.radians(5.0)
 #: Smallest spread, rad, of the motions' rotation axes (5°). The spread is
 #: 2·atan √(λ₂/λ₁) of the eigenvalues λ₁ ≥ λ₂ of Σ θ² a·aᵀ over the motions that reach
 #: :data:`MIN_ROTATION` (a: unit axis, θ: angle): for two motions of one size it is the
 #: angle between their axes, and it is small when all axes lie within a few degrees of
-#: one another. The error about the common axis grows as 1/sin(spread): axes in a 4.4°
-#: cone (10 stations, 0.1 px noise) gave a translation error of 2 to 3.5 mm, in a 40°
-#: cone 0.3 mm, ten times less.
+#: one another. The error about the common axis grows as 1/sin(spread): with the
+#: stations above, axes spread by 4.4° gave translation errors of 2.2 to 3.6 mm (the
+#: five methods' medians), spread by 40°, 0.3 to 0.4 mm: ten times less.
 MIN_AXIS_SPREAD = math.radians(5.0)
 #: OpenCV's Tsai method leaves out every pair of stations whose rotation's quaternion
 #: part 2·sin(θ/2) is below 0.3, θ < 17.25°, and with fewer than two pairs left returns
 #: the identity with a logged error: refused here instead.
 TSAI_MIN_ANGLE = 2.0 * math.asin(0.15)
 #: Largest deviation of an OpenCV rotation from orthonormal (|RᵀR - I|, any element)
-#: taken as a solution: the methods return rotations within 1e-9 on the tests'
-#: motions; a matrix further off comes from equations that did not determine it.
+#: taken as a solution: on well-spread stations with noisy poses every method returns
+#: one within 1e-14; a matrix further off comes from equations that did not determine it.
 RESULT_TOLERANCE = 1e-3
 #: Largest rotation of a generated station from the facing pose, rad (60°): further, the
 #: template's spots are foreshortened to under half their width.
@@ -327,24 +328,31 @@ def _tsai_pairs(A: np.ndarray) -> None:
             "rotate the gripper further between stations, or use another method")
 
 
+_HINT = (" (is each robot pose ᵂH_G, gripper to world, and each template pose ᶜH_o, template to camera, "
+         "in the same station order?)")
+
+
 def _solve(W: np.ndarray, C: np.ndarray, method: str) -> np.ndarray:
     """ᴳH_C by OpenCV's method, checked to be a rigid transform."""
     try:
         R, t = cv2.calibrateHandEye([H[:3, :3] for H in W], [H[:3, 3] for H in W],
                                     [H[:3, :3] for H in C], [H[:3, 3] for H in C], method=METHODS[method])
     except cv2.error as exc:
-        raise ValueError(f"method {method!r}: OpenCV found no solution ({str(exc).strip().splitlines()[-1]}); "
-                         "the stations' motions do not determine the hand-eye transform") from None
+        reason = str(exc).strip().splitlines()[-1].split("error: ", 1)[-1]
+        raise ValueError(f"method {method!r}: OpenCV found no solution ({reason}); the stations' motions do not "
+                         f"determine one hand-eye transform, or no rigid one fits them{_HINT}") from None
     R, t = np.asarray(R, float), np.asarray(t, float).ravel()
     ok = np.isfinite(R).all() and np.isfinite(t).all()
     off = float(np.abs(R.T @ R - np.eye(3)).max()) if ok else math.inf
-    if not (off <= RESULT_TOLERANCE and np.linalg.det(R) > 0):
-        raise ValueError(f"method {method!r}: OpenCV's answer is not a rotation (|RᵀR - I| = {off:.3g}): the "
-                         "stations' motions do not determine the hand-eye transform")
+    det = float(np.linalg.det(R)) if ok else math.nan
+    if not (off <= RESULT_TOLERANCE and det > 0):
+        raise ValueError(f"method {method!r}: OpenCV's answer is not a rotation (|RᵀR - I| = {off:.3g}, det R = "
+                         f"{det:.3g}): the stations' motions do not determine one hand-eye transform, or no rigid one "
+                         f"fits them{_HINT}")
     if method == "tsai" and np.array_equal(R, np.eye(3)) and not t.any():
         raise ValueError("method 'tsai': OpenCV's Tsai method found too few motions larger than "
                          f"{math.degrees(TSAI_MIN_ANGLE):.2f} deg; rotate further, or use another method")
-    u, _, vt = np.linalg.svd(R)  # the nearest rotation: OpenCV's is orthonormal only to its precision
+    u, _, vt = np.linalg.svd(R)  # the nearest rotation: OpenCV's is orthonormal only to rounding
     return transform(u @ vt, t)
 
 
@@ -383,6 +391,9 @@ def calibrate_hand_eye(world_H_gripper, cam_H_target, method: str = DEFAULT_METH
     -------
     HandEye
         ᶜH_G (gripper to camera), the residuals of every motion pair and ᵂH_o.
+        Residuals far above the poses' own noise mean that no rigid transform fits:
+        a pose given in the wrong direction (ᴳH_W for ᵂH_G), stations out of order,
+        or a template that moved.
 
     Raises
     ------
