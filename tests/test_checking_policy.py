@@ -598,6 +598,13 @@ CASES += [
          match=r"views must hold 3 to 1000 views, got 2"),
 ]
 
+CASES += [
+    case(vision.calibrate_template, "views", vision.DotGrid(), vision.Camera.pal(), raises=T,
+         match=r"views must be a list of point arrays, \(n, 2\) px each, got str"),
+    case(vision.calibrate_template, [_UV] * 2, vision.DotGrid(), vision.Camera.pal(), raises=V,
+         match=r"views must hold 3 to 200 views, got 2"),
+]
+
 from labkit.vision import hand_eye  # noqa: E402
 
 _STATIONS = hand_eye.hand_eye_stations(np.random.default_rng(0), np.eye(4), vision.target_pose(0.5), 4)

@@ -78,6 +78,7 @@ MODULES = [
     "labkit.vision.spots",
     "labkit.vision.target",
     "labkit.vision.target_detect",
+    "labkit.vision.template_calibration",
     "labkit.vision.track_checks",
     "labkit.vision.tracking",
 ]

@@ -442,6 +442,16 @@ ENTRIES += [
      dict(transforms=st.lists(POSE_OF, min_size=1, max_size=4), weights=st.none())),
 ]
 
+_SMALL_GRID = vision.DotGrid(3, 3, 0.02, 0.01)
+_TEMPLATE_VIEWS = [PAL.project_object(_SMALL_GRID.centres(), random_pose)
+                   for random_pose in (vision.target_pose(0.4, 0.4, a, 0.3 * a, (0.01, -0.01)) for a in range(4))]
+ENTRIES += [
+    ("vision.calibrate_template", vision.calibrate_template,
+     dict(views=st.just(_TEMPLATE_VIEWS), target=st.sampled_from([_SMALL_GRID, vision.DotGrid()]),
+          camera=st.sampled_from([PAL, *CAMERAS]), intrinsics=st.booleans(), planar=st.booleans(),
+          loss=st.sampled_from(["linear", "soft_l1", "cauchy"]), loss_scale=finite(0.1, 10))),
+]
+
 from labkit.vision import hand_eye  # noqa: E402
 
 _STATIONS = hand_eye.hand_eye_stations(np.random.default_rng(0), POSES[1], np.eye(4), 5)

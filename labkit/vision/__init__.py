@@ -39,6 +39,7 @@ from labkit.vision.spots import Spots, detect_spots
 from labkit.vision.layouts import target_symmetries
 from labkit.vision.target import DotGrid, DotTarget
 from labkit.vision.target_detect import TargetNotFound, detect_target, target_spots
+from labkit.vision.template_calibration import TemplateCalibration, calibrate_template
 from labkit.vision.tracking import GridTracker, TrackEvent, TrackUpdate
 
 __all__ = [
@@ -55,10 +56,12 @@ __all__ = [
     "SpotTracker",
     "Spots",
     "TargetNotFound",
+    "TemplateCalibration",
     "TrackEvent",
     "TrackUpdate",
     "calibrate",
     "calibrate_hand_eye",
+    "calibrate_template",
     "compare_hand_eye",
     "compensate_exposure",
     "correct_centroids",
