@@ -72,6 +72,8 @@ def test_every_method_recovers_the_truth_from_exact_poses(method):
     np.testing.assert_allclose(result.world_H_target, WORLD_H_TARGET, atol=1e-9)
     assert result.pairs.shape == (45, 2) and result.rotation_residuals.shape == (45,)
     assert result.rotation_residuals.max() < 1e-6 and result.translation_residuals.max() < 1e-6
+    with pytest.raises(ValueError, match="read-only"):
+        result.cam_H_gripper[0, 3] = 1.0
 
 
 def test_opencvs_direction_is_inverted_into_cam_H_gripper():

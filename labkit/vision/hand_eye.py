@@ -368,9 +368,15 @@ def _calibrate(W, C, pairs, A, B, method, largest, spread) -> HandEye:
         _tsai_pairs(A)
     X = _solve(W, C, method)
     rotation, translation = _residuals(A, B, X)
-    world_H_target = average(W @ X @ C)
-    return HandEye(inverse(X), method, pairs, rotation, translation, world_H_target, math.degrees(largest),
-                   math.degrees(spread))
+    arrays = _read_only(inverse(X), pairs.copy(), rotation, translation, average(W @ X @ C))
+    return HandEye(*arrays[:1], method, *arrays[1:], math.degrees(largest), math.degrees(spread))
+
+
+def _read_only(*arrays):
+    # A result is a record: its arrays cannot be changed in place behind it.
+    for a in arrays:
+        a.setflags(write=False)
+    return arrays
 
 
 def calibrate_hand_eye(world_H_gripper, cam_H_target, method: str = DEFAULT_METHOD) -> HandEye:
@@ -507,4 +513,4 @@ def hand_eye_stations(rng: np.random.Generator, cam_H_gripper, world_H_target, n
     cam_H_target = np.array([transform(turns[k], [offsets[k, 0], offsets[k, 1], distance]) for k in range(n)])
     world_H_gripper = np.array([compose(world_H_target, inverse(c), cam_H_gripper) for c in cam_H_target])
     _check_motions(*_spread(_motions(world_H_gripper, cam_H_target)[1]))
-    return HandEyeStations(world_H_gripper, cam_H_target)
+    return HandEyeStations(*_read_only(world_H_gripper, cam_H_target))
