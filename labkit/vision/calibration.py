@@ -153,10 +153,15 @@ def _fit(obj, img, size, flags, camera: Camera | None):
     return cam, float(rms), np.asarray(view_errors, float).ravel(), np.asarray(std, float).ravel(), poses
 
 
-def _check_spread(poses) -> None:
+def _plane_spread(poses) -> float:
+    """The largest angle, rad, between the target's planes in two of the views (poses
+    ᶜH_o): 0 when every view sees the plane from one direction."""
     normals = np.array([H[:3, 2] for H in poses])
-    cos = np.clip(np.abs(normals @ normals.T), 0.0, 1.0)
-    spread = float(np.arccos(cos.min()))
+    return float(np.arccos(np.clip(np.abs(normals @ normals.T), 0.0, 1.0).min()))
+
+
+def _check_spread(poses) -> None:
+    spread = _plane_spread(poses)
     if spread < MIN_PLANE_SPREAD:
         raise ValueError(f"views: the target's planes are all within {np.degrees(spread):.1f} deg of parallel "
                          f"(less than {np.degrees(MIN_PLANE_SPREAD):.0f} deg apart); the focal length cannot be "

@@ -54,6 +54,7 @@ from scipy.spatial.transform import Rotation
 
 from labkit import _checks, geometry
 from labkit.vision import _lens
+from labkit.vision.calibration import MIN_PLANE_SPREAD, _plane_spread
 from labkit.vision.camera import Camera
 from labkit.vision.pose import estimate_pose
 from labkit.vision.target import DotTarget
@@ -82,8 +83,8 @@ MAX_UNKNOWNS = 3000
 LOSSES = ("linear", "huber", "soft_l1", "cauchy", "arctan")
 #: Smallest angle, rad, between the template's planes in two of the views: below it for
 #: every pair the template's tilt cannot be told from its shape (one view seen again and
-#: again); about 5°, as :data:`labkit.vision.calibration.MIN_PLANE_SPREAD`.
-MIN_TILT_SPREAD = np.radians(5.0)
+#: again); the intrinsic calibration's bound, :data:`labkit.vision.calibration.MIN_PLANE_SPREAD`.
+MIN_TILT_SPREAD = MIN_PLANE_SPREAD
 #: Smallest ratio of the least to the largest eigenvalue of the gauge-fixed normal
 #: matrix (columns scaled to unit norm): below it the views do not determine the
 #: unknowns (a finite-difference Jacobian resolves about 1e-8 of a column, 1e-16 squared).
@@ -351,8 +352,7 @@ def _options(camera, target, intrinsics, planar, loss, loss_scale):
 
 def _check_spread(poses: list) -> None:
     """Refuse views whose template planes are all nearly parallel."""
-    normals = np.array([H[:3, 2] for H in poses])
-    spread = float(np.arccos(np.clip(np.abs(normals @ normals.T), 0.0, 1.0).min()))
+    spread = _plane_spread(poses)
     if spread < MIN_TILT_SPREAD:
         raise ValueError(f"views: the template's planes are all within {np.degrees(spread):.1f} deg of parallel "
                          f"(less than {np.degrees(MIN_TILT_SPREAD):.0f} deg apart); its tilt cannot be told from "
