@@ -46,6 +46,7 @@ MODULES = [
     "labkit.cli",
     "labkit.controllers",
     "labkit.design",
+    "labkit.kinematics",
     "labkit.lab",
     "labkit.metrics",
     "labkit.report",

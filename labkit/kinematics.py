@@ -1,0 +1,193 @@
+"""The PUMA 560's kinematics: joint angles to the gripper's pose and back (§2, §5).
+
+The arm is Corke's model in roboticstoolbox-python (``models.DH.Puma560``: the standard
+Denavit–Hartenberg parameters of the PUMA 560 and its joint limits). Frames, in the
+package's convention (:mod:`labkit.geometry`): W is the robot's base frame, G the tool
+flange (the gripper); :meth:`Puma560.forward` gives ᵂH_G, m.
+
+A cartesian correction is executed as the VAL-II controller executes one: the new
+gripper pose is solved for joint angles near the present ones (inverse kinematics, by
+Levenberg–Marquardt from them, so that the arm keeps its configuration: shoulder, elbow
+and wrist on the same sides). A correction is refused (:class:`KinematicsRefused`, with
+the reason) when its solution would cross a joint limit, when it comes within
+:data:`WRIST_MARGIN` of the wrist singularity (joint 5 at zero: joints 4 and 6 aligned,
+one rotation lost, and their speeds unbounded near it), or when no joint angles reach it.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from labkit import _checks, geometry
+
+__all__ = ["Puma560", "KinematicsRefused", "WRIST_MARGIN", "IK_TOLERANCE"]
+
+#: Smallest |q5|, rad, the wrist may come to: 5°. Near q5 = 0 a small gripper rotation
+#: asks joints 4 and 6 for large opposite turns (their speeds grow as 1/sin q5).
+WRIST_MARGIN = np.radians(5.0)
+#: Largest residual, m and rad (the pose vector of the error), of an inverse-kinematics
+#: solution: a micrometre, far below the arm's repeatability (0.1 mm).
+IK_TOLERANCE = 1e-6
+
+
+class KinematicsRefused(ValueError):
+    """A pose or a correction the arm cannot (or must not) take.
+
+    Parameters
+    ----------
+    reason : str
+        Why, in words (also the exception's message and its ``reason`` attribute).
+    """
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+@functools.lru_cache(maxsize=1)
+def _model():
+    import roboticstoolbox as rtb  # imported on first use: it takes a second or two
+
+    return rtb.models.DH.Puma560()
+
+
+class Puma560:
+    """The PUMA 560 arm of the paper's laboratory (§5), its kinematics only.
+
+    Examples
+    --------
+    >>> arm = Puma560()                                   # doctest: +SKIP
+    >>> H = arm.forward(arm.ready)                        # doctest: +SKIP
+    >>> q = arm.move(arm.ready, geometry.from_pose_vector([0.01, 0, 0, 0, 0, 0]))  # doctest: +SKIP
+    """
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """The joints' limits, shape (6, 2), rad: lower and upper."""
+        return np.array(_model().qlim, dtype=float).T
+
+    @property
+    def ready(self) -> np.ndarray:
+        """A working configuration away from every limit and singularity, rad (the
+        toolbox's nominal ``qn``: shoulder at 45°, elbow at −180°, wrist at 45°)."""
+        return np.array(_model().qn, dtype=float)
+
+    def _joints(self, name: str, q) -> np.ndarray:
+        q = _checks.real_values(name, q, unit="rad")
+        if q.shape != (6,):
+            raise ValueError(f"{name} must hold the six joint angles, rad, got shape {q.shape}")
+        return q
+
+    def forward(self, q) -> np.ndarray:
+        """The gripper's pose ᵂH_G for joint angles ``q``.
+
+        Parameters
+        ----------
+        q : array_like, shape (6,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4, 4)
+            ᵂH_G, translation in m.
+
+        Raises
+        ------
+        TypeError
+            If ``q`` does not hold real numbers.
+        ValueError
+            If it is not six finite values.
+        """
+        return np.array(_model().fkine(self._joints("q", q)).A, dtype=float)
+
+    def check(self, q) -> None:
+        """Refuse joint angles beyond a limit or too near the wrist singularity.
+
+        Parameters
+        ----------
+        q : array_like, shape (6,)
+            Joint angles, rad.
+
+        Raises
+        ------
+        KinematicsRefused
+            If a joint is beyond its limit or |q5| is below :data:`WRIST_MARGIN`.
+        TypeError, ValueError
+            As :meth:`forward`.
+        """
+        q = self._joints("q", q)
+        lo, hi = self.joint_limits.T
+        out = np.flatnonzero((q < lo) | (q > hi))
+        if out.size:
+            j = int(out[0])
+            raise KinematicsRefused(f"joint {j + 1} would be at {np.degrees(q[j]):.1f} deg, beyond its limits "
+                                    f"{np.degrees(lo[j]):.0f} to {np.degrees(hi[j]):.0f} deg")
+        if abs(q[4]) < WRIST_MARGIN:
+            raise KinematicsRefused(f"joint 5 would be at {np.degrees(q[4]):.2f} deg, within "
+                                    f"{np.degrees(WRIST_MARGIN):.0f} deg of the wrist singularity (joints 4 and 6 "
+                                    "aligned)")
+
+    def inverse(self, H, near) -> np.ndarray:
+        """Joint angles that put the gripper at ``H``, in the configuration of ``near``.
+
+        Parameters
+        ----------
+        H : array_like, shape (4, 4)
+            The wanted ᵂH_G, m.
+        near : array_like, shape (6,)
+            Joint angles to start from (the arm's present ones), rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+            rad, checked (:meth:`check`).
+
+        Raises
+        ------
+        KinematicsRefused
+            If no joint angles near ``near`` reach ``H`` (out of reach), or the solution
+            is beyond a limit or near the wrist singularity.
+        TypeError, ValueError
+            If ``H`` is not a rigid transform or ``near`` not six joint angles.
+        """
+        H = geometry.as_transform("H", H)
+        near = self._joints("near", near)
+        from spatialmath import SE3
+
+        solution = _model().ikine_LM(SE3(H, check=False), q0=near, tol=1e-14, ilimit=200, slimit=1)
+        q = np.array(solution.q, dtype=float)
+        miss = np.abs(geometry.pose_vector(geometry.difference(self.forward(q), H))).max()
+        if miss > IK_TOLERANCE:
+            raise KinematicsRefused(f"the pose is out of the arm's reach from these joint angles (the nearest "
+                                    f"solution misses it by {miss:.2g} m or rad)")
+        self.check(q)
+        return q
+
+    def move(self, q, correction) -> np.ndarray:
+        """The joint angles after a cartesian correction, as the controller executes it.
+
+        Parameters
+        ----------
+        q : array_like, shape (6,)
+            The present joint angles, rad.
+        correction : array_like, shape (4, 4)
+            The gripper's motion expressed in the world frame, ΔH_G(W) of Fig. 5: the
+            new pose is ``correction · ᵂH_G``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+            The new joint angles, rad.
+
+        Raises
+        ------
+        KinematicsRefused
+            As :meth:`inverse`: the arm does not move.
+        TypeError, ValueError
+            If ``q`` is not six joint angles or ``correction`` not a rigid transform.
+        """
+        q = self._joints("q", q)
+        correction = geometry.as_transform("correction", correction)
+        return self.inverse(correction @ self.forward(q), q)

@@ -1,0 +1,87 @@
+"""The PUMA 560's kinematics: the forward kinematics held to the standard DH product
+written out here, the inverse to the forward, and the refusals (limits, the wrist
+singularity, out of reach)."""
+
+import numpy as np
+import pytest
+
+from labkit import geometry
+from labkit.kinematics import WRIST_MARGIN, KinematicsRefused, Puma560
+
+ARM = Puma560()
+# The PUMA 560's standard DH parameters (Corke, Robotics, Vision and Control): a, d, alpha.
+DH = [(0.0, 0.67183, np.pi / 2), (0.4318, 0.0, 0.0), (0.0203, 0.15005, -np.pi / 2),
+      (0.0, 0.4318, np.pi / 2), (0.0, 0.0, -np.pi / 2), (0.0, 0.0, 0.0)]
+
+
+def _dh_product(q):
+    T = np.eye(4)
+    for (a, d, alpha), theta in zip(DH, q):
+        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        T = T @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]])
+    return T
+
+
+def _random_joints(rng, n):
+    lo, hi = ARM.joint_limits.T
+    out = []
+    while len(out) < n:
+        q = rng.uniform(lo + 0.2, hi - 0.2)
+        if abs(q[4]) > 3 * WRIST_MARGIN:
+            out.append(q)
+    return out
+
+
+def test_forward_kinematics_is_the_standard_dh_product():
+    for q in _random_joints(np.random.default_rng(0), 20) + [ARM.ready, np.zeros(6)]:
+        np.testing.assert_allclose(ARM.forward(q), _dh_product(q), atol=1e-12)
+
+
+def test_inverse_kinematics_returns_the_joints_it_started_near():
+    rng = np.random.default_rng(1)
+    for q in _random_joints(rng, 10):
+        H = ARM.forward(q)
+        found = ARM.inverse(H, q + rng.uniform(-0.05, 0.05, 6))
+        np.testing.assert_allclose(ARM.forward(found), H, atol=1e-6)
+        np.testing.assert_allclose(found, q, atol=1e-5)
+
+
+def test_a_small_correction_moves_the_gripper_by_it_and_the_joints_a_little():
+    correction = geometry.from_pose_vector([0.01, -0.005, 0.002, 0.01, 0.0, -0.02])
+    q = ARM.move(ARM.ready, correction)
+    np.testing.assert_allclose(ARM.forward(q), correction @ ARM.forward(ARM.ready), atol=1e-6)
+    assert np.abs(q - ARM.ready).max() < 0.1
+
+
+def test_corrections_the_arm_must_not_take_are_refused_with_the_reason():
+    q = ARM.ready.copy()
+    # Joint 5 brought to 2 degrees: the wrist singularity.
+    near = q.copy()
+    near[4] = np.radians(2.0)
+    with pytest.raises(KinematicsRefused, match="wrist singularity"):
+        ARM.check(near)
+    beyond = q.copy()
+    beyond[0] = np.radians(170.0)
+    with pytest.raises(KinematicsRefused, match="joint 1 would be at 170.0 deg"):
+        ARM.check(beyond)
+    # Two metres away: out of reach.
+    with pytest.raises(KinematicsRefused, match="out of the arm's reach"):
+        ARM.move(q, geometry.transform(None, (2.0, 0.0, 0.0)))
+    # A pose whose solution has joint 5 at 1 degree: reached, and refused.
+    target = q.copy()
+    target[4] = np.radians(1.0)
+    with pytest.raises(KinematicsRefused, match="wrist singularity"):
+        ARM.inverse(ARM.forward(target), target)
+    # (A refusal is a ValueError: one except clause takes every bad value.)
+    assert issubclass(KinematicsRefused, ValueError)
+
+
+@pytest.mark.parametrize("call, error, match", [
+    (lambda: ARM.forward([0.0] * 5), ValueError, "six joint angles"),
+    (lambda: ARM.forward("q"), TypeError, "q must"),
+    (lambda: ARM.inverse(np.eye(3), ARM.ready), ValueError, "4x4"),
+    (lambda: ARM.move(ARM.ready, "H"), TypeError, "correction must"),
+])
+def test_bad_arguments_are_refused_by_name(call, error, match):
+    with pytest.raises(error, match=match):
+        call()
