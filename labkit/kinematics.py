@@ -20,7 +20,7 @@ import functools
 
 import numpy as np
 
-from labkit import _checks, geometry
+from labkit import geometry
 
 __all__ = ["Puma560", "KinematicsRefused", "WRIST_MARGIN", "IK_TOLERANCE"]
 
@@ -75,10 +75,7 @@ class Puma560:
         return np.array(_model().qn, dtype=float)
 
     def _joints(self, name: str, q) -> np.ndarray:
-        q = _checks.real_values(name, q, unit="rad")
-        if q.shape != (6,):
-            raise ValueError(f"{name} must hold the six joint angles, rad, got shape {q.shape}")
-        return q
+        return geometry._vector(name, q, 6, "rad")
 
     def forward(self, q) -> np.ndarray:
         """The gripper's pose ᵂH_G for joint angles ``q``.

@@ -626,11 +626,11 @@ from labkit import kinematics  # noqa: E402
 _ARM = kinematics.Puma560()
 CASES += [
     case(_ARM.forward, "q", raises=T, match=r"q must hold numbers \(a number in rad\)"),
-    case(_ARM.forward, [0.0] * 5, raises=V, match=r"q must hold the six joint angles, rad, got shape \(5,\)"),
+    case(_ARM.forward, [0.0] * 5, raises=V, match=r"q must hold 6 values \(rad\), got shape \(5,\)"),
     case(_ARM.check, ["a"] * 6, raises=T, match=r"q must hold"),
-    case(_ARM.check, [0.0] * 7, raises=V, match=r"q must hold the six joint angles"),
+    case(_ARM.check, [0.0] * 7, raises=V, match=r"q must hold 6 values \(rad\)"),
     case(_ARM.inverse, "H", _ARM.ready, raises=T, match=r"H must hold"),
-    case(_ARM.inverse, np.eye(4), [0.0] * 3, raises=V, match=r"near must hold the six joint angles"),
+    case(_ARM.inverse, np.eye(4), [0.0] * 3, raises=V, match=r"near must hold 6 values \(rad\)"),
     case(_ARM.move, _ARM.ready, "H", raises=T, match=r"correction must hold"),
     case(_ARM.move, _ARM.ready, np.eye(3), raises=V, match=r"correction must be a 4x4"),
 ]

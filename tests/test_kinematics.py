@@ -77,7 +77,7 @@ def test_corrections_the_arm_must_not_take_are_refused_with_the_reason():
 
 
 @pytest.mark.parametrize("call, error, match", [
-    (lambda: ARM.forward([0.0] * 5), ValueError, "six joint angles"),
+    (lambda: ARM.forward([0.0] * 5), ValueError, r"q must hold 6 values \(rad\)"),
     (lambda: ARM.forward("q"), TypeError, "q must"),
     (lambda: ARM.inverse(np.eye(3), ARM.ready), ValueError, "4x4"),
     (lambda: ARM.move(ARM.ready, "H"), TypeError, "correction must"),
