@@ -336,3 +336,13 @@ def test_any_small_image_and_positions_start_and_update(image, points):
     for update in (tracker.start(image, points), tracker.update(image[::-1].copy())):
         assert update.points.shape == points.shape
         assert np.isnan(update.points[~update.tracked]).all()
+
+
+@needs_cube
+def test_a_start_too_far_from_a_dot_says_how_far_from_the_position_given(cube):
+    frames, _ = cube
+    tracker = SpotTracker("bright", search=4.0)
+    update = tracker.start(frames[0], TOP_FACE + [4.5, 0.0])
+    reasons = [e.reason for e in update.events if e.kind == "lost"]
+    assert reasons and all("from the position given (more than 4.0 px)" in r for r in reasons)
+    assert not any("motion" in r for r in reasons)

@@ -317,7 +317,7 @@ class SpotTracker:
             The first frame (frame 0); later frames must have its size.
         points : array_like, shape (n, 2)
             Rough positions ``(u, v)`` of the spots, px, each within ``search`` of its
-            spot's edge and nearer to it than to any other; 1 to :data:`MAX_SPOTS`.
+            spot's centre and nearer to it than to any other; 1 to :data:`MAX_SPOTS`.
 
         Returns
         -------
@@ -582,6 +582,8 @@ def _why(inside, usable, judged, ratio, contrast, aniso, jump, reach, ring) -> s
     if not usable or (judged and not contrast >= _EMPTY_WINDOW):
         return _NO_SPOT
     if not jump <= reach:
+        if not judged:  # a start: measured against the position given, not a prediction
+            return f"its centre is {jump:.1f} px from the position given (more than {reach:.1f} px)"
         return f"it moved {jump:.1f} px from where its motion put it (more than {reach:.1f} px)"
     if ring >= RING_PIXELS:
         return f"{ring:.0f} px of its window's background ring are beyond half its contrast: a blob or an edge near it"
