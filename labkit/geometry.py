@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation
 from labkit import _checks
 
 __all__ = ["as_transform", "transform", "inverse", "compose", "apply", "pose_vector", "from_pose_vector",
-           "rpy", "difference", "average", "ORTHONORMAL_TOLERANCE", "MAX_POSES"]
+           "rpy", "difference", "transform_error", "average", "ORTHONORMAL_TOLERANCE", "MAX_POSES"]
 
 #: Largest deviation of ``RᵀR`` from the identity (any element) and of ``det R`` from 1
 #: for a 3×3 block to count as a rotation: a rotation computed in float64 and rounded
@@ -292,6 +292,33 @@ def difference(H, desired) -> np.ndarray:
         As :func:`as_transform` for either.
     """
     return compose(H, inverse(as_transform("desired", desired)))
+
+
+def transform_error(H, reference) -> tuple[float, float]:
+    """How far a transform is from a reference one between the same frames: the angle
+    of the rotation that takes one orientation to the other, and the distance between
+    their translations.
+
+    Parameters
+    ----------
+    H, reference : array_like, shape (4, 4)
+        Rigid transforms, m.
+
+    Returns
+    -------
+    rotation : float
+        rad, 0 to π.
+    translation : float
+        m.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`as_transform` for either.
+    """
+    H, reference = as_transform("H", H), as_transform("reference", reference)
+    angle = float(np.linalg.norm(Rotation.from_matrix(H[:3, :3] @ reference[:3, :3].T).as_rotvec()))
+    return angle, float(np.linalg.norm(H[:3, 3] - reference[:3, 3]))
 
 
 def average(transforms, weights=None) -> np.ndarray:

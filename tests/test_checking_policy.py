@@ -577,6 +577,8 @@ CASES += [
     case(geometry.rpy, np.eye(5), raises=V, match=r"H must be a 4x4"),
     case(geometry.difference, np.eye(4), "H", raises=T, match=r"desired must hold"),
     case(geometry.difference, np.eye(4), np.eye(3), raises=V, match=r"desired must be a 4x4"),
+    case(geometry.transform_error, np.eye(4), "H", raises=T, match=r"reference must hold"),
+    case(geometry.transform_error, np.eye(3), np.eye(4), raises=V, match=r"H must be a 4x4"),
     case(geometry.average, "poses", raises=T, match=r"transforms must hold"),
     case(geometry.average, [np.eye(4)], [-1.0], raises=V, match=r"weights must be >= 0 and not all zero"),
 ]

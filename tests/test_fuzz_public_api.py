@@ -438,6 +438,7 @@ ENTRIES += [
     ("geometry.from_pose_vector", geometry.from_pose_vector, dict(p=_POSE_VECTOR)),
     ("geometry.rpy", geometry.rpy, dict(H=POSE_OF)),
     ("geometry.difference", geometry.difference, dict(H=POSE_OF, desired=POSE_OF)),
+    ("geometry.transform_error", geometry.transform_error, dict(H=POSE_OF, reference=POSE_OF)),
     ("geometry.average", geometry.average,
      dict(transforms=st.lists(POSE_OF, min_size=1, max_size=4), weights=st.none())),
 ]

@@ -96,6 +96,19 @@ def test_difference_is_the_motion_from_the_desired_pose_to_the_measured_one():
     np.testing.assert_allclose(geometry.difference(desired, desired), np.eye(4), atol=1e-12)
 
 
+def test_transform_error_is_the_angle_between_orientations_and_the_distance_between_origins():
+    rng = np.random.default_rng(5)
+    a, _ = _random_pose(rng)
+    turn = rng.normal(size=3)
+    turn *= 0.3 / np.linalg.norm(turn)
+    b = a.copy()
+    b[:3, :3] = cv2.Rodrigues(turn)[0] @ a[:3, :3]
+    b[:3, 3] += [0.003, -0.004, 0.0]
+    angle, distance = geometry.transform_error(b, a)
+    assert angle == pytest.approx(0.3) and distance == pytest.approx(0.005)
+    assert geometry.transform_error(a, a) == (0.0, 0.0)
+
+
 def test_average_of_poses_spread_evenly_about_one_is_that_one():
     rng = np.random.default_rng(4)
     centre, _ = _random_pose(rng)

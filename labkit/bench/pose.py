@@ -20,6 +20,7 @@ import time
 import cv2
 import numpy as np
 
+from labkit import geometry
 from labkit.bench import Measurement, benchmark
 
 __all__ = ["pose", "measure", "N_VIEWS", "NOISE", "ROUNDS", "SEED", "REFINED_TIME_TARGET", "ACCURACY_TARGET"]
@@ -55,15 +56,14 @@ def _views(n: int, seed: int):
 def _opencv(flag):
     def solve(uv, target, camera):
         _, rvec, tvec = cv2.solvePnP(target.centres(), uv, camera.K, camera.dist_coeffs, flags=flag)
-        H = np.eye(4)
-        H[:3, :3], H[:3, 3] = cv2.Rodrigues(rvec)[0], tvec.ravel()
-        return H
+        return geometry.from_pose_vector(np.concatenate([tvec.ravel(), rvec.ravel()]))
     return solve
 
 
 def _errors(H, truth) -> tuple[float, float]:
-    dR = H[:3, :3] @ truth[:3, :3].T
-    return float(np.linalg.norm(H[:3, 3] - truth[:3, 3]) * 1e3), float(np.degrees(np.linalg.norm(cv2.Rodrigues(dR)[0])))
+    """Translation error, mm, and rotation error, deg."""
+    angle, distance = geometry.transform_error(H, truth)
+    return distance * 1e3, float(np.degrees(angle))
 
 
 def measure(n: int = N_VIEWS, rounds: int = ROUNDS, seed: int = SEED) -> dict:

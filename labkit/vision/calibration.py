@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from labkit import _checks
+from labkit import _checks, geometry
 from labkit.vision.camera import Camera
 from labkit.vision.centre_correction import correct_centroids
 from labkit.vision.target import DotTarget
@@ -146,9 +146,7 @@ def _fit(obj, img, size, flags, camera: Camera | None):
         obj, img, size, K, dist, flags=flags, criteria=criteria)
     poses = []
     for r, t in zip(rvecs, tvecs):
-        H = np.eye(4)
-        H[:3, :3], H[:3, 3] = cv2.Rodrigues(r)[0], t.ravel()
-        poses.append(H)
+        poses.append(geometry.from_pose_vector(np.concatenate([t.ravel(), r.ravel()])))
     cam = Camera.from_opencv(K, dist.ravel()[:5], size)
     return cam, float(rms), np.asarray(view_errors, float).ravel(), np.asarray(std, float).ravel(), poses
 

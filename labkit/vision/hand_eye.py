@@ -44,7 +44,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from labkit import _checks
-from labkit.geometry import as_transform, average, compose, inverse, transform
+from labkit.geometry import as_transform, average, compose, inverse, transform, transform_error
 from labkit.vision.poses import MAX_DISTANCE
 
 __all__ = ["HandEye", "HandEyeComparison", "HandEyeStations", "calibrate_hand_eye", "compare_hand_eye",
@@ -149,9 +149,8 @@ class HandEye:
 
 def _transform_error(H, reference) -> tuple[float, float]:
     """The rotation, deg, and translation, mm, between two transforms of the same frames."""
-    D = compose(H, inverse(reference))
-    angle = float(np.linalg.norm(Rotation.from_matrix(D[:3, :3]).as_rotvec()))
-    return math.degrees(angle), 1e3 * float(np.linalg.norm(H[:3, 3] - reference[:3, 3]))
+    angle, distance = transform_error(H, reference)
+    return math.degrees(angle), 1e3 * distance
 
 
 @dataclass(frozen=True)

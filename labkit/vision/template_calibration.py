@@ -54,7 +54,7 @@ from scipy.spatial.transform import Rotation
 
 from labkit import _checks, geometry
 from labkit.vision import _lens
-from labkit.vision.calibration import MIN_PLANE_SPREAD, _plane_spread
+from labkit.vision.calibration import _INTRINSIC_NAMES, MIN_PLANE_SPREAD, _plane_spread
 from labkit.vision.camera import Camera
 from labkit.vision.pose import estimate_pose
 from labkit.vision.target import DotTarget
@@ -103,7 +103,6 @@ _MIN_DEPTH = 1e-9
 # Lens coefficients refined with the intrinsics: OpenCV's first five (k1, k2, p1, p2,
 # k3); a rational model's k4 to k6 are held.
 _REFINED_COEFFICIENTS = 5
-_INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
 
 
 @dataclass(frozen=True)
