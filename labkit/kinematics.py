@@ -12,6 +12,20 @@ and wrist on the same sides). A correction is refused (:class:`KinematicsRefused
 the reason) when its solution would cross a joint limit, when it comes within
 :data:`WRIST_MARGIN` of the wrist singularity (joint 5 at zero: joints 4 and 6 aligned,
 one rotation lost, and their speeds unbounded near it), or when no joint angles reach it.
+
+The six ALTER axes in world mode
+--------------------------------
+The low level moves six cartesian coordinates independently (§3.1): the gripper's
+origin along W's ``x, y, z`` axes, m, and its rotation about axes parallel to W's
+through that origin, a rotation vector, rad. The gripper's pose after the axes have
+moved by ``offset`` from a start ᵂH_G(0) = (R0, p0) is ``(R(offset[3:])·R0, p0 +
+offset[:3])`` (:func:`world_axes_pose`). A correction ΔH_G(W) of Fig. 5 (a motion
+expressed in W, the new pose ``ΔH_G(W)·ᵂH_G``) becomes axis increments with
+:func:`world_axes_step`: its rotation vector, and the displacement it gives the
+gripper's origin. The paper's matrix and these axes agree on the rotation; reading the
+translation at the gripper's origin instead of W's keeps a rotation from showing on
+the translation axes (about the robot's base, a 0.1 rad turn of a gripper 0.7 m away
+would be a 7 cm "translation").
 """
 
 from __future__ import annotations
@@ -22,7 +36,7 @@ import numpy as np
 
 from labkit import geometry
 
-__all__ = ["Puma560", "KinematicsRefused", "WRIST_MARGIN", "IK_TOLERANCE"]
+__all__ = ["Puma560", "KinematicsRefused", "world_axes_pose", "world_axes_step", "WRIST_MARGIN", "IK_TOLERANCE"]
 
 #: Smallest |q5|, rad, the wrist may come to: 5°. Near q5 = 0 a small gripper rotation
 #: asks joints 4 and 6 for large opposite turns (their speeds grow as 1/sin q5).
@@ -30,6 +44,76 @@ WRIST_MARGIN = np.radians(5.0)
 #: Largest residual, m and rad (the pose vector of the error), of an inverse-kinematics
 #: solution: a micrometre, far below the arm's repeatability (0.1 mm).
 IK_TOLERANCE = 1e-6
+
+
+def world_axes_pose(start, offset) -> np.ndarray:
+    """The gripper's pose after the six world-mode axes moved by ``offset`` from ``start``.
+
+    Parameters
+    ----------
+    start : array_like, shape (4, 4)
+        ᵂH_G where the axes' offsets are zero, m.
+    offset : array_like, shape (6,)
+        The axes' offsets: the origin's displacement along W's axes, m, then the
+        rotation vector about W-parallel axes through it, rad.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, 4)
+        ᵂH_G, m.
+
+    Raises
+    ------
+    TypeError
+        If an argument does not hold real numbers.
+    ValueError
+        If ``start`` is not a rigid transform or ``offset`` not six finite values.
+    """
+    H = geometry.as_transform("start", start)
+    offset = geometry._vector("offset", offset, 6, "m and rad")
+    return _axes_pose(H, offset)
+
+
+def _axes_pose(H: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = geometry.from_pose_vector(offset)[:3, :3] @ H[:3, :3]
+    out[:3, 3] = H[:3, 3] + offset[:3]
+    return out
+
+
+def world_axes_step(correction, pose) -> np.ndarray:
+    """The world-mode axis increments of a correction ΔH_G(W) taken at ``pose``.
+
+    Parameters
+    ----------
+    correction : array_like, shape (4, 4)
+        ΔH_G(W) of Fig. 5: the gripper's motion expressed in W, the new pose being
+        ``correction · pose``.
+    pose : array_like, shape (4, 4)
+        The gripper's present pose ᵂH_G, m.
+
+    Returns
+    -------
+    numpy.ndarray, shape (6,)
+        The origin's displacement, m, and the rotation vector, rad: from ``pose`` these
+        increments reach exactly ``correction · pose`` (:func:`world_axes_pose`).
+
+    Raises
+    ------
+    TypeError
+        If an argument does not hold real numbers.
+    ValueError
+        If either is not a rigid transform.
+    """
+    D = geometry.as_transform("correction", correction)
+    H = geometry.as_transform("pose", pose)
+    return _axes_step(D, H)
+
+
+def _axes_step(D: np.ndarray, H: np.ndarray) -> np.ndarray:
+    step = geometry.pose_vector(D)
+    step[:3] = D[:3, :3] @ H[:3, 3] + D[:3, 3] - H[:3, 3]
+    return step
 
 
 class KinematicsRefused(ValueError):

@@ -635,6 +635,10 @@ CASES += [
     case(_ARM.inverse, np.eye(4), [0.0] * 3, raises=V, match=r"near must hold 6 values \(rad\)"),
     case(_ARM.move, _ARM.ready, "H", raises=T, match=r"correction must hold"),
     case(_ARM.move, _ARM.ready, np.eye(3), raises=V, match=r"correction must be a 4x4"),
+    case(kinematics.world_axes_pose, "H", [0.0] * 6, raises=T, match=r"start must hold"),
+    case(kinematics.world_axes_pose, np.eye(4), [0.0] * 5, raises=V, match=r"offset must hold 6 values \(m and rad\)"),
+    case(kinematics.world_axes_step, np.eye(4), "H", raises=T, match=r"pose must hold"),
+    case(kinematics.world_axes_step, np.eye(3), np.eye(4), raises=V, match=r"correction must be a 4x4"),
 ]
 
 #: Callables that take arguments but can only be wrong in one way, with why.

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from labkit import geometry
-from labkit.kinematics import WRIST_MARGIN, KinematicsRefused, Puma560
+from labkit.kinematics import WRIST_MARGIN, KinematicsRefused, Puma560, world_axes_pose, world_axes_step
 
 ARM = Puma560()
 # The PUMA 560's standard DH parameters (Corke, Robotics, Vision and Control): a, d, alpha.
@@ -85,3 +85,27 @@ def test_corrections_the_arm_must_not_take_are_refused_with_the_reason():
 def test_bad_arguments_are_refused_by_name(call, error, match):
     with pytest.raises(error, match=match):
         call()
+
+
+def test_world_axes_increments_of_a_correction_reach_the_corrected_pose():
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        H = geometry.from_pose_vector(np.r_[rng.uniform(-0.8, 0.8, 3), rng.uniform(-2, 2, 3)])
+        D = geometry.from_pose_vector(np.r_[rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.5, 0.5, 3)])
+        step = world_axes_step(D, H)
+        np.testing.assert_allclose(world_axes_pose(H, step), D @ H, atol=1e-12)
+        # The rotation axes take the correction's rotation vector unchanged.
+        np.testing.assert_allclose(step[3:], geometry.pose_vector(D)[3:], atol=1e-12)
+
+
+def test_a_turn_about_the_gripper_shows_on_the_rotation_axes_only():
+    H = geometry.from_pose_vector([0.6, -0.2, 0.4, 0.3, 2.0, -0.5])
+    turn = geometry.transform(geometry.from_pose_vector([0, 0, 0, 0.1, -0.05, 0.2])[:3, :3])
+    p = H[:3, 3]
+    D = geometry.transform(turn[:3, :3], p - turn[:3, :3] @ p)  # the turn, about axes through p
+    step = world_axes_step(D, H)
+    np.testing.assert_allclose(step[:3], 0.0, atol=1e-15)
+    np.testing.assert_allclose(step[3:], [0.1, -0.05, 0.2], atol=1e-12)
+    # A translation moves the origin by itself, whatever the orientation.
+    np.testing.assert_allclose(world_axes_step(geometry.transform(None, [0.01, 0.02, -0.03]), H),
+                               [0.01, 0.02, -0.03, 0, 0, 0], atol=1e-15)
