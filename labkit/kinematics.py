@@ -183,6 +183,31 @@ class Puma560:
         """
         return np.array(_model().fkine(self._joints("q", q)).A, dtype=float)
 
+    def link_frames(self, q) -> np.ndarray:
+        """Every link's frame ᵂH_i for joint angles ``q``: the base, then links 1 to 6.
+
+        Parameters
+        ----------
+        q : array_like, shape (6,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        numpy.ndarray, shape (7, 4, 4)
+            ᵂH_0 (the base, W itself) to ᵂH_6, translation in m; the last is
+            :meth:`forward`'s ᵂH_G. The wrist's three origins coincide (a spherical
+            wrist: frames 4, 5 and 6 share the wrist centre).
+
+        Raises
+        ------
+        TypeError
+            If ``q`` does not hold real numbers.
+        ValueError
+            If it is not six finite values.
+        """
+        frames = _model().fkine_all(self._joints("q", q))
+        return np.array([T.A for T in frames], dtype=float)
+
     def check(self, q) -> None:
         """Refuse joint angles beyond a limit or too near the wrist singularity.
 

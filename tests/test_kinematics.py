@@ -37,6 +37,15 @@ def test_forward_kinematics_is_the_standard_dh_product():
         np.testing.assert_allclose(ARM.forward(q), _dh_product(q), atol=1e-12)
 
 
+def test_the_link_frames_are_the_dh_product_link_by_link_and_end_at_the_gripper():
+    for q in _random_joints(np.random.default_rng(5), 5) + [ARM.ready]:
+        frames = ARM.link_frames(q)
+        assert frames.shape == (7, 4, 4)
+        for k in range(7):  # (zip stops at the k-th link: the product of the first k)
+            np.testing.assert_allclose(frames[k], _dh_product(q[:k]), atol=1e-12)
+        np.testing.assert_allclose(frames[-1], ARM.forward(q), atol=1e-12)
+
+
 def test_inverse_kinematics_returns_the_joints_it_started_near():
     rng = np.random.default_rng(1)
     for q in _random_joints(rng, 10):
@@ -79,6 +88,7 @@ def test_corrections_the_arm_must_not_take_are_refused_with_the_reason():
 @pytest.mark.parametrize("call, error, match", [
     (lambda: ARM.forward([0.0] * 5), ValueError, r"q must hold 6 values \(rad\)"),
     (lambda: ARM.forward("q"), TypeError, "q must"),
+    (lambda: ARM.link_frames([0.0] * 7), ValueError, r"q must hold 6 values \(rad\)"),
     (lambda: ARM.inverse(np.eye(3), ARM.ready), ValueError, "4x4"),
     (lambda: ARM.move(ARM.ready, "H"), TypeError, "correction must"),
 ])
