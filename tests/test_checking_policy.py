@@ -513,6 +513,7 @@ from labkit import experiment  # noqa: E402
 from labkit.alter import arm as alter_arm  # noqa: E402
 from labkit.alter import commands as alter_commands  # noqa: E402
 from labkit.alter import serial_link, server  # noqa: E402
+from labkit.kinematics import Puma560  # noqa: E402
 
 
 def _running_model_arm():
@@ -623,12 +624,31 @@ CASES += [
     case(hand_eye.compare_hand_eye(_W, _C).table, np.eye(3), raises=V, match=r"reference must be a 4x4"),
 ]
 
+from labkit import ibvs  # noqa: E402
+
+_S4 = [[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.1]]
+CASES += [
+    case(ibvs.features, [[1.0, 2.0]], "camera", raises=T, match=r"camera must be a labkit.vision.Camera"),
+    case(ibvs.features, np.zeros((3, 3)), vision.Camera.pal(), raises=V, match=r"pixels must have shape \(N, 2\)"),
+    case(ibvs.interaction_matrix, _S4, "1", raises=T, match=r"depths must hold numbers \(a number in m\)"),
+    case(ibvs.interaction_matrix, _S4, [1.0, -1.0, 1.0, 1.0], raises=V,
+         match=r"depths must be >= 1e-06 m everywhere \(points in front of the camera\), got -1.0 for point 1"),
+    case(ibvs.camera_motion, _S4, _S4, 1.0, interaction=2, raises=T, match=r"interaction must be a string"),
+    case(ibvs.camera_motion, _S4[:2], _S4[:2], 1.0, raises=V, match=r"features must hold at least 3 points"),
+    case(ibvs.target_features, np.eye(4), "grid", raises=T, match=r"target must be a labkit.vision.DotTarget"),
+    case(ibvs.target_features, np.eye(4), vision.DotGrid(), raises=V, match=r"depths must be >= 1e-06 m"),
+    case(ibvs.target_depths, [["a"] * 4] * 4, vision.DotGrid(), raises=T, match=r"cam_H_obj must hold"),
+    case(ibvs.target_depths, np.eye(3), vision.DotGrid(), raises=V, match=r"cam_H_obj must be a 4x4"),
+]
+
 from labkit import kinematics  # noqa: E402
 
 _ARM = kinematics.Puma560()
 CASES += [
     case(_ARM.forward, "q", raises=T, match=r"q must hold numbers \(a number in rad\)"),
     case(_ARM.forward, [0.0] * 5, raises=V, match=r"q must hold 6 values \(rad\), got shape \(5,\)"),
+    case(_ARM.link_frames, "q", raises=T, match=r"q must hold numbers \(a number in rad\)"),
+    case(_ARM.link_frames, [0.0] * 5, raises=V, match=r"q must hold 6 values \(rad\), got shape \(5,\)"),
     case(_ARM.check, ["a"] * 6, raises=T, match=r"q must hold"),
     case(_ARM.check, [0.0] * 7, raises=V, match=r"q must hold 6 values \(rad\)"),
     case(_ARM.inverse, "H", _ARM.ready, raises=T, match=r"H must hold"),
@@ -639,6 +659,35 @@ CASES += [
     case(kinematics.world_axes_pose, np.eye(4), [0.0] * 5, raises=V, match=r"offset must hold 6 values \(m and rad\)"),
     case(kinematics.world_axes_step, np.eye(4), "H", raises=T, match=r"pose must hold"),
     case(kinematics.world_axes_step, np.eye(3), np.eye(4), raises=V, match=r"correction must be a 4x4"),
+]
+
+from labkit import arm_plot  # noqa: E402
+
+_FIG3D = plt.figure()
+AX3D = _FIG3D.add_subplot(projection="3d")
+CASES += [
+    case(arm_plot.draw_arm, _ARM.ready, ax=AX, raises=T, match=r"ax must be 3-D matplotlib axes"),
+    case(arm_plot.draw_arm, _ARM.ready, ax=AX3D, frame_size=-0.1, raises=V, match=r"frame_size must be > 0 m"),
+    case(arm_plot.draw_run, _ARM.ready, _ARM.ready, ax=AX3D, labels="ab", raises=T,
+         match=r"labels must be a pair of strings"),
+    case(arm_plot.draw_run, [0.0] * 5, _ARM.ready, ax=AX3D, raises=V, match=r"q_start must hold 6 values \(rad\)"),
+]
+
+from labkit import pbvs, servo  # noqa: E402
+
+_HD = vision.target_pose(0.5)
+_SERVO = servo.Servo(_HD, 0.05)
+CASES += [
+    case(pbvs.simulate, _HD, _HD, 0.05, law=1, raises=T, match=r"law must be"),
+    case(pbvs.simulate, _HD, _HD, 0.05, duration=-1.0, raises=V, match=r"duration must be > 0 s, got -1.0"),
+    case(servo.Servo, "H", 0.05, raises=T, match=r"desired must hold"),
+    case(servo.Servo, _HD, 0.05, n=10, raises=V, match=r"n must be"),
+    case(_SERVO.camera_correction, "points", raises=T, match=r"points must hold"),
+    case(_SERVO.camera_correction, np.zeros((3, 2)), raises=V, match=r"points must have shape \(25, 2\)"),
+    case(_SERVO.error, np.zeros((25, 2)) + 300, "H", raises=T, match=r"world_H_gripper must hold"),
+    case(_SERVO.error, np.zeros((25, 2)) + 300, np.eye(3), raises=V, match=r"world_H_gripper must be a 4x4"),
+    case(_SERVO.step, ["a"] * 6, raises=T, match=r"error must hold"),
+    case(_SERVO.step, [0.0] * 5, raises=V, match=r"error must hold 6 values \(m and rad\)"),
 ]
 
 #: Callables that take arguments but can only be wrong in one way, with why.

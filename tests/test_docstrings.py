@@ -32,6 +32,8 @@ except ImportError:  # numpydoc is not a dependency; scipy ships the same parser
 MODULES = [
     "labkit",
     "labkit.alter.arm",
+    "labkit.pbvs",
+    "labkit.servo",
     "labkit.alter.commands",
     "labkit.alter.driver",
     "labkit.alter.emulator",
@@ -41,7 +43,9 @@ MODULES = [
     "labkit.alter.server",
     "labkit.experiment",
     "labkit.geometry",
+    "labkit.ibvs",
     "labkit.analysis",
+    "labkit.arm_plot",
     "labkit.batch",
     "labkit.cli",
     "labkit.controllers",

@@ -468,6 +468,76 @@ ENTRIES += [
      dict(reference=st.one_of(st.none(), POSE_OF))),
 ]
 
+from labkit import ibvs  # noqa: E402
+
+_FEATURES = float_arrays((5, 2), -0.5, 0.5)
+_DEPTHS = st.one_of(finite(0.1, 5.0), float_arrays(5, 0.1, 5.0))
+ENTRIES += [
+    ("ibvs.features", ibvs.features,
+     dict(pixels=float_arrays((5, 2), 0.0, 700.0), camera=st.sampled_from([PAL, *CAMERAS]))),
+    ("ibvs.interaction_matrix", ibvs.interaction_matrix, dict(features=_FEATURES, depths=_DEPTHS)),
+    ("ibvs.camera_motion", ibvs.camera_motion,
+     dict(features=_FEATURES, desired=_FEATURES, depths=_DEPTHS, desired_depths=st.one_of(st.none(), _DEPTHS),
+          interaction=st.sampled_from(ibvs.INTERACTIONS))),
+    ("ibvs.target_features", ibvs.target_features, dict(cam_H_obj=POSE_OF, target=st.sampled_from(TARGETS))),
+    ("ibvs.target_depths", ibvs.target_depths, dict(cam_H_obj=POSE_OF, target=st.sampled_from(TARGETS))),
+]
+
+from labkit import arm_plot  # noqa: E402
+from labkit.kinematics import Puma560  # noqa: E402
+
+_FIG3D = plt.figure()
+_AX3D = _FIG3D.add_subplot(projection="3d")
+
+
+def _drawn_and_closed(draw):
+    @functools.wraps(draw)
+    def call(*args, **kwargs):
+        # Fresh 3-D axes and no figure left open, as _plot_and_close.
+        try:
+            return draw(*args, **kwargs)
+        finally:
+            _AX3D.cla()
+            for number in plt.get_fignums():
+                if number not in (_FIG.number, _FIG3D.number):
+                    plt.close(number)
+    return call
+
+
+_READY = Puma560().ready
+_JOINTS = st.one_of(st.just(_READY), float_arrays(6, -3, 3))
+_HAND_EYE = st.sampled_from([np.eye(4), geometry.from_pose_vector([0.02, -0.07, 0.03, 0.1, -0.2, 1.5])])
+_SCENE = st.tuples(POSE_OF, st.sampled_from([vision.DotGrid(), vision.DotTarget.four_dots()]))
+ENTRIES += [
+    ("arm_plot.draw_arm", _drawn_and_closed(arm_plot.draw_arm),
+     dict(q=_JOINTS, ax=st.sampled_from([None, _AX3D]), camera=_HAND_EYE, target=_SCENE,
+          label=st.sampled_from(["arm", None]), color=st.sampled_from(["C1", "0.3", (0.2, 0.4, 0.6)]),
+          alpha=finite(0, 1), frame_size=finite(0.01, 0.5))),
+    ("arm_plot.draw_run", _drawn_and_closed(arm_plot.draw_run),
+     dict(q_start=_JOINTS, q_end=_JOINTS, ax=st.sampled_from([None, _AX3D]), camera=_HAND_EYE, target=_SCENE,
+          title=st.sampled_from(["a run", None]), labels=st.just(("start", "end")), color=st.just("C2"),
+          frame_size=finite(0.01, 0.5))),
+]
+
+
+from labkit import pbvs, servo  # noqa: E402
+
+_SERVO_POSE = vision.target_pose(0.5)
+_SERVOS = {law: servo.Servo(_SERVO_POSE, 0.05, law=law) for law in servo.LAWS}
+_SERVO_POINTS = st.one_of(
+    st.sampled_from([PAL.project_object(vision.DotGrid().centres(), vision.target_pose(0.5, 0.1)), GRID_POINTS]),
+    float_arrays((25, 2), 0.0, 700.0))
+_RUN_POSES = st.sampled_from([_SERVO_POSE, geometry.from_pose_vector([0.01, 0.0, 0.02, 0.05, 0.0, 0.1]) @ _SERVO_POSE])
+ENTRIES += [
+    ("servo.Servo.error", _SERVOS["position"].error, dict(points=_SERVO_POINTS, world_H_gripper=POSE_OF)),
+    ("servo.Servo.error[image]", _SERVOS["image"].error, dict(points=_SERVO_POINTS, world_H_gripper=POSE_OF)),
+    ("servo.Servo.step", _SERVOS["position"].step, dict(error=float_arrays(6, -0.1, 0.1))),
+    ("pbvs.simulate", pbvs.simulate,
+     dict(start=_RUN_POSES, desired=st.just(_SERVO_POSE), controller=st.sampled_from([0.05, 0.1]),
+          n=st.integers(1, 9), duration=finite(0.03, 0.3), law=st.sampled_from(servo.LAWS),
+          noise_px=finite(0.0, 1.0), rng=st.sampled_from(GENERATORS), exposure=finite(0.0, 0.01),
+          kinematics_check=st.booleans(), speed_limit=finite(0.01, 1.0))),
+]
 
 def _parameters(func):
     """Required and optional parameter names of ``func`` (keyword-passable ones)."""

@@ -1,0 +1,228 @@
+"""One vision period of the 6-DOF loop of Fig. 5: from the spots in an image to the
+increments the six axes are given (§3.3).
+
+What :meth:`Servo.error` does with the image points of one grab, in the paper's order:
+
+1. *Extrinsic calibration*: the pose of the target, ᶜĤ_o, from the points
+   (:func:`labkit.vision.estimate_pose`, refined, with the template and camera the
+   servo was given: the calibrated ones, not the truth).
+2. The difference from the desired pose: ΔH_C = ᶜĤ_o·H_d⁻¹, the camera's motion that
+   would make the relative pose the desired one.
+3. The camera–gripper transform: ΔH_G = ᴳĤ_C·ΔH_C·ᶜĤ_G (the hand-eye calibration's).
+4. The correction in the stationary world frame: ΔH_G(W) = ᵂĤ_G·ΔH_G·ᴳĤ_W, with the
+   gripper's pose reported by the robot for the instant of the grab, read as the six
+   world-mode axes take it (:func:`labkit.kinematics.world_axes_step`).
+
+:meth:`Servo.step` then gives each of the six coordinates to its own controller (the
+paper's difference equation, §3.3), whose output is the axis's increment per T1 tick.
+
+The image-based law (Fig. 1b) replaces steps 1–2: the camera's motion is the
+linearised one that brings the features onto the desired ones,
+``−L̂⁺(s − s*)`` (:func:`labkit.ibvs.camera_motion`); steps 3–4 and the controllers are
+the same, so the two laws differ only where the paper says they do.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from labkit import _checks, geometry, kinematics
+from labkit.controllers import as_controller
+from labkit.vision import Camera, DotGrid, DotTarget
+from labkit.vision import pose as _pose
+
+__all__ = ["Servo", "LAWS", "AXES", "DEFAULT_GRIPPER_H_CAMERA", "N_MAX"]
+
+#: The two laws: position-based (Fig. 1a, the paper's) and image-based (Fig. 1b).
+LAWS = ("position", "image")
+#: The six coordinates, in the order of every 6-vector: m, m, m, rad, rad, rad.
+AXES = ("x", "y", "z", "rx", "ry", "rz")
+#: Largest ``n = T2/T1``: the paper's 3…9 (§3.2), and below 3 when the vision is fast
+#: enough to deliver a measurement every tick or two.
+N_MAX = 9
+
+#: ᴳH_C, the camera on the gripper: an assumption (the paper gives no mounting). The
+#: optical axis along the tool's approach axis z, the camera 6 cm off the flange's
+#: centre along y and 5 cm ahead of it, its axes parallel to the flange's.
+DEFAULT_GRIPPER_H_CAMERA = geometry.transform(None, [0.0, -0.06, 0.05])
+
+
+def _controllers(controller, T2: float) -> list:
+    """Six independent controllers: one copied per axis, or six given."""
+    if isinstance(controller, (list, tuple)):
+        if len(controller) != 6:
+            raise ValueError(f"controller must be one controller or six (one per axis {', '.join(AXES)}), "
+                             f"got {len(controller)}")
+        return [as_controller(c, T2) for c in controller]
+    one = as_controller(controller, T2)
+    return [copy.deepcopy(one) for _ in range(6)]
+
+
+class Servo:
+    """The vision and control of one T2 period of the 6-DOF loop (module docstring).
+
+    Parameters
+    ----------
+    desired : array_like, shape (4, 4)
+        H_d, the desired relative pose ᶜH_o, m.
+    controller : Controller, float, or a sequence of six
+        The visual-level controller of each coordinate (anything
+        :func:`labkit.controllers.as_controller` takes, designed for ``T2 = n·T1``; a
+        number is a proportional gain); one is copied for each of the six axes.
+    n : int
+        ``T2/T1``, 1 to :data:`N_MAX`.
+    target : DotTarget, optional
+        The template as the servo knows it (nominal or calibrated); default the
+        paper's 5×5 grid.
+    camera : Camera, optional
+        The camera as the servo knows it (its intrinsic calibration); default
+        :meth:`labkit.vision.Camera.pal`.
+    gripper_H_camera : array_like, shape (4, 4), optional
+        ᴳĤ_C, the hand-eye calibration (default :data:`DEFAULT_GRIPPER_H_CAMERA`).
+    law : {"position", "image"}
+        Position-based (the paper's) or image-based servoing.
+    interaction : {"current", "desired", "mean"}
+        The image-based law's interaction matrix (:func:`labkit.ibvs.camera_motion`).
+    correct : bool
+        Refine the pose on centroids corrected for the projected-centre bias.
+    T1 : float
+        The low level's period, s.
+
+    Raises
+    ------
+    TypeError
+        For an argument of the wrong type.
+    ValueError
+        For a bad value: ``desired`` not a rigid transform with the target in front of
+        the camera, ``n`` out of range, a controller for another period, an unknown law.
+    """
+
+    def __init__(self, desired, controller, n: int = 5, *, target: DotTarget | None = None,
+                 camera: Camera | None = None, gripper_H_camera=None, law: str = "position",
+                 interaction: str = "current", correct: bool = False, T1: float = 0.028):
+        self.n = _checks.integer("n", n, minimum=1, maximum=N_MAX)
+        self.T1 = _checks.number("T1", T1, minimum=0.0, strict=True, unit="s")
+        self.T2 = self.n * self.T1
+        self.desired = geometry.as_transform("desired", desired)
+        self.target = DotGrid() if target is None else _checks.instance(
+            "target", target, DotTarget, "a labkit.vision.DotTarget (a DotGrid, or any layout)")
+        self.camera = Camera.pal() if camera is None else _checks.instance(
+            "camera", camera, Camera, "a labkit.vision.Camera")
+        G_C = DEFAULT_GRIPPER_H_CAMERA if gripper_H_camera is None else gripper_H_camera
+        self.gripper_H_camera = geometry.as_transform("gripper_H_camera", G_C)
+        self._C_G = geometry.inverse(self.gripper_H_camera)
+        self.law = _checks.choice("law", law, LAWS)
+        self.correct = _checks.flag("correct", correct)
+        self.controllers = _controllers(controller, self.T2)
+        self._Hd_inv = geometry.inverse(self.desired)
+        # What the desired pose looks like: the image law's goal, and the reference that
+        # orders a symmetric target's spots in the first image (the rotation nearest it).
+        self.desired_points = self.camera.project_object(self.target.centres(), self.desired)
+        if self.law == "image":
+            from labkit import ibvs
+
+            self._ibvs = ibvs
+            self.interaction = _checks.choice("interaction", interaction, ibvs.INTERACTIONS)
+            self._desired_features = ibvs.features(self.desired_points, self.camera)
+            self._desired_depths = ibvs.target_depths(self.desired, self.target)
+        else:
+            self.interaction = _checks.choice("interaction", interaction, ("current", "desired", "mean"))
+        self.pose = None
+
+    def reset(self) -> None:
+        """Forget the controllers' past and the last pose (a new run)."""
+        for c in self.controllers:
+            c.reset()
+        self.pose = None
+
+    def camera_correction(self, points) -> np.ndarray:
+        """ΔH_C: the camera's motion, in its own frame, that the image asks for.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 2)
+            The spots' image points, px, in the target's order (NaN rows for spots not
+            seen).
+
+        Returns
+        -------
+        numpy.ndarray, shape (4, 4)
+            ᶜĤ_o·H_d⁻¹ (position law), or the image law's linearised motion.
+
+        Raises
+        ------
+        TypeError, ValueError
+            As :func:`labkit.vision.estimate_pose` for the points.
+        """
+        if self.law == "image":
+            uv = _checks.points("points", points, count=self.target.n, allow_nan=True)
+            seen = np.isfinite(uv).all(axis=1)  # the spots in view: the law needs no others
+            s = self._ibvs.features(uv[seen], self.camera)
+            Z = self._desired_depths[seen]
+            step = self._ibvs.camera_motion(s, self._desired_features[seen], Z, desired_depths=Z,
+                                            interaction=self.interaction)
+            return geometry.from_pose_vector(step)
+        self.pose = _pose.estimate_pose(points, self.target, self.camera, correct=self.correct)
+        return self.pose @ self._Hd_inv
+
+    def error(self, points, world_H_gripper) -> np.ndarray:
+        """The six coordinates the controllers are given for one grab.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 2)
+            The spots' image points of the grab, px, in the target's order.
+        world_H_gripper : array_like, shape (4, 4)
+            ᵂĤ_G, the gripper's pose the robot reports for the grab's instant, m.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+            ΔH_G(W) as world-mode axis increments: m along W's axes, then the rotation
+            vector, rad (:data:`AXES`).
+
+        Raises
+        ------
+        TypeError, ValueError
+            As :meth:`camera_correction`, and if ``world_H_gripper`` is not a rigid
+            transform.
+        """
+        W_G = geometry.as_transform("world_H_gripper", world_H_gripper)
+        dH_C = self.camera_correction(points)
+        dH_G = self.gripper_H_camera @ dH_C @ self._C_G
+        return kinematics._axes_step(W_G @ dH_G @ geometry.inverse(W_G), W_G)
+
+    def step(self, error) -> np.ndarray:
+        """The six controllers' outputs for this T2 instant.
+
+        Parameters
+        ----------
+        error : array_like, shape (6,)
+            The coordinates of :meth:`error` (m and rad), or zeros before the first
+            image has been processed.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+            Each axis's increment per T1 tick, m/tick and rad/tick.
+
+        Raises
+        ------
+        TypeError
+            If a controller returns something other than a number.
+        ValueError
+            If ``error`` is not six finite values or a controller's output is not finite.
+        """
+        e = geometry._vector("error", error, 6, "m and rad")
+        u = np.empty(6)
+        for i, (c, ei) in enumerate(zip(self.controllers, e)):
+            out = c.step(float(ei))
+            if not _checks.is_number(out):
+                raise TypeError(f"the {AXES[i]} controller returned {out!r}, not a number")
+            u[i] = float(out)
+        if not np.isfinite(u).all():
+            raise ValueError(f"a controller returned a non-finite increment: {u.tolist()}")
+        return u
+

@@ -1,0 +1,197 @@
+"""The 6-DOF loop of Fig. 5: convergence, each axis against the 1-DOF multirate
+simulation, the calibrations' effect on the pose it settles at, the arm's refusals,
+the camera in the loop (rendered images), and the image-based law on the same scenes."""
+
+import numpy as np
+import pytest
+
+from labkit import design_plant, geometry, motion, pbvs, pole_placement, sim, vision
+from labkit.servo import Servo
+
+HD = vision.target_pose(0.5)  # the target 0.5 m ahead, facing the camera
+
+
+def _start(*p):
+    return geometry.from_pose_vector(p) @ HD
+
+
+def _world_axes(result, camera_vector):
+    """A camera-frame vector on W's axes (the camera's orientation at the start)."""
+    return result.camera[0][:3, :3] @ np.asarray(camera_vector, float)
+
+
+@pytest.mark.parametrize("controller", ["P", "pole placement"])
+def test_the_loop_converges_to_the_desired_pose_from_a_step_in_all_six_coordinates(controller):
+    c = 0.05 if controller == "P" else pole_placement(design_plant(5), [0.1] * 5)
+    r = pbvs.simulate(_start(0.02, -0.01, 0.03, 0.1, -0.15, 0.3), HD, c, n=5, duration=8.0)
+    assert r.stopped is None
+    assert np.abs(r.final_error).max() < 1e-6
+    assert r.source == "simulation"
+    # The error at the start is the step itself.
+    np.testing.assert_allclose(r.error[0], [0.02, -0.01, 0.03, 0.1, -0.15, 0.3], atol=1e-12)
+
+
+def test_each_translation_axis_is_the_one_dof_multirate_loop():
+    step = np.array([0.02, -0.015, 0.04])
+    r = pbvs.simulate(_start(*step, 0, 0, 0), HD, 0.05, n=5, duration=6.0)
+    on_axes = _world_axes(r, step)
+    for i in range(3):
+        one = sim.simulate(on_axes[i], 0.05, n=5, duration=6.0)
+        np.testing.assert_allclose(r.axes1[:, i], one.x_c1, atol=1e-12)
+        np.testing.assert_allclose(r.destination1[:, i], one.destination1, atol=1e-12)
+    np.testing.assert_allclose(r.axes1[:, 3:], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.05, 1.5])
+def test_a_rotation_about_one_axis_is_the_one_dof_loop_even_when_large(angle):
+    """Rotations about one fixed axis add like numbers, so that axis follows the 1-DOF
+    loop exactly; the translations it drags along come from the camera's offset."""
+    r = pbvs.simulate(_start(0, 0, 0, 0, 0, angle), HD, 0.05, n=5, duration=6.0)
+    on_axes = _world_axes(r, [0, 0, angle])
+    k = int(np.argmax(np.abs(on_axes)))
+    one = sim.simulate(on_axes[k], 0.05, n=5, duration=6.0)
+    np.testing.assert_allclose(r.axes1[:, 3 + k], one.x_c1, atol=1e-12)
+
+
+def test_the_rotation_axes_stop_being_independent_when_a_large_turn_saturates_them():
+    """Translations need ``final - present`` whatever the rotation, so their axes stay
+    the 1-DOF loop; rotation vectors add only about a fixed axis. A speed limit clips
+    the larger rotation longer, the axis of the turn wanders, and the rotation axes
+    leave the 1-DOF loop, by more for a larger turn."""
+
+    def deviation(angle):
+        r = pbvs.simulate(_start(0.01, 0, 0, angle, 0, 2 * angle), HD, 0.05, n=5, duration=8.0,
+                          speed_limit=(0.1, 0.2))
+        assert r.stopped is None and np.abs(r.final_error).max() < 1e-5
+        final = r.axes1[-1]
+        out = []
+        for i in range(6):
+            one = sim.simulate(final[i], 0.05, n=5, duration=8.0, speed_limit=0.1 if i < 3 else 0.2)
+            out.append(np.abs(one.x_c1 - r.axes1[:, i]).max())
+        return np.array(out), final
+
+    small, _ = deviation(0.01)
+    assert small.max() < 1e-12
+    large, final = deviation(0.3)
+    assert large[:3].max() < 1e-12
+    assert large[3] / abs(final[3]) > 1e-3 and large[5] / abs(final[5]) > 1e-2
+    assert large[4] > 1e-4  # an axis with nothing to do is dragged along, by 0.1 mrad or more
+
+
+def test_a_ramp_of_the_object_is_followed_on_its_axis_as_in_one_dof():
+    ramp = motion.Ramp(0.01)
+    r = pbvs.simulate(HD, HD, 0.05, n=5, duration=5.0, motion=[ramp, None, None, None, None, None])
+    one = sim.simulate(ramp, 0.05, n=5, duration=5.0)
+    np.testing.assert_allclose(r.axes1[:, 0], one.x_c1, atol=1e-12)
+
+
+def test_with_wrong_calibrations_it_settles_where_the_estimate_equals_the_desired_pose():
+    """A wrong template or camera moves the pose the loop settles at (§3.4); a wrong
+    hand-eye transform changes the way there, not the place."""
+    camera = vision.Camera.pal()
+    wrong_camera = vision.Camera(fx=camera.fx * 1.01, fy=camera.fy * 1.01, cx=camera.cx + 3, cy=camera.cy,
+                                 width=camera.width, height=camera.height)
+    start = _start(0.01, 0.01, 0.02, 0.05, 0.0, 0.1)
+    r = pbvs.simulate(start, HD, 0.05, n=5, duration=10.0, camera_estimate=wrong_camera)
+    settled = geometry.inverse(r.camera[-1]) @ r.object[-1]
+    seen = camera.project_object(vision.DotGrid().centres(), settled)
+    np.testing.assert_allclose(vision.estimate_pose(seen, vision.DotGrid(), wrong_camera), HD, atol=1e-7)
+    assert np.abs(r.final_error[:3]).max() > 1e-3  # the true pose is off by millimetres
+
+    hand_eye = geometry.from_pose_vector([0.005, 0.0, 0.0, 0.02, -0.02, 0.0]) @ r.gripper_H_camera
+    r = pbvs.simulate(start, HD, 0.05, n=5, duration=10.0, hand_eye_estimate=hand_eye)
+    assert np.abs(r.final_error).max() < 1e-6
+
+
+def test_a_correction_the_arm_must_not_take_stops_the_run_with_the_reason():
+    from labkit.kinematics import Puma560
+
+    q = Puma560().ready.copy()
+    q[4] = np.radians(8.0)  # the wrist 8 degrees from its singularity
+    stopped = []
+    for sign in (1, -1):
+        r = pbvs.simulate(_start(0, 0, 0, 0, sign * 0.3, 0), HD, 0.05, n=5, duration=4.0, joints=q)
+        stopped.append(r.stopped)
+    reasons = [s for s in stopped if s]
+    assert reasons and "wrist singularity" in reasons[0] and "refused" in reasons[0]
+    # Without the kinematics the same run goes on: the six axes alone know no limits.
+    r = pbvs.simulate(_start(0, 0, 0, 0, 0.3, 0), HD, 0.05, n=5, duration=4.0, joints=q, kinematics_check=False)
+    assert r.stopped is None and r.joints is None
+
+
+def test_rendered_images_in_the_loop_settle_within_fifty_micrometres():
+    r = pbvs.simulate(_start(0.01, -0.01, 0.02, 0.05, -0.05, 0.1), HD, 0.05, n=5, duration=5.0,
+                      vision="images")
+    assert r.stopped is None
+    assert np.abs(r.position_error[-1]).max() < 5e-5 and np.abs(r.final_error[3:]).max() < 1e-3
+    # The points it measured are the spots' projections, to a fraction of a pixel.
+    camera, grid = vision.Camera.pal(), vision.DotGrid()
+    C_o = geometry.inverse(r.camera[3]) @ r.object[3]
+    assert np.abs(r.points[3] - camera.project_object(grid.centres(), C_o)).max() < 0.1
+
+
+def test_a_vision_period_of_one_tick_settles_in_half_the_time_of_five():
+    """The paper's best gain at T2 = 5·T1 (K = 0.05) against K = 0.15 at T2 = T1, both
+    without overshoot past the 0.2 mm band: fast vision halves the settling time."""
+    start = _start(0.02, 0, 0, 0, 0, 0)
+    slow = pbvs.simulate(start, HD, 0.05, n=5, duration=4.0)
+    fast = pbvs.simulate(start, HD, 0.15, n=1, duration=4.0)
+    assert fast.T2 == pytest.approx(0.028)
+    t_slow = slow.t[np.flatnonzero(np.abs(slow.error[:, 0]) > 2e-4)[-1]]
+    t_fast = fast.t[np.flatnonzero(np.abs(fast.error[:, 0]) > 2e-4)[-1]]
+    assert t_fast < 0.5 * t_slow
+    assert fast.error[:, 0].min() > -2e-4 and slow.error[:, 0].min() > -2e-4
+
+
+def test_the_image_based_law_converges_and_its_known_failure_shows():
+    small = pbvs.simulate(_start(0.01, -0.01, 0.02, 0.05, -0.05, 0.1), HD, 0.05, n=5, duration=8.0, law="image")
+    assert small.stopped is None and np.abs(small.final_error).max() < 1e-6
+    # A large turn about the optical axis: with the current interaction matrix the
+    # straight-line image trajectories pull the spots towards the centre, which the law
+    # reads as the object being farther away: the camera retreats.
+    big = pbvs.simulate(_start(0, 0, 0, 0, 0, 1.0), HD, 0.05, n=5, duration=8.0, law="image")
+    assert big.error[:, 2].max() > 0.1  # 10 cm or more of retreat, on a 0.5 m distance
+    mean = pbvs.simulate(_start(0, 0, 0, 0, 0, 1.0), HD, 0.05, n=5, duration=8.0, law="image", interaction="mean")
+    assert np.abs(mean.error[:, 2]).max() < 0.01 and np.abs(mean.final_error).max() < 1e-6
+
+
+def test_noise_is_seeded_and_settles_at_its_own_level():
+    start = _start(0.01, 0, 0, 0, 0, 0)
+    a = pbvs.simulate(start, HD, 0.05, duration=6.0, noise_px=0.1, rng=np.random.default_rng(5))
+    b = pbvs.simulate(start, HD, 0.05, duration=6.0, noise_px=0.1, rng=np.random.default_rng(5))
+    np.testing.assert_array_equal(a.error, b.error)
+    late = a.position_error[len(a.t) // 2:].std(axis=0)
+    assert 1e-7 < late.max() < 1e-4  # tens of micrometres, at most, for 0.1 px
+    # The tilt of a target seen face-on is what the centroids fix worst: milliradians.
+    assert a.error[len(a.t) // 2:, 3:5].std(axis=0).max() < 5e-3
+
+
+@pytest.mark.parametrize("kwargs, kind, match", [
+    (dict(start="H"), TypeError, r"start must hold"),
+    (dict(start=np.eye(3)), ValueError, r"start must be a 4x4"),
+    (dict(n=0), ValueError, r"n must be"),
+    (dict(law="visual"), ValueError, r"law must be one of"),
+    (dict(vision="video"), ValueError, r"vision must be one of"),
+    (dict(noise_px=0.1), TypeError, r"noise needs rng"),
+    (dict(grey_noise=2.0, rng=np.random.default_rng(0)), ValueError, r"grey_noise applies to vision='images'"),
+    (dict(motion=[None] * 5), ValueError, r"motion must hold six"),
+    (dict(motion="ramp"), TypeError, r"motion must be a sequence"),
+    (dict(speed_limit=-1.0), ValueError, r"speed_limit must be"),
+    (dict(controller=[0.05] * 5), ValueError, r"controller must be one controller or six"),
+    (dict(start=geometry.from_pose_vector([0, 0, -1.0, 0, 0, 0])), ValueError, r"not in front of the camera"),
+])
+def test_bad_input_is_refused_naming_the_argument(kwargs, kind, match):
+    args = dict(start=HD, desired=HD, controller=0.05)
+    args.update(kwargs)
+    with pytest.raises(kind, match=match):
+        pbvs.simulate(args.pop("start"), args.pop("desired"), args.pop("controller"), duration=0.5, **args)
+
+
+def test_the_servo_alone_turns_points_into_the_corrections_the_loop_uses():
+    servo = Servo(HD, 0.05)
+    camera, grid = vision.Camera.pal(), vision.DotGrid()
+    C_o = _start(0.01, 0, 0, 0, 0, 0)
+    e = servo.error(camera.project_object(grid.centres(), C_o), np.eye(4))
+    # W = G here: the camera's x translation on the gripper's axes, no rotation.
+    np.testing.assert_allclose(e, [0.01, 0, 0, 0, 0, 0], atol=1e-10)
+    np.testing.assert_allclose(servo.step(e), 0.05 * e, atol=1e-15)
