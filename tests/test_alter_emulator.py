@@ -146,3 +146,118 @@ def test_a_robot_with_other_true_parameters_moves_as_its_own_model():
     y = control.forced_response(low.discrete(), T=np.arange(61) * T1, U=np.append(u, 0)).outputs
     assert np.max(np.abs(np.array(x) - y[1:])) < 1e-15
     assert e.describe()["delay"] == low.delay and e.describe()["faults"]["drop"] == 0.0
+
+
+# --- with the PUMA 560 behind the axes ---------------------------------------------------------
+
+from labkit import geometry  # noqa: E402
+from labkit.kinematics import Puma560, world_axes_pose, world_axes_step  # noqa: E402
+
+ARM = Puma560()
+
+
+def settled(e, cycles=60):
+    """Cycles with no correction, until the arm is at its destination (the low level's delay and lags)."""
+    for _ in range(cycles):
+        e.exchange()
+    return ARM.forward(e.joints)  # the pose of the joints the emulator reports
+
+
+def arm_started(joints=None):
+    e = started(arm=ARM, joints=joints)
+    return e, e.gripper_pose()
+
+
+def towards(q0, joint, degrees):
+    """The correction, on the world-mode axes at q0, that turns one joint by ``degrees``."""
+    q1 = np.array(q0, float)
+    q1[joint] += np.radians(degrees)
+    H0 = ARM.forward(q0)
+    return world_axes_step(ARM.forward(q1) @ geometry.inverse(H0), H0)
+
+
+def test_a_translation_moves_the_gripper_by_exactly_it():
+    e, H0 = arm_started()
+    assert np.allclose(H0, ARM.forward(ARM.ready)) and np.allclose(e.joints, ARM.ready)
+    delta = [0.012, -0.007, 0.02, 0.0, 0.0, 0.0]
+    (_, ack), = answers(e.exchange(p.pack(p.Correction(delta), 1)))
+    assert ack.acked == 1
+    H = settled(e)
+    assert np.max(np.abs(H[:3, 3] - H0[:3, 3] - delta[:3])) < 1e-6
+    assert np.max(np.abs(H[:3, :3] - H0[:3, :3])) < 1e-6
+    assert np.max(np.abs(e.gripper_pose() - H)) < 1e-6
+
+
+def test_a_rotation_turns_the_gripper_about_its_own_origin():
+    e, H0 = arm_started()
+    turn = np.array([0.04, -0.03, 0.05])
+    e.exchange(p.pack(p.Correction([0.0, 0.0, 0.0, *turn]), 1))
+    H = settled(e)
+    assert np.max(np.abs(H[:3, 3] - H0[:3, 3])) < 1e-6  # the origin stays
+    want = geometry.from_pose_vector([0, 0, 0, *turn])[:3, :3] @ H0[:3, :3]  # about W-parallel axes
+    assert np.max(np.abs(H[:3, :3] - want)) < 1e-6
+
+
+def test_a_correction_towards_the_wrist_singularity_is_refused_and_the_arm_holds():
+    q0 = ARM.ready.copy()
+    q0[4] = np.radians(8.0)
+    e, H0 = arm_started(q0)
+    step = towards(q0, 4, -2.0)  # joint 5 from 8 deg to 6, then to 4
+    e.exchange(p.pack(p.Correction(step), 1))
+    (_, nak), = answers(e.exchange(p.pack(p.Correction(step), 2)))
+    assert nak == p.Nak(2, em.KINEMATICS)
+    (seq, why), = e.refused
+    assert seq == 2 and why.startswith("joint 5 would be at 4.00 deg, within 5 deg of the wrist singularity")
+    assert e.applied == [1] and np.allclose(e.destination, step) and np.allclose(e.offset, step)
+    H = settled(e)
+    assert np.degrees(e.joints[4]) == pytest.approx(6.0, abs=1e-4)
+    assert np.max(np.abs(H - world_axes_pose(H0, step))) < 1e-6  # held at the destination it had
+
+
+@pytest.mark.parametrize("joint, start, turn, reason", [
+    (0, 159.0, 2.0, "joint 1 would be at 161.0 deg, beyond its limits -160 to 160 deg"),
+    # the toolbox's solver gives 267 deg as -93, within the limits: a turn in one cycle, if taken
+    (5, 265.0, 2.0, "joint 6 would be at 267.0 deg, beyond its limits -266 to 266 deg"),
+    (4, 99.0, 2.0, "joint 5 would be at 101.0 deg, beyond its limits -100 to 100 deg"),
+])
+def test_a_correction_across_a_joint_limit_is_refused(joint, start, turn, reason):
+    q0 = ARM.ready.copy()
+    q0[joint] = np.radians(start)
+    e, H0 = arm_started(q0)
+    (_, nak), = answers(e.exchange(p.pack(p.Correction(towards(q0, joint, turn)), 1)))
+    assert nak == p.Nak(1, em.KINEMATICS) and e.refused == [(1, reason)]
+    assert e.applied == [] and not e.destination.any()
+    assert np.allclose(e.joints, q0) and np.max(np.abs(settled(e) - H0)) < 1e-6
+    # a correction the arm can take is applied after it
+    (_, ack), = answers(e.exchange(p.pack(p.Correction(towards(q0, joint, -turn)), 2)))
+    assert ack.acked == 2 and e.applied == [2]
+
+
+def test_a_correction_out_of_reach_is_refused():
+    e, _ = arm_started()
+    (_, nak), = answers(e.exchange(p.pack(p.Correction([1.0, 0, 0, 0, 0, 0]), 1)))
+    assert nak == p.Nak(1, em.KINEMATICS) and "out of the arm's reach" in e.refused[0][1]
+
+
+def test_the_arm_and_its_start_are_in_the_description():
+    import json
+
+    q0 = ARM.ready + np.radians([10, 0, 0, 0, 0, 0])
+    e = em.Emulator(arm=ARM, joints=q0)
+    d = json.loads(json.dumps(e.describe()))
+    assert "PUMA 560" in d["arm"] and np.allclose(d["joints"], q0)
+    assert "arm" not in em.Emulator().describe() and em.Emulator().joints is None
+
+
+@pytest.mark.parametrize("make, exc, match", [
+    (lambda: em.Emulator(arm="puma560"), TypeError, "arm must be a labkit.kinematics.Puma560, got str"),
+    (lambda: em.Emulator(joints=[0.0] * 6), ValueError, r"joints, rad, need an arm"),
+    (lambda: em.Emulator(arm=ARM, joints=[0.0] * 5), ValueError, r"joints must hold 6 values \(rad\)"),
+    (lambda: em.Emulator(arm=ARM, joints="ready"), TypeError, r"joints must hold numbers"),
+    (lambda: em.Emulator(arm=ARM, joints=[0.0] * 6), ValueError,
+     r"joints must be a configuration the arm may take, rad; got \[0.0.*joint 5 would be at 0.00 deg"),
+    (lambda: em.Emulator().gripper_pose(), ValueError, "the emulator has no arm"),
+])
+def test_bad_arm_arguments(make, exc, match):
+    with pytest.raises(exc, match=match):
+        make()

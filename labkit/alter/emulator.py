@@ -8,6 +8,18 @@ correction's sequence number and reports the position reached. It speaks only by
 :mod:`labkit.alter.protocol`, so a driver cannot tell it from the robot but by its data,
 which say ``source = "emulator"`` wherever they are recorded.
 
+With ``arm`` (a :class:`labkit.kinematics.Puma560`) the six axes are that arm's
+world-mode axes (:func:`labkit.kinematics.world_axes_pose`): at axis offsets ``d``
+the gripper's pose ᵂH_G is ``world_axes_pose(forward(joints), d)``, ``joints`` the
+configuration the emulator was made in. Every correction's new destination is solved
+for joint angles near the present destination's (inverse kinematics from the previous
+solution, the configuration kept) before it is applied: the servos move joints. One
+that would cross a joint limit, come within the wrist margin or leave the arm's reach
+is refused: not applied, the arm holding its destination, and answered with
+NAK(KINEMATICS). The protocol carries only that code: the reason in words is in
+:attr:`Emulator.refused`, and the arm's joints and pose are :attr:`Emulator.joints` and
+:meth:`Emulator.gripper_pose`, read in-process.
+
 This module runs it in-process on a virtual clock: :meth:`Emulator.exchange` hands it
 the bytes the PC sent during one T1 cycle and returns what it sends back, as fast as the
 computer goes. What a real controller adds to the paper's model is configurable and
@@ -24,6 +36,7 @@ received                   answer
 START with period T1       STATUS(ALTER, position); the axes start from where they are
 START with another period  NAK(BAD_PERIOD)
 CORRECTION in ALTER        applied at this cycle if it is the newest; ACK(seq, position)
+one the arm cannot take    NAK(KINEMATICS), not applied (with ``arm`` only)
 a correction seen before   ACK again, not applied again (a retransmission)
 an older correction        NAK(OUT_OF_ORDER), not applied
 CORRECTION outside ALTER   NAK(NOT_IN_ALTER)
@@ -42,8 +55,8 @@ from labkit import _checks
 from labkit.alter import protocol as p
 from labkit.models import AlterLowLevel
 
-__all__ = ["true_low_level", "IDLE", "ALTER", "EMULATED", "BAD_PERIOD", "NOT_IN_ALTER", "OUT_OF_ORDER", "BAD_FRAME", "SUPERSEDED", "Faults",
-           "Emulator"]
+__all__ = ["true_low_level", "IDLE", "ALTER", "EMULATED", "BAD_PERIOD", "NOT_IN_ALTER", "OUT_OF_ORDER", "BAD_FRAME", "SUPERSEDED",
+           "KINEMATICS", "Faults", "Emulator"]
 
 #: STATUS states.
 IDLE, ALTER = 0, 1
@@ -52,8 +65,9 @@ IDLE, ALTER = 0, 1
 EMULATED = 0x8000
 #: NAK reasons: a START for another period, a correction outside ALTER, one older than
 #: the newest seen, a frame whose payload does not fit its type, one replaced by a newer
-#: correction within the same cycle.
-BAD_PERIOD, NOT_IN_ALTER, OUT_OF_ORDER, BAD_FRAME, SUPERSEDED = 1, 2, 3, 4, 5
+#: correction within the same cycle, one whose destination the arm cannot take (beyond a
+#: joint limit, within the wrist margin, out of reach).
+BAD_PERIOD, NOT_IN_ALTER, OUT_OF_ORDER, BAD_FRAME, SUPERSEDED, KINEMATICS = 1, 2, 3, 4, 5, 6
 
 
 @dataclass(frozen=True)
@@ -164,6 +178,12 @@ class Emulator:
         Faults injected into the answers (needs ``rng`` when any is non-zero).
     rng : numpy.random.Generator, optional
         The source of the noise and the faults.
+    arm : labkit.kinematics.Puma560, optional
+        The arm behind the six axes, which are then its world-mode axes (see the module
+        docstring). ``None``: six independent axes, no arm.
+    joints : array_like, shape (6,), optional
+        The arm's joint angles when the emulator is made, rad (default ``arm.ready``);
+        needs ``arm``.
 
     Attributes
     ----------
@@ -177,16 +197,23 @@ class Emulator:
         Sum of the corrections applied (after the speed limit), per axis.
     offset : ndarray, shape (6,)
         The same sum since the last START: what each ACK reports as ``applied``.
+    refused : list of (int, str)
+        The corrections the arm refused, in order: sequence number and why, in words.
+    arm : labkit.kinematics.Puma560 or None
+        The arm behind the axes.
 
     Raises
     ------
     TypeError
-        If an argument has the wrong type (``rng`` not a Generator when one is needed).
+        If an argument has the wrong type (``rng`` not a Generator when one is needed,
+        ``arm`` not a Puma560).
     ValueError
-        If a number is out of range.
+        If a number is out of range, ``joints`` are given without an arm, or they are
+        not a configuration the arm may take.
     """
 
-    def __init__(self, low_level=None, *, speed_limit=None, quantum=0.0, noise=0.0, faults=None, rng=None):
+    def __init__(self, low_level=None, *, speed_limit=None, quantum=0.0, noise=0.0, faults=None, rng=None, arm=None,
+                 joints=None):
         if low_level is None:
             low_level = AlterLowLevel()
         if not isinstance(low_level, AlterLowLevel):
@@ -218,6 +245,32 @@ class Emulator:
         self.destination = np.zeros(6)
         self.offset = np.zeros(6)
         self.restarts = 0
+        self.refused: list[tuple[int, str]] = []
+        self._set_arm(arm, joints)
+
+    def _set_arm(self, arm, joints) -> None:
+        """The arm behind the axes and its start, checked; its pose there is the axes' origin."""
+        self.arm = arm
+        if arm is None:
+            if joints is not None:
+                raise ValueError(f"joints, rad, need an arm: got {joints!r} without one (give arm=Puma560() too)")
+            return
+        from labkit import geometry
+        from labkit.kinematics import KinematicsRefused, Puma560
+
+        if not isinstance(arm, Puma560):
+            raise TypeError(f"arm must be a labkit.kinematics.Puma560, got {type(arm).__name__}")
+        q = arm.ready if joints is None else geometry._vector("joints", joints, 6, "rad")
+        try:
+            arm.check(q)
+        except KinematicsRefused as exc:
+            raise ValueError(f"joints must be a configuration the arm may take, rad; got "
+                             f"{np.round(q, 4).tolist()}: {exc.reason}") from None
+        self._joints0 = q.copy()
+        self._start_pose = arm.forward(q)
+        self._q_destination = q.copy()  # the destination's joints, where the next solution starts
+        self._q_now, self._q_now_at = q.copy(), 0  # the arm's actual joints, and the cycle they were solved at
+        self._cycles = 0
 
     def describe(self) -> dict:
         """The emulator's configuration, for a recording's header (JSON-ready).
@@ -225,20 +278,60 @@ class Emulator:
         Returns
         -------
         dict
-            The true low level (s), the speed limit (m/s), quantum and noise (m), and
-            the fault rates.
+            The true low level (s), the speed limit (m/s), quantum and noise (m), the
+            fault rates and, with an arm, its name and its start joints (rad).
         """
         from dataclasses import asdict
 
         low = self.low_level
-        return {"T1": low.T1, "delay": low.delay, "tau1": low.tau1, "tau2": low.tau2,
-                "speed_limit": None if self._u_max is None else self._u_max / self.T1,
-                "quantum": self.quantum, "noise": self.noise, "faults": asdict(self.faults)}
+        out = {"T1": low.T1, "delay": low.delay, "tau1": low.tau1, "tau2": low.tau2,
+               "speed_limit": None if self._u_max is None else self._u_max / self.T1,
+               "quantum": self.quantum, "noise": self.noise, "faults": asdict(self.faults)}
+        if self.arm is not None:
+            out.update(arm="PUMA 560 (labkit.kinematics.Puma560)", joints=self._joints0.tolist())
+        return out
 
     @property
     def position(self) -> np.ndarray:
         """The arm's true position on the six axes now, m and rad (no quantum, no noise)."""
         return self._C @ self._X
+
+    @property
+    def joints(self):
+        """The arm's joint angles now, shape (6,), rad, from its actual position (None without an arm).
+
+        Solved from the actual pose (:meth:`gripper_pose`), starting from the
+        destination's joints (a few cycles ahead of it), once per cycle read; the
+        destination's joints are the ones checked against the limits.
+        """
+        if self.arm is None:
+            return None
+        if self._q_now_at != self._cycles:
+            # not held to the limits: the actual position is a weighted mean of destinations
+            # checked already, and may pass a hair nearer a margin than any of them
+            self._q_now = _solve(self.gripper_pose(), self._q_destination)
+            self._q_now_at = self._cycles
+        return self._q_now.copy()
+
+    def gripper_pose(self) -> np.ndarray:
+        """The gripper's pose ᵂH_G now, from the arm's actual position (not the destination).
+
+        Returns
+        -------
+        numpy.ndarray, shape (4, 4)
+            ᵂH_G, m: ``world_axes_pose(forward(joints), position)`` for the start
+            ``joints``.
+
+        Raises
+        ------
+        ValueError
+            If the emulator has no arm.
+        """
+        if self.arm is None:
+            raise ValueError("the emulator has no arm: make it with arm=labkit.kinematics.Puma560()")
+        from labkit.kinematics import world_axes_pose
+
+        return world_axes_pose(self._start_pose, self.position)
 
     def exchange(self, data: bytes = b"") -> bytes:
         """One T1 cycle: take what the PC sent during it, move the arm, return the answers.
@@ -271,6 +364,8 @@ class Emulator:
             self._stalled -= 1
             self._stalled_in += data
             self._X = self._A @ self._X
+            if self.arm is not None:
+                self._cycles += 1
             return self._send(answers)
         data, self._stalled_in = bytes(self._stalled_in) + bytes(data), bytearray()
         newest = None
@@ -287,14 +382,36 @@ class Emulator:
             u = np.asarray(delta, float)
             if self._u_max is not None:
                 u = np.clip(u, -self._u_max, self._u_max)
-            self._last = seq
-            self.applied.append(seq)
-            self.destination += u
-            self.offset += u
+            why = self._refusal(u)
+            if why is None:
+                self._last = seq
+                self.applied.append(seq)
+                self.destination += u
+                self.offset += u
+            else:  # the arm holds its destination: this cycle adds nothing
+                self.refused.append((seq, why))
+                answers.append(p.Nak(seq, KINEMATICS))
+                u, newest = np.zeros(6), None
         self._X = self._A @ self._X + np.outer(self._B, u)
+        if self.arm is not None:
+            self._cycles += 1
         if newest is not None:
             answers.append(p.Ack(newest[0], self._reported(), tuple(self.offset)))
         return self._send(answers)
+
+    def _refusal(self, u: np.ndarray):
+        """Why the arm cannot take the destination ``u`` leads to (None: it can, and its joints are kept)."""
+        if self.arm is None or not u.any():
+            return None
+        from labkit.kinematics import KinematicsRefused, world_axes_pose
+
+        try:
+            q = _solve(world_axes_pose(self._start_pose, self.destination + u), self._q_destination)
+            self.arm.check(q)
+        except KinematicsRefused as exc:
+            return exc.reason
+        self._q_destination = q
+        return None
 
     def _handle(self, seq, message, answers, newest):
         """Answer one message; return the newest correction of the cycle, ``(seq, delta)``."""
@@ -364,3 +481,31 @@ class Emulator:
             copies = [raw] * (2 if rng.random() < f.duplicate else 1)
             (self._held if rng.random() < f.delay else out).extend(copies)
         return b"".join(out + late)
+
+
+
+def _solve(H: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Joint angles that reach ``H``, from ``near`` and each within half a turn of it; not checked.
+
+    The toolbox's solver returns a joint past its upper limit a turn lower (161° as
+    −199°), which would hide a limit crossed or make a joint jump a turn in one cycle;
+    the angle is taken back within half a turn of where the joint is, so that
+    :meth:`labkit.kinematics.Puma560.check` sees where it would go.
+
+    Raises
+    ------
+    labkit.kinematics.KinematicsRefused
+        If no joint angles near ``near`` reach ``H`` (out of reach).
+    """
+    from spatialmath import SE3
+
+    from labkit import geometry
+    from labkit.kinematics import IK_TOLERANCE, KinematicsRefused, _model
+
+    q = np.array(_model().ikine_LM(SE3(H, check=False), q0=near, tol=1e-14, ilimit=200, slimit=1).q, dtype=float)
+    q = near + (q - near + np.pi) % (2 * np.pi) - np.pi
+    miss = np.abs(geometry.pose_vector(geometry.difference(np.array(_model().fkine(q).A, dtype=float), H))).max()
+    if miss > IK_TOLERANCE:
+        raise KinematicsRefused(f"the pose is out of the arm's reach (the nearest joint angles miss it by "
+                                f"{miss:.2g} m or rad)")
+    return q
