@@ -179,3 +179,85 @@ def test_a_stop_the_controller_does_not_confirm_is_not_clean():
     e._rng = np.random.default_rng(0)
     d.stop()
     assert d.stopped_cleanly is False
+
+
+# --- a correction the arm cannot take ----------------------------------------------------------
+
+from labkit.alter.arm import REFUSED, open_arm  # noqa: E402
+from labkit.alter.driver import KINEMATICS_REASON  # noqa: E402
+from labkit.alter.limits import STOPPING  # noqa: E402
+from labkit.experiment import visual_loop  # noqa: E402
+from labkit.kinematics import Puma560  # noqa: E402
+
+ARM = Puma560()
+
+
+def near_the_wrist_singularity(link=InProcessLink):
+    """The arm with joint 5 at 8 deg; turning the gripper about +y (W) turns joint 5 towards 0."""
+    q0 = ARM.ready.copy()
+    q0[4] = np.radians(8.0)
+    e = em.Emulator(arm=ARM, joints=q0)
+    return e, AlterDriver(link(e))
+
+
+def test_a_refused_correction_stops_the_loop_with_the_reason():
+    e, d = near_the_wrist_singularity()
+    run = visual_loop(d, 0.1, 0.04, 5, 200, axis="ry")  # the object turned 0.1 rad: the loop follows it
+    k = int(np.flatnonzero(run.flags & REFUSED)[0])
+    assert np.count_nonzero(run.flags & REFUSED) == 1 and not run.flags[k] & MISSED  # answered, by a NAK
+    assert run.stop_reason.startswith("the arm refused the correction: joint 5 would be at 4.")
+    assert run.stop_reason.endswith("within 5 deg of the wrist singularity (joints 4 and 6 aligned)")
+    assert d.refusal in run.stop_reason and d.counters["refused"] == 1 and d.counters["missing"] == 0
+    # nothing after it: no ramp of what the controller refused, only zeros, flagged as the stop
+    assert run.sent[k] > 0 and not run.sent[k + 1:].any() and np.all(run.flags[k + 1:] & STOPPING)
+    assert run.stopped_at == k + 1 and d.stopped_cleanly and e.state == em.IDLE
+    assert len(e.refused) == 1 and e.applied[-1] != e.refused[0][0]
+    assert np.degrees(e.joints[4]) >= 5.0  # the arm held where it was allowed to be
+    with pytest.raises(AlterFault, match="held \\(the arm refused the correction: joint 5"):
+        d.start()
+    d.rearm()
+    with d:
+        assert d.step([0.0, 0.0, 0.0, 0.0, -1e-3, 0.0]).flags & REFUSED == 0  # away from it is taken
+    assert d.refusal is None and d.stopped_cleanly
+
+
+class Terse(InProcessLink):
+    """A link that carries the NAK's code only, as the serial line does."""
+
+    refusal = None
+
+
+def test_a_link_that_carries_only_the_code_still_stops_with_what_it_means():
+    e, d = near_the_wrist_singularity(Terse)
+    with d:
+        cycles = [d.step([0.0, 0.0, 0.0, 0.0, 0.004, 0.0]) for _ in range(20)]
+    assert any(c.flags & REFUSED for c in cycles)
+    assert d.limiter.reason == f"the arm refused the correction: {KINEMATICS_REASON}" and d.refusal == KINEMATICS_REASON
+
+
+def test_the_in_process_link_tells_why_and_the_arm_is_reachable_through_it():
+    d = open_arm(arm=ARM)
+    emulator = d.link.emulator
+    assert emulator.arm is ARM and d.link.refusal(3) is None
+    with d:
+        d.step([1e-3, 0.0, 0.0, 0.0, 0.0, 0.0])
+        for _ in range(60):
+            d.step([0.0] * 6)
+    assert d.source == "emulator"
+    H = ARM.forward(emulator.joints)  # the protocol carries no joints: read in-process
+    assert np.allclose(H[:3, 3] - ARM.forward(ARM.ready)[:3, 3], [1e-3, 0, 0], atol=1e-6)
+    emulator.refused.append((7, "joint 1 would be at 161.0 deg"))
+    assert d.link.refusal(7) == "joint 1 would be at 161.0 deg"
+
+
+@pytest.mark.parametrize("make, exc, match", [
+    (lambda: open_arm(arm="puma560"), TypeError, "arm must be a labkit.kinematics.Puma560"),
+    (lambda: open_arm(arm=ARM, emulator=em.Emulator()), ValueError, "arm is the default emulator's"),
+    (lambda: open_arm("loop://", arm=ARM), ValueError, "arm is the default emulator's: got Puma560 with a port"),
+    (lambda: open_arm(model=True, arm=ARM), ValueError, "no arm"),
+    (lambda: InProcessLink(em.Emulator()).refusal("3"), TypeError, "seq must be an integer"),
+    (lambda: InProcessLink(em.Emulator()).refusal(256), ValueError, "seq must be <= 255"),
+])
+def test_bad_arm_arguments(make, exc, match):
+    with pytest.raises(exc, match=match):
+        make()

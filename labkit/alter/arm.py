@@ -33,8 +33,8 @@ from labkit.alter import PORT_VARIABLE
 from labkit.alter.limits import Limiter, Limits, _requested
 from labkit.models import AlterLowLevel
 
-__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "deferred_interrupts", "MISSED", "OVERRUN", "LINK_FAILED", "MAX_STOP_TICKS",
-           "PORT_VARIABLE"]
+__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "deferred_interrupts", "MISSED", "OVERRUN", "LINK_FAILED", "REFUSED",
+           "MAX_STOP_TICKS", "PORT_VARIABLE"]
 
 #: Flag of a :class:`Cycle` whose correction was not acknowledged within its tick (the
 #: limiter's flags use the lower bits).
@@ -43,6 +43,10 @@ MISSED = 64
 OVERRUN = 128
 #: Flag of a :class:`Cycle` whose correction was sent and then the link failed.
 LINK_FAILED = 256
+#: Flag of a :class:`Cycle` in which the controller refused a correction as a motion the
+#: arm cannot make (beyond a joint limit, near the wrist singularity, out of reach): it
+#: was not applied, and a controlled stop began.
+REFUSED = 512
 
 #: Ticks a controlled stop may take: enough to ramp any correction the limits allow.
 MAX_STOP_TICKS = 10_000
@@ -96,7 +100,8 @@ class Cycle:
     sent : ndarray, shape (6,)
         What was sent, after the limits, m (rad) per tick.
     flags : int
-        The limiter's flags, :data:`MISSED` and :data:`OVERRUN`.
+        The limiter's flags, :data:`MISSED`, :data:`OVERRUN`, :data:`LINK_FAILED` and
+        :data:`REFUSED`.
     position : ndarray, shape (6,)
         The position last acknowledged (at the start, before the first
         acknowledgement), m and rad.
@@ -366,8 +371,8 @@ class ModelArm(ArmBase):
         return self._count, t, 0
 
 
-def open_arm(port: str | None = None, *, model: bool = False, emulator=None, limits=None, T1: float = params.T1,
-             max_missed: int = 5, baudrate: int = 230_400):
+def open_arm(port: str | None = None, *, model: bool = False, emulator=None, arm=None, limits=None,
+             T1: float = params.T1, max_missed: int = 5, baudrate: int = 230_400):
     """The arm an experiment runs on, from one argument.
 
     Parameters
@@ -381,6 +386,9 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
         The low-level model itself (:class:`ModelArm`), no link at all.
     emulator : labkit.alter.emulator.Emulator, optional
         The in-process emulator to use (default: one with the paper's parameters).
+    arm : labkit.kinematics.Puma560, optional
+        The arm behind the default emulator's axes (``Emulator(arm=arm)``: its
+        world-mode axes, corrections it cannot take refused). Without a port only.
     limits : Limits, optional
         What may be sent.
     T1 : float
@@ -398,7 +406,8 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
     Raises
     ------
     TypeError, ValueError
-        For arguments of the wrong type or value, or ``model`` with a port.
+        For arguments of the wrong type or value, ``model`` with a port, or ``arm``
+        with a port, an emulator or the model.
     OSError
         If the port cannot be opened.
     """
@@ -407,11 +416,15 @@ def open_arm(port: str | None = None, *, model: bool = False, emulator=None, lim
 
     model = _checks.flag("model", model)
     if model:
-        if port is not None or emulator is not None:
-            raise ValueError("model=True runs the model itself: give no port and no emulator")
+        if port is not None or emulator is not None or arm is not None:
+            raise ValueError("model=True runs the model itself: give no port, no emulator and no arm")
         return ModelArm(limits=limits)
+    if arm is not None and (port is not None or emulator is not None):
+        # a port's controller has its own arm, and a given emulator was made with its own
+        raise ValueError(f"arm is the default emulator's: got {type(arm).__name__} with "
+                         f"{'a port' if port is not None else 'an emulator'} (give the emulator arm= itself)")
     if port is None:
-        return AlterDriver(InProcessLink(Emulator() if emulator is None else emulator), limits=limits,
+        return AlterDriver(InProcessLink(Emulator(arm=arm) if emulator is None else emulator), limits=limits,
                            max_missed=max_missed)
     if emulator is not None:
         raise ValueError("give either a port or an in-process emulator, not both")

@@ -18,6 +18,17 @@ start a controlled stop. A FAULT from the controller, a controller that has left
 (a restart) or a link that fails (a disconnect) puts the driver in a fault that only
 :meth:`AlterDriver.rearm` clears.
 
+A correction the controller refuses as a motion the arm cannot make (NAK(KINEMATICS):
+beyond a joint limit, near the wrist singularity, out of reach) is not applied: the
+controller holds the arm at its destination, the path point it could not take left
+out. The driver flags the cycle :data:`REFUSED`, keeps the reason in
+:attr:`AlterDriver.refusal` and starts a controlled stop with it. Nothing is ramped: no
+correction the controller took is in force, and a ramp would only send more of the
+motion it refused. :meth:`AlterDriver.rearm` is needed before another start. The NAK carries only its code; a link that knows more says it through an
+optional ``refusal(seq)`` method (:class:`InProcessLink` asks the emulator, whose arm's
+joints and pose are also there, ``link.emulator.joints`` and
+``link.emulator.gripper_pose()``: the protocol carries neither).
+
 Used as a context manager, every way out of the block (its end, an exception, Ctrl-C)
 ramps the corrections to zero within the limits and leaves ALTER.
 """
@@ -29,16 +40,19 @@ import numpy as np
 from labkit import _checks, params
 from labkit.alter import emulator as _em
 from labkit.alter import protocol as p
-from labkit.alter.arm import LINK_FAILED, MISSED, OVERRUN, AlterFault, ArmBase, Cycle
+from labkit.alter.arm import LINK_FAILED, MISSED, OVERRUN, REFUSED, AlterFault, ArmBase, Cycle
 
-__all__ = ["AlterFault", "Cycle", "InProcessLink", "AlterDriver", "MISSED", "OVERRUN", "LINK_METHODS",
-           "HANDSHAKE_TICKS"]
+__all__ = ["AlterFault", "Cycle", "InProcessLink", "AlterDriver", "MISSED", "OVERRUN", "REFUSED", "LINK_METHODS",
+           "HANDSHAKE_TICKS", "KINEMATICS_REASON"]
 
 #: What a link must have.
 LINK_METHODS = ("write", "tick", "now", "sync", "close")
 
 #: Ticks a handshake (START or STOP) may take before it counts as failed.
 HANDSHAKE_TICKS = 10
+
+#: What NAK(KINEMATICS) says when the link tells no more than its code.
+KINEMATICS_REASON = "its destination is beyond a joint limit, near the wrist singularity or out of reach"
 
 
 class InProcessLink:
@@ -102,6 +116,27 @@ class InProcessLink:
         """The virtual clock, s: ticks so far times T1."""
         return self.ticks * self.T1
 
+    def refusal(self, seq: int) -> str | None:
+        """Why the emulator refused the correction sent as ``seq``, in words (the NAK has only a code).
+
+        Parameters
+        ----------
+        seq : int
+            The correction's sequence number on the wire, 0…255.
+
+        Returns
+        -------
+        str or None
+            The newest refusal of that number (None: none).
+
+        Raises
+        ------
+        TypeError, ValueError
+            If ``seq`` is not an integer in 0…255.
+        """
+        seq = _checks.integer("seq", seq, minimum=0, maximum=255)
+        return next((why for refused, why in reversed(self.emulator.refused) if refused == seq), None)
+
     def sync(self) -> None:
         """Nothing to line up: the emulator's cycle is the tick."""
 
@@ -128,9 +163,13 @@ class AlterDriver(ArmBase):
     ----------
     counters : dict
         ``sent``, ``acked``, ``missing``, ``late``, ``duplicate``, ``unknown``, ``nak``,
-        ``bad_frames``, and ``overruns`` (ticks that began late).
+        ``bad_frames``, ``overruns`` (ticks that began late) and ``refused`` (the
+        corrections the arm could not take, NAK(KINEMATICS)).
     fault : str or None
         Why the driver stopped, when it did.
+    refusal : str or None
+        Why the controller last refused a correction as a motion the arm cannot make,
+        since the last start (None: it did not).
     start_position : ndarray, shape (6,)
         Where the controller said the arm was when ALTER started, m and rad (NaN before).
     source : str or None
@@ -154,7 +193,8 @@ class AlterDriver(ArmBase):
         self.source = None
         self.max_missed = _checks.integer("max_missed", max_missed, minimum=1)
         self.counters = dict(sent=0, acked=0, missing=0, late=0, duplicate=0, unknown=0, nak=0, bad_frames=0,
-                             overruns=0)
+                             overruns=0, refused=0)
+        self.refusal: str | None = None
         self._leaving = False
         self._parser = p.Parser()
         self._inbox: list = []  # the messages of this tick
@@ -224,6 +264,7 @@ class AlterDriver(ArmBase):
                 self._leaving = False
             raise AlterFault(self.fault)
         self.source = "emulator" if reply.flags & _em.EMULATED else "robot"
+        self.refusal = None
         self._in_flight.clear()
         self._applied = np.zeros(6)
         self.limiter.destination = np.zeros(6)
@@ -261,7 +302,7 @@ class AlterDriver(ArmBase):
             self._acked.remove(seq)
         self._in_flight[count] = u
         try:
-            flags = 0 if self._tick(lambda m: isinstance(m, p.Ack) and m.acked == seq) else OVERRUN
+            flags = 0 if self._tick(lambda m: _answers(m, seq)) else OVERRUN
         except AlterFault as exc:
             exc.cycle = (count, t, MISSED | LINK_FAILED)  # sent, then the link failed: still a cycle
             raise
@@ -270,7 +311,9 @@ class AlterDriver(ArmBase):
             if isinstance(message, p.Ack):
                 acked_now |= self._count_ack(message, seq)
             elif isinstance(message, p.Nak):
-                self._refused(message.refused)
+                refused = self._refused(message, seq)
+                flags |= REFUSED if refused is not None else 0
+                acked_now |= refused == seq  # answered: refused is not missing
         # the box is checked against what the controller says it applied, plus what is on its way
         self.limiter.destination = self._applied + sum(self._in_flight.values(), np.zeros(6))
         if not acked_now:
@@ -311,11 +354,27 @@ class AlterDriver(ArmBase):
                 return count
         return None
 
-    def _refused(self, seq: int) -> None:
-        """A correction the controller refused (NAK) will not be applied: no longer in flight."""
-        count = self._count_of(seq)
+    def _refused(self, nak: p.Nak, seq: int):
+        """A correction the controller refused (NAK) will not be applied: no longer in flight.
+
+        One the arm cannot take stops the run; its number is returned (None for another NAK).
+        """
+        count = self._count_of(nak.refused)
         if count is not None:
             del self._in_flight[count]
+        if nak.reason != _em.KINEMATICS:
+            return None
+        self.counters["refused"] += 1
+        self._unacked.discard(nak.refused)
+        explain = getattr(self.link, "refusal", None)
+        why = (explain(nak.refused) if callable(explain) else None) or KINEMATICS_REASON
+        self.refusal = why
+        if nak.refused == seq:
+            # the controller holds the destination: no correction of ours is in force, and
+            # the ramp would only send more of what it refused
+            self.limiter.halted()
+        self.limiter.begin_stop(f"the arm refused the correction: {why}")
+        return nak.refused
 
     def _read(self) -> list:
         """The messages of this tick."""
@@ -344,3 +403,10 @@ class AlterDriver(ArmBase):
         self.counters["bad_frames"] += self._parser.bad_frames - bad
         return out
 
+
+
+def _answers(message, seq: int) -> bool:
+    """Whether ``message`` answers correction ``seq``: its ACK, or the arm's refusal of it."""
+    if isinstance(message, p.Ack):
+        return message.acked == seq
+    return isinstance(message, p.Nak) and message.refused == seq and message.reason == _em.KINEMATICS
