@@ -165,3 +165,20 @@ def test_emulate_on_tcp_listens_on_localhost(tmp_path):
         proc.kill()
     result = labkit("emulate", "--tcp", "--port", "70000")
     assert result.returncode == 2 and "port" in result.stderr
+
+
+def test_a_run_with_the_arm_behind_the_emulator_stops_where_the_arm_refuses(tmp_path):
+    # the object turned 0.9 rad about y: following it takes joint 5 from 45 deg to within 5 deg of 0
+    out = tmp_path / "run.txt"
+    result = labkit("run", "--arm", "puma560", "--axis", "ry", "--step", "0.9", "--gain", "0.1", "--cycles", "150",
+                    "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "with the puma560 arm's kinematics behind its axes" in result.stdout.splitlines()[0]
+    stop = [line for line in result.stdout.splitlines() if line.startswith("controlled stop from cycle")]
+    assert len(stop) == 1 and "the arm refused the correction: joint 5 would be at 4." in stop[0]
+    assert "refused 1" in result.stdout
+    rec = load(out)
+    assert rec.source == "emulator" and "PUMA 560" in rec.meta["emulator"]["arm"]
+    assert rec.meta["emulator"]["joints"][4] == pytest.approx(np.pi / 4)
+    given = labkit("run", "--arm", "puma560", "--port", "loop://")
+    assert given.returncode == 2 and "--arm set the emulator" in given.stderr

@@ -32,8 +32,8 @@ from labkit.alter import PORT_VARIABLE  # noqa: E402
 
 
 #: ``run``'s options that configure the emulator, and their defaults (from the parser).
-_EMULATOR_OPTIONS = ("faults", "stall", "restart", "noise", "quantum", "true_spread", "seed")
-_DEFAULTS = dict(faults=0.0, stall=0.0, restart=0.0, noise=0.0, quantum=0.0, true_spread=0.0, seed=0)
+_EMULATOR_OPTIONS = ("faults", "stall", "restart", "noise", "quantum", "true_spread", "seed", "arm")
+_DEFAULTS = dict(faults=0.0, stall=0.0, restart=0.0, noise=0.0, quantum=0.0, true_spread=0.0, seed=0, arm=None)
 
 
 def add_faults(p) -> None:
@@ -52,6 +52,9 @@ def add_faults(p) -> None:
                    help="the emulated arm's delay and time constants drawn within ±F of the paper's (default 0)")
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the emulator's faults, noise and true parameters (default 0)")
+    p.add_argument("--arm", choices=("puma560",), default=None,
+                   help="the arm behind the emulator's axes, from its ready configuration: corrections it cannot "
+                        "take are refused (default: six independent axes)")
 
 
 def add_emulate(sub, func) -> None:
@@ -139,7 +142,12 @@ def _emulator(args):
 
     rng = np.random.default_rng(args.seed)
     low = true_low_level(rng, args.true_spread) if args.true_spread else None
-    return Emulator(low, faults=_faults(args), noise=args.noise, quantum=args.quantum, rng=rng)
+    arm = None
+    if args.arm == "puma560":
+        from labkit.kinematics import Puma560
+
+        arm = Puma560()
+    return Emulator(low, faults=_faults(args), noise=args.noise, quantum=args.quantum, rng=rng, arm=arm)
 
 
 def emulate(args, out) -> int:
@@ -184,7 +192,8 @@ def emulate(args, out) -> int:
     finally:
         server.close()
         e = server.emulator
-        print(f"served {server.cycles} cycles: {len(e.applied)} corrections applied, {e.restarts} restarts, "
+        print(f"served {server.cycles} cycles: {len(e.applied)} corrections applied, {len(e.refused)} refused by "
+              f"the arm, {e.restarts} restarts, "
               f"{server.disconnects} disconnects, {server.overruns} late cycles", file=sys.stderr, flush=True)
     return 0
 
@@ -343,6 +352,8 @@ def run(args, out) -> int:
     n, controller, meta, port = _checked_run(args)
     arm, server = _open_run(args, port, meta)
     where = getattr(getattr(arm, "link", None), "url", None) or "the in-process emulator (virtual clock)"
+    if port is None and args.arm:
+        where += f", with the {args.arm} arm's kinematics behind its axes"
     out(f"arm: {where}" + (f" (from ${PORT_VARIABLE})" if port and not args.port else ""))
     for line in describe_limits(arm.limits):
         out(line)
@@ -469,4 +480,5 @@ def _check_out(path: str) -> None:
 
 def _emulator_options(args) -> list[str]:
     """The emulator's options of ``run``, for ``emulate`` in a process of its own."""
-    return [item for k in _EMULATOR_OPTIONS for item in (f"--{k.replace('_', '-')}", str(getattr(args, k)))]
+    return [item for k in _EMULATOR_OPTIONS if getattr(args, k) is not None  # an option left out is its default
+            for item in (f"--{k.replace('_', '-')}", str(getattr(args, k)))]
