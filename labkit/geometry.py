@@ -141,7 +141,11 @@ def inverse(H) -> np.ndarray:
     TypeError, ValueError
         As :func:`as_transform`.
     """
-    H = as_transform("H", H)
+    return _inverse(as_transform("H", H))
+
+
+def _inverse(H: np.ndarray) -> np.ndarray:
+    """:func:`inverse` of a transform already checked."""
     out = np.eye(4)
     out[:3, :3] = H[:3, :3].T
     out[:3, 3] = -H[:3, :3].T @ H[:3, 3]

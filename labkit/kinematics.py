@@ -111,8 +111,11 @@ def world_axes_step(correction, pose) -> np.ndarray:
 
 
 def _axes_step(D: np.ndarray, H: np.ndarray) -> np.ndarray:
-    step = geometry.pose_vector(D)
+    from labkit._rotations import rotation_vector  # compiled: the 6-DOF loop calls this every period
+
+    step = np.empty(6)
     step[:3] = D[:3, :3] @ H[:3, 3] + D[:3, 3] - H[:3, 3]
+    step[3:] = rotation_vector(np.ascontiguousarray(D[:3, :3]))
     return step
 
 

@@ -350,7 +350,7 @@ def _run(scene: _Scene, servo: Servo, arm, q, lift, J: int, u_max) -> _Run:
         W_G = kinematics._axes_pose(scene.W_G0, X[0])
         W_C = W_G @ scene.G_C
         W_o = scene.object_pose(t)
-        C_o = geometry.inverse(W_C) @ W_o
+        C_o = geometry._inverse(W_C) @ W_o
         run.states.append(X)
         run.camera.append(W_C)
         run.object.append(W_o)

@@ -192,7 +192,7 @@ class Servo:
         W_G = geometry.as_transform("world_H_gripper", world_H_gripper)
         dH_C = self.camera_correction(points)
         dH_G = self.gripper_H_camera @ dH_C @ self._C_G
-        return kinematics._axes_step(W_G @ dH_G @ geometry.inverse(W_G), W_G)
+        return kinematics._axes_step(W_G @ dH_G @ geometry._inverse(W_G), W_G)
 
     def step(self, error) -> np.ndarray:
         """The six controllers' outputs for this T2 instant.

@@ -486,6 +486,8 @@ CASES += [
     case(alter_driver.AlterDriver, object(), raises=T, match=r"link must have"),
     case(alter_driver.AlterDriver, alter_driver.InProcessLink(emulator.Emulator()), max_missed=0, raises=V,
          match=r"max_missed must be >= 1"),
+    case(alter_driver.InProcessLink(emulator.Emulator()).refusal, "3", raises=T, match=r"seq must be an integer"),
+    case(alter_driver.InProcessLink(emulator.Emulator()).refusal, 256, raises=V, match=r"seq must be <= 255"),
 ]
 
 CASES += [
@@ -507,6 +509,8 @@ CASES += [
     case(emulator.true_low_level, np.random.default_rng(0), 0.9, raises=V, match=r"spread must be <= 0.5"),
     case(emulator.Faults, stall_cycles=0, raises=V, match=r"stall_cycles must be >= 1"),
     case(emulator.Emulator, speed_limit=0.0, raises=V, match=r"speed_limit must be > 0 m/s"),
+    case(emulator.Emulator, arm="puma560", raises=T, match=r"arm must be a labkit.kinematics.Puma560, got str"),
+    case(emulator.Emulator, joints=[0.0] * 6, raises=V, match=r"joints, rad, need an arm: got \[0.0"),
 ]
 
 from labkit import experiment  # noqa: E402
@@ -530,6 +534,8 @@ CASES += [
     case(_running_model_arm().step, [0.0] * 6, -1.0, raises=V, match=r"vision_age must be >= 0 s"),
     case(alter_arm.open_arm, model="yes", raises=T, match=r"model must be"),
     case(alter_arm.open_arm, "/dev/ttyS0", model=True, raises=V, match=r"model=True runs the model itself"),
+    case(alter_arm.open_arm, arm="puma560", raises=T, match=r"arm must be a labkit.kinematics.Puma560"),
+    case(alter_arm.open_arm, "/dev/ttyS0", arm=Puma560(), raises=V, match=r"arm is the default emulator's"),
     case(serial_link.SerialLink, 3, raises=T, match=r"url must be a string"),
     case(serial_link.SerialLink, "loop://", 0.0, raises=V, match=r"T1 must be > 0 s"),
     case(server.EmulatorServer, "emulator", raises=T, match=r"emulator must be"),

@@ -403,3 +403,19 @@ def test_a_blob_near_a_node_never_leaves_a_spot_half_a_pixel_off():
         error = min(np.linalg.norm(points - ideal[r], axis=1).max() for r in grid_rotations((5, 5)))
         assert error <= 0.5
     assert refused > 0 and returned > 0
+
+
+def test_a_reference_orders_the_compiled_grid_as_the_python_path_does():
+    from labkit import vision as _vision
+
+    camera, grid = _vision.Camera.pal(), _vision.DotGrid()
+    rng = np.random.default_rng(21)
+    for roll in np.radians([0.0, 44.0, 46.0, 100.0, 181.0, -89.0]):
+        pose = _vision.target_pose(0.5, 0.2, roll=roll)
+        frame = _vision.render(camera, grid, pose, rng=rng, noise=2.0)
+        reference = camera.project_object(grid.centres(), pose)
+        fast = _vision.detect_grid(frame.image, (5, 5), reference=reference)
+        slow = _vision.grid_spots(frame.image, (5, 5), reference=reference).centroids
+        np.testing.assert_allclose(fast, slow, atol=1e-9)
+        # Numbered like the reference: each spot next to its own projection.
+        assert np.abs(fast - reference).max() < 0.5

@@ -161,14 +161,20 @@ def match_rotation(points, reference, shape) -> tuple[np.ndarray, float, float]:
                            (rows, cols))
 
 
+@lru_cache(maxsize=64)
+def _rotation_stack(rows: int, cols: int) -> np.ndarray:
+    return np.array(_rotations(rows, cols))
+
+
 def _match_rotation(points, ref, shape):
     rots = _rotations(*shape)
     known = np.isfinite(ref).all(axis=1)
     if not known.any():
         return rots[0], float("inf"), float("inf")
-    cost = [float(np.linalg.norm(points[r][known] - ref[known], axis=1).mean()) for r in rots]
+    d = points[_rotation_stack(*shape)][:, known] - ref[known]  # every rotation at once: (rotations, known, 2)
+    cost = np.sqrt((d * d).sum(axis=2)).mean(axis=1)
     best = int(np.argmin(cost))
-    return rots[best], cost[best], min(c for i, c in enumerate(cost) if i != best)
+    return rots[best], float(cost[best]), float(np.delete(cost, best).min())
 
 
 def lattice(rows: int, cols: int) -> np.ndarray:

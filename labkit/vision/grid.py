@@ -58,6 +58,7 @@ from labkit.vision._ordering import (
     GridNotFound,
     _check_reference,
     _check_unambiguous,
+    _match_rotation,
     _check_residual,
     _fmt,
     _order_grid,
@@ -348,15 +349,19 @@ def detect_grid(image, shape=PAPER_GRID, polarity: str = "dark", reference=None,
     """
     if spot_options:
         check_spot_options(spot_options)
-    if _fast.ENABLED and reference is None:
+    if _fast.ENABLED:
         rows, cols = _shape(shape)
+        reference = _check_reference(reference, (rows, cols))
         s = _settings(image, polarity, **spot_options)
         found = compiled(_fast.detect_grid, s, rows, cols, LATTICE_TOLERANCE, _rotation_table(rows, cols),
                          RESIDUAL_GATE, AREA_TOLERANCE, ROUNDNESS_TOLERANCE, SHAPE_FLOOR, SHAPE_FACTOR)
         if found is not None:
             if found[0] == _fast.GRID:
-                return found[10]
+                if reference is None:
+                    return found[10]
+                # The kernel's order is one of the grid's rotations: turn it to the reference's.
+                return found[10][_match_rotation(found[10], reference, (rows, cols))[0]]
             # Not the usual grid: carry on from the spots found (all measured, or none)
             # and say why, or from the blobs still to measure (UNUSUAL).
-            return _grid_of(s, from_kernel(found), (rows, cols), None).centroids
+            return _grid_of(s, from_kernel(found), (rows, cols), reference).centroids
     return grid_spots(image, shape, polarity, reference, **spot_options).centroids

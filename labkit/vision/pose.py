@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from labkit._rotations import rotation as _rotation, rotation_into as _rotation_into, rotation_vector as _rotation_vector
+
 from labkit import _checks
 from labkit.vision import _lens
 from labkit.vision._lens import distort_xy
@@ -183,31 +185,6 @@ def _linear(P: np.ndarray, xy: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _rotation_into(r, R):
-    """``R`` := the rotation matrix of the rotation vector ``r`` (Rodrigues' formula)."""
-    theta = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
-    if theta < 1e-12:
-        kx, ky, kz, s, c1 = r[0], r[1], r[2], 1.0, 0.0  # first order: I + [r]x
-    else:
-        kx, ky, kz = r[0] / theta, r[1] / theta, r[2] / theta
-        s, c1 = np.sin(theta), 1 - np.cos(theta)
-    R[0, 0] = 1 - c1 * (ky * ky + kz * kz)
-    R[1, 1] = 1 - c1 * (kx * kx + kz * kz)
-    R[2, 2] = 1 - c1 * (kx * kx + ky * ky)
-    R[0, 1], R[1, 0] = c1 * kx * ky - s * kz, c1 * kx * ky + s * kz
-    R[0, 2], R[2, 0] = c1 * kx * kz + s * ky, c1 * kx * kz - s * ky
-    R[1, 2], R[2, 1] = c1 * ky * kz - s * kx, c1 * ky * kz + s * kx
-
-
-@njit(cache=True, error_model="numpy")
-def _rotation(r):
-    """The rotation matrix of a rotation vector."""
-    R = np.empty((3, 3))
-    _rotation_into(r, R)
-    return R
-
-
-@njit(cache=True, error_model="numpy")
 def _residuals(q, P, uv, f, d, out, R):
     """Projected spots (pose ``q = (rx, ry, rz, tx, ty, tz)``) less the image points,
     px, as ``(du₀, dv₀, du₁, …)``; the cost (sum of squares). ``R`` is scratch space."""
@@ -278,25 +255,6 @@ def _levenberg_marquardt(P, uv, f, d, q, iterations, step_tolerance):
         if not moved or np.abs(step).max() < step_tolerance or gain <= 1e-12 * cost:
             break
     return q
-
-
-@njit(cache=True, error_model="numpy")
-def _rotation_vector(R):
-    """The rotation vector of a rotation matrix (the inverse of :func:`_rotation`)."""
-    cos = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2, -1.0), 1.0)
-    theta = np.arccos(cos)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if theta < 1e-6:
-        return w / 2  # sin θ ≈ θ
-    if theta < np.pi - 1e-3:
-        return w * (theta / (2 * np.sin(theta)))
-    # Near a half turn the skew part vanishes: the axis from R + I = 2 k kᵀ (near θ = π).
-    B = (R + np.eye(3)) / 2
-    k = np.argmax(np.array([B[0, 0], B[1, 1], B[2, 2]]))
-    axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
-    if axis @ w < 0:
-        axis = -axis
-    return axis * theta
 
 
 @njit(cache=True, error_model="numpy")
