@@ -190,7 +190,40 @@ class Servo:
             transform.
         """
         W_G = geometry.as_transform("world_H_gripper", world_H_gripper)
-        dH_C = self.camera_correction(points)
+        return self._on_axes(self.camera_correction(points), W_G)
+
+    def pose_error(self, cam_H_obj, world_H_gripper) -> np.ndarray:
+        """The six coordinates for a pose measured by another estimator.
+
+        Parameters
+        ----------
+        cam_H_obj : array_like, shape (4, 4)
+            ᶜĤ_o, m (for instance from ``cv2.solvePnP``).
+        world_H_gripper : array_like, shape (4, 4)
+            ᵂĤ_G for the grab's instant, m.
+
+        Returns
+        -------
+        numpy.ndarray, shape (6,)
+            As :meth:`error`.
+
+        Raises
+        ------
+        TypeError
+            If an argument does not hold real numbers.
+        ValueError
+            If either is not a rigid transform, or the servo follows the image-based law
+            (which takes no pose).
+        """
+        if self.law == "image":
+            raise ValueError("pose_error needs the position-based law; this servo's law is 'image'")
+        H = geometry.as_transform("cam_H_obj", cam_H_obj)
+        W_G = geometry.as_transform("world_H_gripper", world_H_gripper)
+        self.pose = H
+        return self._on_axes(H @ self._Hd_inv, W_G)
+
+    def _on_axes(self, dH_C: np.ndarray, W_G: np.ndarray) -> np.ndarray:
+        """Steps 3–4 of the module docstring: ΔH_C to the world-mode axes' coordinates."""
         dH_G = self.gripper_H_camera @ dH_C @ self._C_G
         return kinematics._axes_step(W_G @ dH_G @ geometry._inverse(W_G), W_G)
 

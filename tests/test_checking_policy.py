@@ -692,6 +692,8 @@ CASES += [
     case(_SERVO.camera_correction, np.zeros((3, 2)), raises=V, match=r"points must have shape \(25, 2\)"),
     case(_SERVO.error, np.zeros((25, 2)) + 300, "H", raises=T, match=r"world_H_gripper must hold"),
     case(_SERVO.error, np.zeros((25, 2)) + 300, np.eye(3), raises=V, match=r"world_H_gripper must be a 4x4"),
+    case(_SERVO.pose_error, "H", np.eye(4), raises=T, match=r"cam_H_obj must hold"),
+    case(_SERVO.pose_error, np.eye(4), np.eye(3), raises=V, match=r"world_H_gripper must be a 4x4"),
     case(_SERVO.step, ["a"] * 6, raises=T, match=r"error must hold"),
     case(_SERVO.step, [0.0] * 5, raises=V, match=r"error must hold 6 values \(m and rad\)"),
 ]

@@ -195,3 +195,14 @@ def test_the_servo_alone_turns_points_into_the_corrections_the_loop_uses():
     # W = G here: the camera's x translation on the gripper's axes, no rotation.
     np.testing.assert_allclose(e, [0.01, 0, 0, 0, 0, 0], atol=1e-10)
     np.testing.assert_allclose(servo.step(e), 0.05 * e, atol=1e-15)
+
+
+def test_a_pose_from_another_estimator_gives_the_same_coordinates():
+    servo = Servo(HD, 0.05)
+    camera, grid = vision.Camera.pal(), vision.DotGrid()
+    C_o = _start(0.01, -0.02, 0.005, 0.03, -0.02, 0.1)
+    W_G = geometry.from_pose_vector([0.6, -0.15, 0.65, 0.0, 1.57, 0.0])
+    from_points = servo.error(camera.project_object(grid.centres(), C_o), W_G)
+    np.testing.assert_allclose(servo.pose_error(C_o, W_G), from_points, atol=1e-9)
+    with pytest.raises(ValueError, match="needs the position-based law"):
+        Servo(HD, 0.05, law="image").pose_error(C_o, W_G)

@@ -24,7 +24,7 @@ __all__ = ["Measurement", "benchmark", "best_time", "run", "count_setting", "MOD
 #: Modules that register benchmarks when imported; a module that is not built yet is
 #: simply not listed.
 MODULES: list[str] = ["labkit.bench.sim", "labkit.bench.vision", "labkit.bench.alter", "labkit.bench.clutter",
-                      "labkit.bench.pose"]
+                      "labkit.bench.pose", "labkit.bench.pbvs"]
 
 _REGISTRY: dict[str, Callable[[], list["Measurement"]]] = {}
 
