@@ -262,16 +262,27 @@ class Puma560:
             If ``H`` is not a rigid transform or ``near`` not six joint angles.
         """
         H = geometry.as_transform("H", H)
-        near = self._joints("near", near)
+        q = self._solve(H, self._joints("near", near))
+        self.check(q)
+        return q
+
+    def _solve(self, H: np.ndarray, near: np.ndarray) -> np.ndarray:
+        """:meth:`inverse` on checked arguments, the solution not yet checked.
+
+        The toolbox's solver returns a joint past its upper limit a turn lower (161° as
+        −199°), which would hide a limit crossed or let a joint jump a turn at once;
+        each angle is taken back within half a turn of where the joint is, so that
+        :meth:`check` sees where it would go.
+        """
         from spatialmath import SE3
 
         solution = _model().ikine_LM(SE3(H, check=False), q0=near, tol=1e-14, ilimit=200, slimit=1)
         q = np.array(solution.q, dtype=float)
-        miss = np.abs(geometry.pose_vector(geometry.difference(self.forward(q), H))).max()
+        q = near + (q - near + np.pi) % (2 * np.pi) - np.pi
+        miss = np.abs(geometry.pose_vector(geometry.difference(np.array(_model().fkine(q).A, dtype=float), H))).max()
         if miss > IK_TOLERANCE:
             raise KinematicsRefused(f"the pose is out of the arm's reach from these joint angles (the nearest "
                                     f"solution misses it by {miss:.2g} m or rad)")
-        self.check(q)
         return q
 
     def move(self, q, correction) -> np.ndarray:

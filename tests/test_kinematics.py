@@ -119,3 +119,16 @@ def test_a_turn_about_the_gripper_shows_on_the_rotation_axes_only():
     # A translation moves the origin by itself, whatever the orientation.
     np.testing.assert_allclose(world_axes_step(geometry.transform(None, [0.01, 0.02, -0.03]), H),
                                [0.01, 0.02, -0.03, 0, 0, 0], atol=1e-15)
+
+
+def test_a_joint_past_its_limit_is_refused_not_taken_a_turn_back():
+    """The solver would return joint 6 at 267° as -93°, inside its limits: a whole turn
+    in one step. The angle is kept within half a turn of where the joint is."""
+    q = ARM.ready.copy()
+    q[5] = np.radians(265.0)
+    H = ARM.forward(q)
+    turn = H @ geometry.from_pose_vector([0, 0, 0, 0, 0, np.radians(2.0)]) @ geometry.inverse(H)
+    with pytest.raises(KinematicsRefused, match=r"joint 6 would be at 267.0 deg"):
+        ARM.move(q, turn)
+    back = ARM.move(q, geometry.inverse(turn))  # the other way is free
+    assert np.degrees(back[5]) == pytest.approx(263.0, abs=1e-4)

@@ -309,7 +309,7 @@ class Emulator:
         if self._q_now_at != self._cycles:
             # not held to the limits: the actual position is a weighted mean of destinations
             # checked already, and may pass a hair nearer a margin than any of them
-            self._q_now = _solve(self.gripper_pose(), self._q_destination)
+            self._q_now = self.arm._solve(self.gripper_pose(), self._q_destination)
             self._q_now_at = self._cycles
         return self._q_now.copy()
 
@@ -406,7 +406,7 @@ class Emulator:
         from labkit.kinematics import KinematicsRefused, world_axes_pose
 
         try:
-            q = _solve(world_axes_pose(self._start_pose, self.destination + u), self._q_destination)
+            q = self.arm._solve(world_axes_pose(self._start_pose, self.destination + u), self._q_destination)
             self.arm.check(q)
         except KinematicsRefused as exc:
             return exc.reason
@@ -481,31 +481,3 @@ class Emulator:
             copies = [raw] * (2 if rng.random() < f.duplicate else 1)
             (self._held if rng.random() < f.delay else out).extend(copies)
         return b"".join(out + late)
-
-
-
-def _solve(H: np.ndarray, near: np.ndarray) -> np.ndarray:
-    """Joint angles that reach ``H``, from ``near`` and each within half a turn of it; not checked.
-
-    The toolbox's solver returns a joint past its upper limit a turn lower (161° as
-    −199°), which would hide a limit crossed or make a joint jump a turn in one cycle;
-    the angle is taken back within half a turn of where the joint is, so that
-    :meth:`labkit.kinematics.Puma560.check` sees where it would go.
-
-    Raises
-    ------
-    labkit.kinematics.KinematicsRefused
-        If no joint angles near ``near`` reach ``H`` (out of reach).
-    """
-    from spatialmath import SE3
-
-    from labkit import geometry
-    from labkit.kinematics import IK_TOLERANCE, KinematicsRefused, _model
-
-    q = np.array(_model().ikine_LM(SE3(H, check=False), q0=near, tol=1e-14, ilimit=200, slimit=1).q, dtype=float)
-    q = near + (q - near + np.pi) % (2 * np.pi) - np.pi
-    miss = np.abs(geometry.pose_vector(geometry.difference(np.array(_model().fkine(q).A, dtype=float), H))).max()
-    if miss > IK_TOLERANCE:
-        raise KinematicsRefused(f"the pose is out of the arm's reach (the nearest joint angles miss it by "
-                                f"{miss:.2g} m or rad)")
-    return q
