@@ -679,7 +679,7 @@ CASES += [
     case(arm_plot.draw_run, [0.0] * 5, _ARM.ready, ax=AX3D, raises=V, match=r"q_start must hold 6 values \(rad\)"),
 ]
 
-from labkit import pbvs, servo  # noqa: E402
+from labkit import pbvs, pbvs_arm, servo  # noqa: E402
 
 _HD = vision.target_pose(0.5)
 _SERVO = servo.Servo(_HD, 0.05)
@@ -694,6 +694,8 @@ CASES += [
     case(_SERVO.error, np.zeros((25, 2)) + 300, np.eye(3), raises=V, match=r"world_H_gripper must be a 4x4"),
     case(_SERVO.pose_error, "H", np.eye(4), raises=T, match=r"cam_H_obj must hold"),
     case(_SERVO.pose_error, np.eye(4), np.eye(3), raises=V, match=r"world_H_gripper must be a 4x4"),
+    case(pbvs_arm.run, "arm", _HD, _HD, 0.05, raises=T, match=r"arm must be an arm of labkit.alter.arm"),
+    case(pbvs_arm.run, alter_arm.ModelArm(), _HD, _HD, 0.05, cycles=0, raises=V, match=r"cycles must be >= 1"),
     case(_SERVO.step, ["a"] * 6, raises=T, match=r"error must hold"),
     case(_SERVO.step, [0.0] * 5, raises=V, match=r"error must hold 6 values \(m and rad\)"),
 ]

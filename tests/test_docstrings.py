@@ -33,6 +33,7 @@ MODULES = [
     "labkit",
     "labkit.alter.arm",
     "labkit.pbvs",
+    "labkit.pbvs_arm",
     "labkit.servo",
     "labkit.alter.commands",
     "labkit.alter.driver",
