@@ -700,6 +700,15 @@ CASES += [
     case(_SERVO.step, [0.0] * 5, raises=V, match=r"error must hold 6 values \(m and rad\)"),
 ]
 
+from labkit import widgets  # noqa: E402
+
+CASES += [
+    case(widgets.build, "draw", K=(0.0, 1.0, 0.1), raises=T, match=r"draw must be callable"),
+    case(widgets.build, print, K=(1.0, 0.0, 0.1), raises=V, match=r"K must be \(min, max, step"),
+    case(widgets.explore, print, K="x", raises=T, match=r"K must be an ipywidgets control"),
+    case(widgets.explore, print, raises=V, match=r"at least one control"),
+]
+
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
     "labkit.kinematics.KinematicsRefused": "any text is a reason",
@@ -742,6 +751,7 @@ ONE_KIND = {
     "labkit.alter.protocol.encode": "a Frame is checked when it is made",
     "labkit.alter.protocol.Parser.feed": "any bytes are fed: garbage is skipped, never refused",
     "labkit.alter.protocol.unpack": "a payload that does not fit its type is a ProtocolError (a ValueError)",
+    "labkit.widgets.Controls": "takes a list of controls: only their type can be wrong",
     "labkit.bench.benchmark": "a decorator: its name is any string (registered twice: the decorator raises)",
 }
 

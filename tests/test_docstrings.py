@@ -35,6 +35,7 @@ MODULES = [
     "labkit.pbvs",
     "labkit.pbvs_arm",
     "labkit.servo",
+    "labkit.widgets",
     "labkit.alter.commands",
     "labkit.alter.driver",
     "labkit.alter.emulator",
