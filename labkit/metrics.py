@@ -1,4 +1,4 @@
-"""Step- and ramp-response metrics of a closed loop: rise time, settling time, overshoot, IAE.
+"""Step- and ramp-response metrics of a closed loop: rise time, settling time, overshoot, undershoot, IAE.
 
 Two entry points for each kind of test input:
 
@@ -22,6 +22,12 @@ settling time
     :data:`SETTLING_BAND` (2 %) of ``|y_f - y_0|``, in s, measured from the first sample.
 overshoot
     ``max(0, (peak - y_f) / (y_f - y_0))`` in percent.
+undershoot
+    ``max(0, (y_0 - trough) / (y_f - y_0))`` in percent, ``trough`` the response's
+    extreme on the side of ``y_0`` away from ``y_f`` (its minimum for a rising step):
+    how far the response first goes the wrong way, as MATLAB's ``stepinfo`` reports it.
+    A loop can undershoot by many times the step and still have no overshoot, so
+    read both.
 IAE
     ``Σ |r_k - y_k| (t_{k+1} - t_k)`` (left rectangles), in the reference's unit times
     seconds; a record's last sample contributes nothing. This is the exact integral of
@@ -93,6 +99,10 @@ class StepMetrics:
         Integral of the absolute error, output unit × s (over the record).
     steady_state_error : float or None
         Reference minus final value, output unit.
+    undershoot : float or None
+        Percent of the step by which the response goes the wrong way, beyond its
+        initial value away from the final one (see the module docstring); ``None``
+        when ``overshoot`` is.
     """
 
     stable: bool | None
@@ -103,6 +113,7 @@ class StepMetrics:
     peak: float | None
     iae: float | None
     steady_state_error: float | None
+    undershoot: float | None = None
 
     @classmethod
     def unstable(cls) -> "StepMetrics":
@@ -218,6 +229,8 @@ def _step_from(t, y, amplitude, y_final, stable) -> StepMetrics:
         settled = last < len(y) - 1
         settling = float(t[last + 1] - t[0]) if settled else None
     overshoot = max(0.0, 100.0 * (peak - y_final) / span)
+    trough = float(np.min(y)) if rising else float(np.max(y))
+    undershoot = max(0.0, 100.0 * (y0 - trough) / span)
     return StepMetrics(
         stable=stable,
         settled=settled,
@@ -227,6 +240,7 @@ def _step_from(t, y, amplitude, y_final, stable) -> StepMetrics:
         peak=peak,
         iae=iae,
         steady_state_error=float(amplitude - y_final),
+        undershoot=float(undershoot),
     )
 
 

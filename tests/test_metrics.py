@@ -143,3 +143,29 @@ def test_loop_with_an_unspecified_period_is_refused():
         metrics.loop_step_metrics(control.tf([0.5], [1, -0.5], True))
     with pytest.raises(ValueError, match="numeric dt"):
         A.is_stable(control.tf([0.5], [1, -0.5], True))
+
+
+def test_undershoot_of_a_response_that_first_goes_the_wrong_way():
+    # T = (-0.5 z + 1.5)/z^2 from rest: y = 0, -0.5, 1, 1, ... (DC gain 1): 50 % undershoot, no overshoot
+    T = control.tf([-0.5, 1.5], [1, 0, 0], 0.14)
+    m = metrics.loop_step_metrics(T)
+    assert m.stable and m.settled
+    assert m.undershoot == pytest.approx(50.0, rel=1e-12) and m.overshoot == 0.0
+    t = np.arange(20) * 0.14
+    y = np.r_[0.0, -0.5, np.ones(18)]
+    assert metrics.step_metrics(t, y).undershoot == pytest.approx(50.0)
+    # a falling step that first rises: the same 50 %, measured the other way
+    assert metrics.step_metrics(t, -y, amplitude=-1.0).undershoot == pytest.approx(50.0)
+    # a monotone response does not undershoot
+    assert metrics.step_metrics(t, 1 - 0.5 ** np.arange(20)).undershoot == 0.0
+
+
+def test_slow_pole_placement_undershoots_without_overshoot():
+    # poles at 0.35 need a controller with a negative leading coefficient (q0 < 0): the
+    # camera first moves away from the object by about 43 % of the step, and never overshoots
+    P = models.design_plant(5)
+    m = metrics.loop_step_metrics(A.closed_loop(D.pole_placement(P, [0.35] * 5), P))
+    assert m.stable and m.overshoot == pytest.approx(0.0, abs=1e-9)
+    assert 40.0 < m.undershoot < 45.0
+    assert metrics.loop_step_metrics(A.closed_loop(C.proportional(0.05), P)).undershoot == 0.0
+    assert metrics.StepMetrics.unstable().undershoot is None
