@@ -40,7 +40,7 @@ from labkit import _checks, geometry, kinematics, params
 from labkit.models import AlterLowLevel, _lifted
 from labkit.motion import as_motion
 from labkit.servo import AXES, DEFAULT_GRIPPER_H_CAMERA, N_MAX, Servo
-from labkit.sim import _low_level, _tick_states, _ticks
+from labkit.sim import _low_level, _tick_states, _ticks, _within_ticks
 from labkit.vision import Camera, DotGrid, DotTarget
 from labkit.vision.exposure import MAX_EXPOSURE, exposure_shift
 
@@ -105,6 +105,10 @@ class PbvsResult:
     stopped : str or None
         Why the run ended before its duration (a refused correction, the target lost),
         or None.
+    states1 : ndarray, shape (K, N, 6)
+        The low level's state of each axis at each tick (for :meth:`continuous`).
+    low_level : AlterLowLevel
+        The chain every axis ran.
     source : str
         Always ``"simulation"``: model signals, not robot data.
     """
@@ -132,7 +136,35 @@ class PbvsResult:
     world_H_gripper0: np.ndarray = field(repr=False)
     gripper_H_camera: np.ndarray = field(repr=False)
     stopped: str | None = None
+    states1: np.ndarray | None = field(default=None, repr=False)
+    low_level: AlterLowLevel | None = field(default=None, repr=False)
     source: str = "simulation"
+
+    def continuous(self, points_per_tick: int = 28) -> tuple[np.ndarray, np.ndarray]:
+        """The six axes' positions on a fine time grid, exactly (the arm between ticks).
+
+        Parameters
+        ----------
+        points_per_tick : int
+            Points per T1, 1 to 1000 (default 28: 1 ms).
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+            Times, s, shape (F,), and the axes' offsets from the start, shape (F, 6).
+
+        Raises
+        ------
+        TypeError, ValueError
+            For a ``points_per_tick`` that is not an integer in range, or a trace
+            longer than :data:`labkit.sim.MAX_FINE_POINTS`.
+        """
+        from labkit.sim import MAX_FINE_POINTS, _continuous
+
+        ppt = _checks.integer("points_per_tick", points_per_tick, minimum=1, maximum=1000)
+        _checks.work("ticks × points_per_tick", len(self.t1) * ppt, MAX_FINE_POINTS, "points of the trace")
+        columns = [_continuous(self.low_level, self.states1[:, :, i], self.increment1[:, i], ppt) for i in range(6)]
+        return columns[0][0], np.stack([pos for _, pos in columns], axis=1)
 
     @property
     def final_error(self) -> np.ndarray:
@@ -169,6 +201,7 @@ class _Scene:
     grey_noise: float
     exposure: float
     rng: np.random.Generator | None
+    low_level: AlterLowLevel | None = None
 
     def object_pose(self, t: float) -> np.ndarray:
         if not self.motions:
@@ -213,8 +246,9 @@ def simulate(start, desired, controller, n: int = params.N_EXPERIMENT, duration:
     grey_noise : float
         ``vision="images"``: the images' noise, grey levels (needs ``rng``).
     exposure : float
-        Exposure time, s: the camera's motion during it blurs the image (``"images"``)
-        or shifts the centroids by the blur's mean (``"points"``).
+        Exposure time, s, at most T1: the camera's motion relative to the object during
+        it blurs the image (``"images"``) or shifts the centroids by the blur's mean
+        (``"points"``); the motion is the mean over the exposure of the true path.
     motion : sequence of six, optional
         The object's motion on W's world-mode axes: one item per axis, ``None`` for a
         still one or anything :func:`labkit.motion.as_motion` takes (m or rad).
@@ -260,6 +294,9 @@ def simulate(start, desired, controller, n: int = params.N_EXPERIMENT, duration:
     if servo.target.n != scene.target.n:
         raise ValueError(f"target_estimate must describe the same {scene.target.n} spots as the target, got "
                          f"{servo.target.n}")
+    scene.low_level = low_level
+    if scene.exposure > low_level.T1:
+        raise ValueError(f"exposure must be at most one tick, T1 = {low_level.T1:g} s, got {scene.exposure:g} s")
     check = _checks.flag("kinematics_check", kinematics_check)
     arm = kinematics.Puma560()
     q0 = arm.ready if joints is None else arm._joints("joints", joints)
@@ -324,11 +361,6 @@ def _speed_limit(speed_limit, T1: float):
     return np.array([v, v, v, w, w, w]) * T1
 
 
-#: The time step, s, of the finite difference that gives the relative motion during an
-#: exposure: a millisecond, short beside the arm's 3 and 5 ms time constants.
-_BLUR_STEP = 1e-3
-
-
 class _Run:
     """The signals of a run as they are produced, one entry per T2 instant."""
 
@@ -345,6 +377,7 @@ def _run(scene: _Scene, servo: Servo, arm, q, lift, J: int, u_max) -> _Run:
     Hd_inv = geometry.inverse(servo.desired)
     servo.reset()
     run, pending, reference = _Run(), np.zeros(6), servo.desired_points
+    X_before, u_before = X, np.zeros(6)  # at rest before the start
     for j in range(J):
         t = j * servo.T2
         W_G = kinematics._axes_pose(scene.W_G0, X[0])
@@ -370,26 +403,34 @@ def _run(scene: _Scene, servo: Servo, arm, q, lift, J: int, u_max) -> _Run:
         if run.stopped:
             run.points.append(np.full((scene.target.n, 2), np.nan))
             break
-        points = _grab(scene, C_o, _relative_twist(scene, X, W_C, C_o, t), reference)
+        points = _grab(scene, C_o, _exposure_twist(scene, lift, X_before, u_before, C_o, t), reference)
         run.points.append(points)
         if np.isfinite(points).all(axis=1).sum() < 4:
             run.stopped = f"the target left the camera's view at t = {t:.3f} s"
             break
         reference = points
         pending = servo.error(points, W_G)
+        X_before, u_before = X, applied
         X = A2 @ X + B2 * applied
     return run
 
 
-def _relative_twist(scene: _Scene, X: np.ndarray, W_C: np.ndarray, C_o: np.ndarray, t: float):
-    """The camera's twist relative to the object, in its frame, at the grab (for the blur)."""
+def _exposure_twist(scene: _Scene, lift, X_before: np.ndarray, u_before: np.ndarray, C_o: np.ndarray, t: float):
+    """The constant twist of the camera relative to the object, in its frame, that takes
+    the relative pose at the exposure's start to the one at the grab (to first order
+    in the rotation over the exposure): the blur's mean motion, exactly from the arm's
+    path."""
     if scene.exposure == 0:
         return None
-    # The axes a moment before, from their velocities (row 1 of the low level's state).
-    W_C_before = kinematics._axes_pose(scene.W_G0, X[0] - _BLUR_STEP * X[1]) @ scene.G_C
-    C_o_before = geometry.inverse(W_C_before) @ scene.object_pose(t - _BLUR_STEP)
+    n = lift.L.shape[0]
+    # The last tick of the previous period: its state and increment, then the axes'
+    # positions ``exposure`` before its end (the exposure is at most one tick).
+    X_tick = np.einsum("nm,ma->na", lift.L[n - 1], X_before) + lift.M[n - 1][:, None] * u_before
+    x = _within_ticks(scene.low_level, X_tick.T, u_before, (scene.low_level.T1 - scene.exposure,))[:, 0]
+    W_C_before = kinematics._axes_pose(scene.W_G0, x) @ scene.G_C
+    C_o_before = geometry._inverse(W_C_before) @ scene.object_pose(t - scene.exposure)
     # A camera moving at twist ξ sees ᶜH_o(t + τ) = exp(-ξτ)·ᶜH_o(t).
-    return -geometry.pose_vector(C_o @ geometry.inverse(C_o_before)) / _BLUR_STEP
+    return -geometry.pose_vector(C_o @ geometry._inverse(C_o_before)) / scene.exposure
 
 
 def _grab(scene: _Scene, C_o: np.ndarray, twist, reference: np.ndarray) -> np.ndarray:
@@ -444,5 +485,6 @@ def _result(run: _Run, scene: _Scene, servo: Servo, low_level: AlterLowLevel, n:
         camera=np.array(run.camera), object=np.array(run.object), points=np.array(run.points),
         joints=np.array(run.joints) if run.joints else None,
         t1=t1, axes1=axes1, destination1=destination1, increment1=increment1,
+        states1=np.stack([X1 for _, X1, _ in traces], axis=2), low_level=low_level,
         desired=servo.desired, world_H_gripper0=scene.W_G0, gripper_H_camera=scene.G_C, stopped=run.stopped,
     )

@@ -18,7 +18,9 @@ paper's difference equation, §3.3), whose output is the axis's increment per T1
 
 The image-based law (Fig. 1b) replaces steps 1–2: the camera's motion is the
 linearised one that brings the features onto the desired ones,
-``−L̂⁺(s − s*)`` (:func:`labkit.ibvs.camera_motion`); steps 3–4 and the controllers are
+``−L̂⁺(s − s*)`` (:func:`labkit.ibvs.camera_motion`), a velocity screw that steps 3–4
+map to the gripper and the world axes as screws map (to first order, so that a turn
+asked for beyond half a turn is not read as one the other way); the controllers are
 the same, so the two laws differ only where the paper says they do.
 """
 
@@ -85,6 +87,8 @@ class Servo:
         Position-based (the paper's) or image-based servoing.
     interaction : {"current", "desired", "mean"}
         The image-based law's interaction matrix (:func:`labkit.ibvs.camera_motion`).
+        The depths are not measured: every choice takes the spots' depths at the
+        desired pose, Z*, so "current" is L(s, Z*).
     correct : bool
         Refine the pose on centroids corrected for the projected-centre bias.
     T1 : float
@@ -157,13 +161,7 @@ class Servo:
             As :func:`labkit.vision.estimate_pose` for the points.
         """
         if self.law == "image":
-            uv = _checks.points("points", points, count=self.target.n, allow_nan=True)
-            seen = np.isfinite(uv).all(axis=1)  # the spots in view: the law needs no others
-            s = self._ibvs.features(uv[seen], self.camera)
-            Z = self._desired_depths[seen]
-            step = self._ibvs.camera_motion(s, self._desired_features[seen], Z, desired_depths=Z,
-                                            interaction=self.interaction)
-            return geometry.from_pose_vector(step)
+            return geometry.from_pose_vector(self._image_motion(points))
         self.pose = _pose.estimate_pose(points, self.target, self.camera, correct=self.correct)
         return self.pose @ self._Hd_inv
 
@@ -190,7 +188,27 @@ class Servo:
             transform.
         """
         W_G = geometry.as_transform("world_H_gripper", world_H_gripper)
+        if self.law == "image":
+            return self._twist_on_axes(self._image_motion(points), W_G)
         return self._on_axes(self.camera_correction(points), W_G)
+
+    def _image_motion(self, points) -> np.ndarray:
+        """The image law's camera motion −L̂⁺(s − s*), a 6-vector in the camera frame."""
+        uv = _checks.points("points", points, count=self.target.n, allow_nan=True)
+        seen = np.isfinite(uv).all(axis=1)  # the spots in view: the law needs no others
+        s = self._ibvs.features(uv[seen], self.camera)
+        Z = self._desired_depths[seen]
+        return self._ibvs.camera_motion(s, self._desired_features[seen], Z, desired_depths=Z,
+                                        interaction=self.interaction)
+
+    def _twist_on_axes(self, twist: np.ndarray, W_G: np.ndarray) -> np.ndarray:
+        """Steps 3–4 for the image law's motion, to first order (the velocity screw's map):
+        a rotation asked for beyond half a turn stays what it is, not a turn the other way."""
+        R_GC, p_GC = self.gripper_H_camera[:3, :3], self.gripper_H_camera[:3, 3]
+        w_G = R_GC @ twist[3:]
+        v_G = R_GC @ twist[:3] + np.cross(p_GC, w_G)  # the gripper's origin, off the camera's
+        R_WG = W_G[:3, :3]
+        return np.concatenate([R_WG @ v_G, R_WG @ w_G])
 
     def pose_error(self, cam_H_obj, world_H_gripper) -> np.ndarray:
         """The six coordinates for a pose measured by another estimator.

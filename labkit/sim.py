@@ -412,10 +412,10 @@ def _tick_states(lift, low_level: AlterLowLevel, states, applied2: np.ndarray, t
 
 
 @lru_cache(maxsize=64)
-def _fine_maps(low_level: AlterLowLevel, points_per_tick: int):
-    """Arm maps from the tick (or the servo event) to each fine-grid offset of a tick."""
-    T1, eps = low_level.T1, low_level.eps
-    tau = np.arange(points_per_tick) * (T1 / points_per_tick)
+def _fine_maps(low_level: AlterLowLevel, offsets: tuple):
+    """Arm maps from the tick (or the servo event) to each offset into a tick, s."""
+    eps = low_level.eps
+    tau = np.array(offsets, dtype=float)
     before = tau < eps
     Phi_a, Gam_a = low_level.arm_step(np.where(before, tau, 0.0))
     Phi_b, Gam_b = low_level.arm_step(np.where(before, 0.0, tau - eps))
@@ -423,9 +423,10 @@ def _fine_maps(low_level: AlterLowLevel, points_per_tick: int):
     return before, Phi_a, Gam_a, Phi_b, Gam_b, Phi_e, Gam_e
 
 
-def _continuous(low_level: AlterLowLevel, X1: np.ndarray, u1: np.ndarray, points_per_tick: int):
-    """Camera position on a fine grid inside every tick, exactly, from the tick states."""
-    before, Phi_a, Gam_a, Phi_b, Gam_b, Phi_e, Gam_e = _fine_maps(low_level, points_per_tick)
+def _within_ticks(low_level: AlterLowLevel, X1: np.ndarray, u1: np.ndarray, offsets: tuple) -> np.ndarray:
+    """Camera position at ``offsets`` (s, each in [0, T1)) into every tick, exactly, from
+    the tick states; shape (ticks, offsets)."""
+    before, Phi_a, Gam_a, Phi_b, Gam_b, Phi_e, Gam_e = _fine_maps(low_level, offsets)
     m = low_level.m
     arm = X1[:, :2]
     p_a = X1[:, 2 + m]  # p_{k-m-1}: held for the first eps seconds of tick k
@@ -434,7 +435,13 @@ def _continuous(low_level: AlterLowLevel, X1: np.ndarray, u1: np.ndarray, points
     # position (row 0 of the state) at each offset
     pos_a = arm @ Phi_a[:, 0, :].T + np.outer(p_a, Gam_a[:, 0])
     pos_b = mid @ Phi_b[:, 0, :].T + np.outer(p_b, Gam_b[:, 0])
-    pos = np.where(before[None, :], pos_a, pos_b).ravel()
+    return np.where(before[None, :], pos_a, pos_b)
+
+
+def _continuous(low_level: AlterLowLevel, X1: np.ndarray, u1: np.ndarray, points_per_tick: int):
+    """Camera position on a fine grid inside every tick, exactly, from the tick states."""
+    step = low_level.T1 / points_per_tick
+    pos = _within_ticks(low_level, X1, u1, tuple(np.arange(points_per_tick) * step)).ravel()
     K = X1.shape[0]
-    t = (np.arange(K)[:, None] * low_level.T1 + np.arange(points_per_tick)[None, :] * (low_level.T1 / points_per_tick)).ravel()
+    t = (np.arange(K)[:, None] * low_level.T1 + np.arange(points_per_tick)[None, :] * step).ravel()
     return t, pos

@@ -39,6 +39,7 @@ def test_each_translation_axis_is_the_one_dof_multirate_loop():
         one = sim.simulate(on_axes[i], 0.05, n=5, duration=6.0)
         np.testing.assert_allclose(r.axes1[:, i], one.x_c1, atol=1e-12)
         np.testing.assert_allclose(r.destination1[:, i], one.destination1, atol=1e-12)
+        np.testing.assert_allclose(r.continuous(28)[1][:, i], one.x_c, atol=1e-12)
     np.testing.assert_allclose(r.axes1[:, 3:], 0.0, atol=1e-12)
 
 
@@ -206,3 +207,43 @@ def test_a_pose_from_another_estimator_gives_the_same_coordinates():
     np.testing.assert_allclose(servo.pose_error(C_o, W_G), from_points, atol=1e-9)
     with pytest.raises(ValueError, match="needs the position-based law"):
         Servo(HD, 0.05, law="image").pose_error(C_o, W_G)
+
+
+def test_the_image_law_maps_its_motion_as_the_pose_chain_does_to_first_order_and_never_wraps():
+    servo = Servo(HD, 0.05, law="image")
+    W_G = geometry.from_pose_vector([0.6, -0.15, 0.65, 0.2, 1.5, -0.1])
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        d = rng.normal(0, 1e-4, 6)
+        first_order = servo._twist_on_axes(d, W_G)
+        exact = servo._on_axes(geometry.from_pose_vector(d), W_G)
+        np.testing.assert_allclose(first_order, exact, atol=1e-7)  # second order in 1e-4
+    # 4 rad about the optical axis: a turn past half a turn stays one.
+    far = servo._twist_on_axes(np.array([0, 0, 0, 0, 0, 4.0]), W_G)
+    axis = W_G[:3, :3] @ servo.gripper_H_camera[:3, :3] @ [0, 0, 1.0]
+    np.testing.assert_allclose(far[3:], 4.0 * axis, atol=1e-12)
+
+
+def test_the_blur_follows_the_mean_relative_motion_over_the_exposure():
+    """The object moves along the camera's x axis: each grab's centroids are the spots'
+    projections shifted by a constant twist over the exposure, whose speed is the
+    relative position's change over the exposure, read on the run's exact continuous
+    trace (a 1 ms grid) and the object's motion."""
+    speed, exposure = 0.05, 0.01
+    probe = pbvs.simulate(HD, HD, 0.05, duration=0.1, kinematics_check=False)
+    d = probe.camera[0][:3, :3] @ [1.0, 0, 0]  # the camera's x on W's axes
+    moving = [motion.Ramp(speed * d[i]) for i in range(3)] + [None] * 3
+    r = pbvs.simulate(HD, HD, 0.05, n=5, duration=3.0, motion=moving, exposure=exposure, kinematics_check=False)
+    t, axes = r.continuous(28)
+    along = axes[:, :3] @ d
+    camera, grid = vision.Camera.pal(), vision.DotGrid()
+    for j in (3, 7, 15):
+        k = int(round(r.t[j] / 0.001))
+        rel_now, rel_before = speed * t[k] - along[k], speed * t[k - 10] - along[k - 10]
+        twist = np.array([-(rel_now - rel_before) / exposure, 0, 0, 0, 0, 0])
+        assert abs(twist[0]) > 1e-3  # the grab sees motion
+        expected = camera.project_object(grid.centres(), r.relative[j])
+        expected += vision.exposure_shift(camera, grid, r.relative[j], twist, exposure)
+        np.testing.assert_allclose(r.points[j], expected, atol=1e-6)
+    with pytest.raises(ValueError, match="exposure must be at most one tick"):
+        pbvs.simulate(HD, HD, 0.05, exposure=0.03)
