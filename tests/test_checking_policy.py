@@ -686,6 +686,10 @@ _SERVO = servo.Servo(_HD, 0.05)
 CASES += [
     case(pbvs.simulate, _HD, _HD, 0.05, law=1, raises=T, match=r"law must be"),
     case(pbvs.simulate, _HD, _HD, 0.05, duration=-1.0, raises=V, match=r"duration must be > 0 s, got -1.0"),
+    case(pbvs.simulate(_HD, _HD, 0.05, duration=0.2, kinematics_check=False).continuous, 2.5, raises=T,
+         match=r"points_per_tick must be an integer"),
+    case(pbvs.simulate(_HD, _HD, 0.05, duration=0.2, kinematics_check=False).continuous, 0, raises=V,
+         match=r"points_per_tick must be >= 1"),
     case(servo.Servo, "H", 0.05, raises=T, match=r"desired must hold"),
     case(servo.Servo, _HD, 0.05, n=10, raises=V, match=r"n must be"),
     case(_SERVO.camera_correction, "points", raises=T, match=r"points must hold"),
@@ -708,6 +712,7 @@ CASES += [
     case(widgets.explore, print, K="x", raises=T, match=r"K must be an ipywidgets control"),
     case(widgets.explore, print, raises=V, match=r"at least one control"),
 ]
+
 
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
