@@ -7,10 +7,13 @@ later (the processing time of §3.2); the controller's correction is sent every 
 of the next T2 through the arm, which limits it before anything moves. Each cycle is
 recorded as it happens when a file is given.
 
-Here the vision is emulated from the acknowledged position, as the multirate
+By default the vision is emulated from the acknowledged position, as the multirate
 simulator does it: ``K_l·(x_o - x_c)`` pixels, plus noise, divided by ``K̂_l``. On the
 model arm and without limits that bind, the positions are those of
-:func:`labkit.sim.simulate` at the ticks.
+:func:`labkit.sim.simulate` at the ticks. Given ``frames``, a source of
+:mod:`labkit.vision.frames`, the loop measures on images instead (:mod:`labkit.loop_vision`):
+each T2 it reads a frame, finds the spot, and converts its offset along the axis to
+metres with ``K̂_l``; the measurement's age is measured from the frame's capture stamp.
 """
 
 from __future__ import annotations
@@ -96,6 +99,15 @@ class LoopRun:
         The file written, if any.
     stop_reason : str or None
         Why a controlled stop (or the workspace latch) began during the run, if one did.
+    vision, vision_age : ndarray
+        The measurement each correction came from, m along the axis, and its age, s
+        (assumed, one T2 of processing, for the emulated vision; measured on frames).
+    vision_source : str
+        ``"emulated"``, or the frame source's kind: ``"renderer"`` (synthetic images),
+        ``"folder"`` or ``"camera"``.
+    frames_missed : int
+        T2 periods whose frame gave no measurement (none read, no spot found): the
+        last one was held, older.
     """
 
     n: int
@@ -112,6 +124,10 @@ class LoopRun:
     source: str = "simulation"
     recording: str | None = None
     stop_reason: str | None = None
+    vision: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    vision_age: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    vision_source: str = "emulated"
+    frames_missed: int = 0
 
     @property
     def stopped_at(self) -> int | None:
@@ -158,7 +174,8 @@ class LoopRun:
 
 def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int = 1000, *, axis: str = "x",
                 lens_gain: float = DEFAULT_LENS_GAIN, lens_gain_estimate: float | None = None,
-                noise_px: float = 0.0, rng=None, out=None, meta: dict | None = None, progress=None) -> LoopRun:
+                noise_px: float = 0.0, rng=None, out=None, meta: dict | None = None, progress=None,
+                frames=None, measure=None) -> LoopRun:
     """Run the visual loop on ``arm`` for ``cycles`` T1 ticks, from start to stop.
 
     Parameters
@@ -176,11 +193,13 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
     cycles : int
         T1 ticks to run, at most :data:`labkit.sim.MAX_TICKS`.
     axis : str
-        The axis the loop runs on: x, y, z, rx, ry or rz.
+        The axis the loop runs on: x, y, z, rx, ry or rz (x or y on frames).
     lens_gain, lens_gain_estimate : float
-        ``K_l`` and ``K̂_l``, px/m (as in :func:`labkit.sim.simulate`).
+        ``K_l`` and ``K̂_l``, px/m (as in :func:`labkit.sim.simulate`). On frames the
+        true lens gain is the camera's, and only ``K̂_l`` is used (default ``lens_gain``).
     noise_px : float
-        Centroid noise, px (needs ``rng``).
+        Centroid noise of the emulated vision, px (needs ``rng``; none on frames, whose
+        noise is in the images).
     rng : numpy.random.Generator, optional
         Source of the noise.
     out : str or os.PathLike, optional
@@ -189,6 +208,16 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
         More header entries for the recording.
     progress : callable, optional
         Called as ``progress(done, cycles)`` after each T2 period.
+    frames : labkit.vision.frames.FrameSource, optional
+        Measure on its frames instead of emulating the vision: each T2 one frame is
+        read and measured (:mod:`labkit.loop_vision`), its measurement used the next
+        T2. A :class:`~labkit.vision.frames.RenderedFrames` whose ``pose_of`` is a
+        :class:`~labkit.loop_vision.LoopScene` is shown ``x_o - x_c`` before each frame.
+        A frame that cannot be read or shows no spot gives no new measurement: the last
+        one is held and ages, and the limits' vision watchdog zeroes the correction,
+        then stops the arm. The loop does not close it.
+    measure : labkit.loop_vision.SpotMeasure, optional
+        How a frame is measured (default: dark spots, the spot followed).
 
     Returns
     -------
@@ -197,8 +226,9 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
     Raises
     ------
     TypeError, ValueError
-        For arguments of the wrong type or value, an arm already running, or ``meta``
-        setting an entry the loop writes (``T1``, ``limits``, ``source``…).
+        For arguments of the wrong type or value, an arm already running, ``meta``
+        setting an entry the loop writes (``T1``, ``limits``, ``source``…), frames on
+        an axis other than x and y, or frames whose stamps have no clock.
     FileExistsError, FileNotFoundError, PermissionError
         If ``out`` exists, or its folder does not or cannot be written into (checked
         before the arm starts).
@@ -206,7 +236,61 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
         If the arm faults (a disconnect, the controller's FAULT): it is stopped, and
         the recording holds every cycle up to then.
     """
-    from labkit.recording import RecordingWriter, check_new
+    from labkit.recording import RecordingWriter
+
+    T1, T2, k_axis, motion, controller, cycles, vision, meta = _checked(
+        arm, x_o, controller, n, cycles, axis, lens_gain, lens_gain_estimate, noise_px, rng, meta, out, progress,
+        frames, measure)
+    n = int(round(T2 / T1))
+    x_o1 = np.asarray(motion(np.arange(cycles) * T1), float)
+    seen = {"vision": math.nan, "age": math.nan}
+    cycles_run: list[Cycle] = []
+    used = []  # the measurement and its age, each tick
+    writer = None
+    mine_observers = [cycles_run.append]
+    controller.reset()
+    arm.start()
+    try:
+        if out is not None:
+            header = _header(arm, n, AXES[k_axis], controller, vision)
+            writer = RecordingWriter(out, COLUMNS, UNITS, arm.source, **{**header, **meta})
+            mine_observers.append(lambda c: writer.append(cycle_row(c, seen["vision"], seen["age"])))
+        arm.observers.extend(mine_observers)
+        start = arm.start_position[k_axis]
+        x_c = e = 0.0
+        u = np.zeros(6)
+        vision.begin()
+        for k in range(cycles):
+            i = k % n
+            if i == 0:
+                e = vision.take(x_o1[k] - x_c)  # the last T2's measurement; this T2's is taken
+                u = np.zeros(6)
+                u[k_axis] = controller.step(e)
+                if progress is not None and k:
+                    progress(k, cycles)
+            seen["vision"], seen["age"] = e, vision.age(i)
+            used.append((e, seen["age"]))
+            cycle = arm.step(u, seen["age"])
+            x_c = cycle.position[k_axis] - start
+        if progress is not None:
+            progress(cycles, cycles)
+        seen["vision"] = seen["age"] = math.nan  # the stop's ramp follows no measurement
+        reason = arm.limiter.reason
+    finally:
+        try:
+            arm.stop()
+        finally:
+            arm.observers[:] = [o for o in arm.observers if o not in mine_observers]
+            if writer is not None:
+                writer.close()
+    return _result(arm, cycles_run[:cycles], k_axis, start, x_o1, n, T1, writer, reason, vision, used)
+
+
+def _checked(arm, x_o, controller, n, cycles, axis, lens_gain, lens_gain_estimate, noise_px, rng, meta, out,
+             progress, frames, measure):
+    """:func:`visual_loop`'s arguments, checked before anything moves; the vision it measures with."""
+    from labkit.loop_vision import _EmulatedVision, _FrameVision
+    from labkit.recording import check_new
 
     _checks.instance("arm", arm, ArmBase, "an arm of labkit.alter.arm (ModelArm, AlterDriver)")
     if arm.running:
@@ -227,75 +311,51 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
     clash = sorted(set(meta) & set(_HEADER_KEYS))
     if clash:
         raise ValueError(f"meta may not set {', '.join(clash)}: the loop writes them itself")
-    if out is not None:
-        check_new(out)  # before anything moves
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable, got {type(progress).__name__}")
+    if frames is None:
+        if measure is not None:
+            raise ValueError("measure measures frames: give frames too (or leave measure out)")
+        vision = _EmulatedVision(K_l, K_hat, noise_px, rng, T1, n)
+    elif noise_px > 0:
+        raise ValueError(f"noise_px is the emulated vision's ({noise_px:g} px given): on frames the noise is in "
+                         "the images (RenderedFrames(noise=...))")
+    else:
+        vision = _FrameVision(frames, measure, axis, K_hat)
+    vision.K_l, vision.K_hat = K_l, K_hat
+    if out is not None:
+        check_new(out)  # before anything moves
+    vision.prepare()
+    return T1, T2, k_axis, motion, controller, cycles, vision, meta
 
-    x_o1 = np.asarray(motion(np.arange(cycles) * T1), float)
-    seen = {"vision": math.nan, "age": math.nan}
-    cycles_run: list[Cycle] = []
-    writer = None
-    mine_observers = [cycles_run.append]
-    controller.reset()
-    arm.start()
-    try:
-        if out is not None:
-            header = _header(arm, n, AXES[k_axis], controller, K_l, K_hat, noise_px)
-            writer = RecordingWriter(out, COLUMNS, UNITS, arm.source, **{**header, **meta})
-            mine_observers.append(lambda c: writer.append(cycle_row(c, seen["vision"], seen["age"])))
-        arm.observers.extend(mine_observers)
-        start = arm.start_position[k_axis]
-        x_c = 0.0
-        pending = e = 0.0  # no image processed before the first: the vision reports zero
-        u = np.zeros(6)
-        for k in range(cycles):
-            i = k % n
-            if i == 0:
-                e = pending
-                noise = rng.normal(0.0, noise_px) if noise_px > 0 else 0.0
-                pending = (K_l * (x_o1[k] - x_c) + noise) / K_hat
-                u = np.zeros(6)
-                u[k_axis] = controller.step(e)
-                if progress is not None and k:
-                    progress(k, cycles)
-            seen["vision"], seen["age"] = e, T2 + i * T1
-            cycle = arm.step(u, seen["age"])
-            x_c = cycle.position[k_axis] - start
-        if progress is not None:
-            progress(cycles, cycles)
-        seen["vision"] = seen["age"] = math.nan  # the stop's ramp follows no measurement
-        reason = arm.limiter.reason
-    finally:
-        try:
-            arm.stop()
-        finally:
-            arm.observers[:] = [o for o in arm.observers if o not in mine_observers]
-            if writer is not None:
-                writer.close()
-    mine = cycles_run[:cycles]
+
+def _result(arm, mine, k_axis, start, x_o1, n, T1, writer, reason, vision, used) -> LoopRun:
     if not mine:
         raise ValueError("the arm ran no cycle")
     t = np.array([c.t for c in mine])
+    used = np.array(used[:len(mine)], float).reshape(-1, 2)
     return LoopRun(
-        n=n, T1=T1, T2=T2, t=t - t[0], seq=np.array([c.seq for c in mine]),
+        n=n, T1=T1, T2=n * T1, t=t - t[0], seq=np.array([c.seq for c in mine]),
         x_c=np.array([c.position[k_axis] for c in mine]) - start, x_o=x_o1[:len(mine)],
         asked=np.array([c.requested[k_axis] for c in mine]), sent=np.array([c.sent[k_axis] for c in mine]),
         flags=np.array([c.flags for c in mine]), counters=dict(arm.counters), source=arm.source,
-        recording=None if writer is None else str(writer.path), stop_reason=reason)
+        recording=None if writer is None else str(writer.path), stop_reason=reason,
+        vision=used[:, 0], vision_age=used[:, 1], vision_source=vision.kind, frames_missed=vision.missed)
 
 
 #: The header entries :func:`visual_loop` writes itself (``meta`` may add others, and say
 #: more of the controller than its class name).
 _HEADER_KEYS = ("source", "columns", "units", "T1", "n", "T2", "axis", "lens_gain", "lens_gain_estimate",
-                "noise_px", "limits", "labkit", "date")
+                "noise_px", "vision", "limits", "labkit", "date")
 
 
-def _header(arm, n, axis, controller, K_l, K_hat, noise_px) -> dict:
-    """The recording's header entries that :func:`visual_loop` writes itself."""
+def _header(arm, n, axis, controller, vision) -> dict:
+    """The recording's header entries that :func:`visual_loop` writes itself (``vision``: where the
+    measurements came from, the frame source for a run on frames)."""
     return dict(T1=arm.T1, n=n, T2=n * arm.T1, axis=axis, controller=type(controller).__name__,
-                lens_gain=K_l, lens_gain_estimate=K_hat, noise_px=noise_px, limits=_limits_meta(arm.limits),
-                labkit=_version(), date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
+                lens_gain=vision.K_l, lens_gain_estimate=vision.K_hat, noise_px=getattr(vision, "noise_px", 0.0),
+                vision=vision.describe(), limits=_limits_meta(arm.limits), labkit=_version(),
+                date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"))
 
 
 def _limits_meta(limits) -> dict:
