@@ -76,8 +76,10 @@ def test_bad_options_are_one_line_errors(args, message):
 
 def test_ctrl_c_ramps_to_zero_leaves_alter_and_keeps_the_recording(tmp_path):
     out = tmp_path / "run.txt"
-    # a step the speed limit clips, so that the arm is moving fast when it is interrupted
-    proc = start("run", "--realtime", "--cycles", "3000", "--step", "0.3", "--gain", "0.2", "--out", str(out))
+    # a step the speed limit clips, so that the arm is moving fast when it is interrupted (on the emulated
+    # vision: 0.3 m is outside the rendered camera's view)
+    proc = start("run", "--realtime", "--cycles", "3000", "--step", "0.3", "--gain", "0.2", "--camera", "emulated",
+                 "--out", str(out))
     try:
         wait_for_rows(out, 12, proc)
         proc.send_signal(signal.SIGINT)
@@ -182,3 +184,60 @@ def test_a_run_with_the_arm_behind_the_emulator_stops_where_the_arm_refuses(tmp_
     assert rec.meta["emulator"]["joints"][4] == pytest.approx(np.pi / 4)
     given = labkit("run", "--arm", "puma560", "--port", "loop://")
     assert given.returncode == 2 and "--arm set the emulator" in given.stderr
+
+
+def test_a_run_closes_the_loop_on_rendered_frames_and_records_their_source(tmp_path):
+    out = tmp_path / "run.txt"
+    result = labkit("run", "--camera", "render", "--cycles", "200", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "vision: renderer frames" in result.stdout and "0 without a measurement" in result.stdout
+    rec = load(out)
+    assert rec.source == "emulator" and rec.meta["vision"]["kind"] == "renderer" and rec.meta["vision"]["synthetic"]
+    assert abs(rec["x"][199] - rec["x"][0] - 0.01) < 1e-4  # the 10 mm step, followed
+    assert np.allclose(rec["vision_age"][5:200:5], 5 * T1)  # on the virtual clock: one T2, measured
+
+
+def _rendered_pngs(folder, count):
+    import cv2
+
+    from labkit.vision import Camera, DotGrid, render, target_pose
+
+    folder.mkdir()
+    for k in range(count):
+        image = render(Camera.pal(), DotGrid.single_spot(), target_pose(0.48, offset=(0.01 * 0.9 ** k, 0.0))).image
+        cv2.imwrite(str(folder / f"frame{k:03d}.png"), image)
+    return folder
+
+
+def test_a_run_closes_the_loop_on_a_folder_of_images(tmp_path):
+    folder = _rendered_pngs(tmp_path / "frames", 30)
+    out = tmp_path / "run.txt"
+    result = labkit("run", "--camera", str(folder), "--cycles", "100", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    rec = load(out)
+    assert rec.meta["vision"]["kind"] == "folder" and rec.meta["vision"]["frames"] == 30
+    assert len(rec) >= 100 and np.isfinite(rec["vision"][:100]).all()
+
+
+def test_a_short_real_time_run_on_rendered_frames_on_a_pty(tmp_path):
+    out = tmp_path / "run.txt"
+    result = labkit("run", "--realtime", "--camera", "render", "--cycles", "100", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines()[0].startswith("arm: /dev/")
+    rec = load(out)
+    assert rec.source == "emulator" and len(rec) >= 100 and np.all(np.diff(rec["seq"]) == 1)
+    first = rec["vision_age"][5:100:5]  # each measurement's age when first used: measured on the link's clock
+    assert np.all(first >= 5 * T1 - 0.005) and np.all(first < 0.6), first
+    assert "age at first use" in result.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--camera", "camera:0"], "runs in real time: add --realtime"),
+    (["--axis", "rz", "--camera", "render"], "give --camera emulated"),
+    (["--realtime", "--camera", "camera:97"], "cannot open the camera 97"),
+    (["--camera", "/nonexistent-labkit-folder"], "none of them"),
+])
+def test_a_source_that_cannot_be_used_is_a_one_line_error(args, message):
+    result = labkit("run", "--cycles", "10", *args)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr

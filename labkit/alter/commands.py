@@ -5,8 +5,10 @@ port on localhost, until Ctrl-C. ``run`` runs the 1-DOF visual loop of
 :func:`labkit.experiment.visual_loop` through :class:`~labkit.alter.driver.AlterDriver`:
 against the in-process emulator on a virtual clock by default, against it in real
 time on a pty with ``--realtime``, or against the robot (or an ``emulate``) at
-``--port``. It prints the limits before anything moves, a progress line while it runs
-and a summary at the end, and writes a recording with ``--out``.
+``--port``. Its vision measures on frames (``--camera``: rendered by default, a folder
+of images or a camera, :mod:`labkit.loop_vision`) or is emulated. It prints the limits
+before anything moves, a progress line while it runs and a summary at the end, and
+writes a recording with ``--out``.
 
 Both write their results on standard output through the ``out`` function they are
 given; a problem with what the user asked for raises :class:`ValueError`, which the
@@ -126,6 +128,10 @@ def add_run(sub, func) -> None:
                    help="a serial line's baud rate (default 230400; a cycle's frames need 116429 at least)")
     p.add_argument("--max-missed", type=int, default=5, metavar="K",
                    help="acknowledgements missing in a row that start a controlled stop (default 5)")
+    p.add_argument("--camera", default=None, metavar="SOURCE",
+                   help="where the vision measures: render (synthetic images of a spot), a folder of images, "
+                        "camera:N or a URL (a camera: real time only), or emulated (from the acknowledged "
+                        "position); default $LABKIT_CAMERA, else render on x and y and emulated on the others")
     add_faults(p)
     p.set_defaults(func=func)
 
@@ -351,12 +357,16 @@ def run(args, out) -> int:
 
     n, controller, meta, port = _checked_run(args)
     arm, server = _open_run(args, port, meta)
+    frames = _open_frames(args, arm, server)  # before anything moves
     where = getattr(getattr(arm, "link", None), "url", None) or "the in-process emulator (virtual clock)"
     if port is None and args.arm:
         where += f", with the {args.arm} arm's kinematics behind its axes"
     out(f"arm: {where}" + (f" (from ${PORT_VARIABLE})" if port and not args.port else ""))
     for line in describe_limits(arm.limits):
         out(line)
+    synthetic = " (synthetic images)" if getattr(frames, "kind", "") == "renderer" else ""
+    out("vision: " + ("emulated from the acknowledged position" if frames is None else
+                      f"{frames.kind} frames, {frames!r}{synthetic}"))
     out(f"experiment: {meta['controller']} gain {args.gain:g}, n = {n} (T2 = {n * params.T1 * 1e3:g} ms), "
         f"step {args.step:g} m on {args.axis}, {args.cycles} cycles")
     sys.stdout.flush()
@@ -364,16 +374,20 @@ def run(args, out) -> int:
     try:
         with _terminate_as_interrupt():
             loop = visual_loop(arm, args.step, controller, n, args.cycles, axis=args.axis, out=args.out,
-                               meta=meta, progress=Progress("run"))
+                               meta=meta, progress=Progress("run"), frames=frames)
     except KeyboardInterrupt:
         status = 130
     except AlterFault as exc:
         out(f"stopped on a fault: {exc}")
         status = 4
     finally:
-        arm.close()
-        if server is not None:
-            server.stop()
+        try:
+            arm.close()
+        finally:
+            if frames is not None:
+                frames.close()
+            if server is not None:
+                server.stop()
     return _summary(args, arm, loop, status, out)
 
 
@@ -408,6 +422,7 @@ def _checked_run(args):
                              "emulator that has its own options; give one or the other")
     if args.out is not None:
         _check_out(args.out)
+    args.camera = flag("camera", lambda: _camera(args, port))
     meta.update(step=args.step, cycles=args.cycles, seed=args.seed)
     return n, controller, meta, port
 
@@ -435,6 +450,36 @@ def _open_run(args, port, meta):
         raise ValueError(f"cannot open the link: {getattr(exc, 'strerror', None) or exc}") from None
 
 
+def _camera(args, port) -> str:
+    """``--camera``, checked: a source the loop can measure on this axis, a camera only in real time."""
+    from labkit.vision.frames import CAMERA_VARIABLE, parse_source
+
+    spec = args.camera or os.environ.get(CAMERA_VARIABLE) or ("render" if args.axis in ("x", "y") else "emulated")
+    if spec == "emulated":
+        return spec
+    if args.axis not in ("x", "y"):
+        raise ValueError(f"frames measure x and y only (a spot's image moves along u and v), got --axis "
+                         f"{args.axis}: give --camera emulated")
+    if parse_source(spec)[0] == "camera" and port is None and not args.realtime:
+        raise ValueError(f"{spec} is a camera, which runs in real time: add --realtime (or --port)")
+    return spec
+
+
+def _open_frames(args, arm, server):
+    """The frame source of ``--camera`` (None: the emulated vision); the arm closed if it cannot be opened."""
+    from labkit.loop_vision import loop_frames
+
+    if args.camera == "emulated":
+        return None
+    try:
+        return loop_frames(args.camera, arm, axis=args.axis)
+    except (OSError, ValueError) as exc:  # FrameError is an OSError: no frames, no camera
+        arm.close()
+        if server is not None:
+            server.stop()
+        raise ValueError(f"--camera: {exc}") from None
+
+
 def _summary(args, arm, loop, status, out) -> int:
     """What the run did, the counters, and the exit status (4 when the stop was not clean)."""
     if status == 130:
@@ -457,6 +502,11 @@ def _summary(args, arm, loop, status, out) -> int:
         limited = [(name, int(np.count_nonzero(loop.flags & bit)))
                    for name, bit in (("rejected", REJECTED), ("speed-limited", SPEED), ("accel-limited", ACCEL))]
         out("cycles " + ", ".join(f"{name} {count}" for name, count in limited))
+        if loop.vision_source != "emulated":
+            first = loop.vision_age[loop.n::loop.n]  # each measurement's age when first used
+            out(f"vision: {loop.vision_source} frames, {loop.frames_missed} without a measurement; age at first use "
+                f"{np.mean(first) * 1e3:.1f} ms mean, {np.max(first) * 1e3:.1f} ms max" if first.size else
+                f"vision: {loop.vision_source} frames, {loop.frames_missed} without a measurement")
     out("counters: " + ", ".join(f"{k} {v}" for k, v in arm.counters.items()))
     if args.out is not None and os.path.exists(args.out):
         out(f"recording: {args.out}")
