@@ -554,6 +554,7 @@ CASES += [
     case(experiment.cycle_row, "cycle", raises=T, match=r"cycle must be"),
 ]
 
+
 _REC_UNITS = {"t": "s"}
 CASES += [
     case(recording.RecordingWriter, 3, ["t"], _REC_UNITS, "emulator", raises=T, match=r"path must be a path"),
@@ -713,6 +714,16 @@ CASES += [
     case(widgets.explore, print, raises=V, match=r"at least one control"),
 ]
 
+from labkit import diagrams  # noqa: E402
+
+CASES += [
+    case(diagrams.Block, 1, raises=T, match=r"label must be a string"),
+    case(diagrams.Block, "a", kind="T3", raises=V, match=r"kind must be one of"),
+    case(diagrams.Junction, side=1, raises=T, match=r"side must be a string"),
+    case(diagrams.Junction, sign="*", raises=V, match=r"sign must be '\+' or '-'"),
+    case(diagrams.block_diagram, "abc", raises=T, match=r"items must be a list"),
+    case(diagrams.block_diagram, ["a", "b"], loop=True, raises=V, match=r"a loop must start with a Junction"),
+]
 
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
