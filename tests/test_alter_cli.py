@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from labkit import motion, sim
 from labkit.alter.limits import STOPPING
 from labkit.recording import load
 
@@ -67,11 +68,28 @@ def test_a_run_never_overwrites_a_recording(tmp_path):
     (["--gain", "nan"], "gain"),
     (["--faults", "2"], "drop"),
     (["--cycles", "0"], "cycles"),
+    (["--ramp", "2"], "--ramp: ramp must be <= 1 m/s"),
+    (["--lens-ratio", "0"], "--lens-ratio: lens_ratio must be >= 0.25"),
 ])
 def test_bad_options_are_one_line_errors(args, message):
     result = labkit("run", *args)
     assert result.returncode == 2 and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+
+
+def test_a_ramp_with_a_wrong_lens_gain_estimate_runs_as_the_simulator_says(tmp_path):
+    # the independent reference: labkit.sim's multirate model with the same object and K_l/K̂_l
+    out = tmp_path / "ramp.txt"
+    result = labkit("run", "--camera", "emulated", "--step", "0.005", "--ramp", "0.02", "--lens-ratio", "1.1",
+                    "--cycles", "150", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "step 0.005 m and ramp 0.02 m/s on x, 150 cycles, K_l/K̂_l = 1.1" in result.stdout
+    rec = load(out)
+    assert rec.meta["ramp"] == 0.02 and rec.meta["step"] == 0.005
+    assert rec.meta["lens_gain"] / rec.meta["lens_gain_estimate"] == pytest.approx(1.1, rel=1e-12)
+    x_o = motion.Samples([0.0, 10.0], [0.005, 0.005 + 0.02 * 10.0])
+    ref = sim.simulate(x_o, 0.04, n=5, duration=151 * T1, lens_gain=2200.0, lens_gain_estimate=2000.0)
+    assert np.max(np.abs(rec["x"][:150] - ref.x_c1[1:151])) < 1e-12
 
 
 def test_ctrl_c_ramps_to_zero_leaves_alter_and_keeps_the_recording(tmp_path):

@@ -117,6 +117,10 @@ def add_run(sub, func) -> None:
     p.add_argument("--kd", type=float, default=0.0, help="pid: derivative gain (default 0)")
     p.add_argument("--n", type=int, default=5, help="T2/T1, 3..9 (default 5)")
     p.add_argument("--step", type=float, default=0.01, help="the object's step, m (default 0.01)")
+    p.add_argument("--ramp", type=float, default=0.0, metavar="M/S",
+                   help="the object also moves at this speed from t = 0, m/s (default 0; --step 0 for a ramp alone)")
+    p.add_argument("--lens-ratio", type=float, default=1.0, metavar="R",
+                   help="K_l/K̂_l, the lens gain over the vision's estimate of it, 0.25..4 (default 1: exact)")
     p.add_argument("--axis", default="x", choices=("x", "y", "z", "rx", "ry", "rz"), help="the axis (default x)")
     p.add_argument("--cycles", type=int, default=500, help="T1 cycles to run (default 500: 14 s)")
     p.add_argument("--port", default=None,
@@ -354,6 +358,7 @@ def run(args, out) -> int:
     from labkit import params
     from labkit.alter.arm import AlterFault
     from labkit.experiment import visual_loop
+    from labkit.sim import DEFAULT_LENS_GAIN
 
     n, controller, meta, port = _checked_run(args)
     arm, server = _open_run(args, port, meta)
@@ -368,13 +373,15 @@ def run(args, out) -> int:
     out("vision: " + ("emulated from the acknowledged position" if frames is None else
                       f"{frames.kind} frames, {frames!r}{synthetic}"))
     out(f"experiment: {meta['controller']} gain {args.gain:g}, n = {n} (T2 = {n * params.T1 * 1e3:g} ms), "
-        f"step {args.step:g} m on {args.axis}, {args.cycles} cycles")
+        f"step {args.step:g} m" + (f" and ramp {args.ramp:g} m/s" if args.ramp else "") + f" on {args.axis}, "
+        f"{args.cycles} cycles" + (f", K_l/K̂_l = {args.lens_ratio:g}" if args.lens_ratio != 1 else ""))
     sys.stdout.flush()
     status, loop = 0, None
     try:
         with _terminate_as_interrupt():
-            loop = visual_loop(arm, args.step, controller, n, args.cycles, axis=args.axis, out=args.out,
-                               meta=meta, progress=Progress("run"), frames=frames)
+            loop = visual_loop(arm, _object(args), controller, n, args.cycles, axis=args.axis, out=args.out,
+                               meta=meta, progress=Progress("run"), frames=frames,
+                               lens_gain_estimate=DEFAULT_LENS_GAIN / args.lens_ratio)
     except KeyboardInterrupt:
         status = 130
     except AlterFault as exc:
@@ -406,6 +413,8 @@ def _checked_run(args):
     flag("cycles", lambda: _checks.integer("cycles", args.cycles, minimum=1))
     flag("max-missed", lambda: _checks.integer("max_missed", args.max_missed, minimum=1))
     flag("step", lambda: _checks.number("step", args.step, minimum=-1.0, maximum=1.0, unit="m"))
+    flag("ramp", lambda: _checks.number("ramp", args.ramp, minimum=-1.0, maximum=1.0, unit="m/s"))
+    flag("lens-ratio", lambda: _checks.number("lens_ratio", args.lens_ratio, minimum=0.25, maximum=4.0))
     controller, meta = flag("gain", lambda: _controller(args, n * params.T1))
     port = args.port or os.environ.get(PORT_VARIABLE) or None
     if port is None:
@@ -423,8 +432,18 @@ def _checked_run(args):
     if args.out is not None:
         _check_out(args.out)
     args.camera = flag("camera", lambda: _camera(args, port))
-    meta.update(step=args.step, cycles=args.cycles, seed=args.seed)
+    meta.update(step=args.step, ramp=args.ramp, cycles=args.cycles, seed=args.seed)
     return n, controller, meta, port
+
+
+def _object(args):
+    """The object's motion: the step, and from t = 0 the ramp on top (exact at every tick of the run)."""
+    from labkit import params
+
+    if not args.ramp:
+        return args.step
+    end = (args.cycles + 1) * params.T1
+    return np.array([0.0, end]), args.step + args.ramp * np.array([0.0, end])
 
 
 def _open_run(args, port, meta):
