@@ -425,3 +425,18 @@ def test_a_second_grid_in_a_cluttered_scene_is_not_taken_for_the_held_one(photo,
     # It is the held grid, in the order given at the start, not the other grid.
     assert np.abs(update.points - scenes[4].centres).max() < 0.3
     assert len(shapes) == 1 and shapes[0][0] < 576 and shapes[0][1] < 768
+
+
+def test_a_grid_moving_faster_than_its_windows_is_followed_after_one_detection():
+    """15 px a frame: the first frame's windows miss it and a detection finds it; the
+    motion measured there carries the windows, so the next frames need no detection."""
+    frames = _sequence(10, np.random.default_rng(3), start=(-0.04, -0.01), step=(0.008, 0.0), roll_step=0.0)
+    tracker = GridTracker((5, 5))
+    tracker.update(frames[0].image)
+    rot = _rotation(tracker.points, frames[0].centres)
+    first = tracker.update(frames[1].image)
+    assert first.detected and first.complete
+    for frame in frames[2:]:
+        update = tracker.update(frame.image)
+        assert update.complete and not update.detected
+        assert np.abs(update.points - frame.centres[grid_rotations((5, 5))[rot]]).max() < 0.3

@@ -329,6 +329,7 @@ class GridTracker:
         pts = spots.centroids
         perm = np.arange(len(pts))
         uncertain = ""
+        cost = spacing = runner_up = np.inf
         if self._acquired:
             # Keep identities: the rotation of the new grid closest to the last known
             # (or homography-predicted) positions.
@@ -342,8 +343,12 @@ class GridTracker:
         pts = pts[perm]
         was = self._tracked.copy()
         old_mass = self._mass.copy()
-        self._pts = pts.copy()
         self._vel[:] = 0.0
+        if self._acquired and cost < spacing and runner_up >= _CLEAR_WIN * cost:
+            # An unambiguous shift since the grid was last held: it goes on moving so, and
+            # a steady motion of more than a window a frame is followed, not re-detected.
+            self._vel = (pts - self._pts) / max(self._frame - self._seen, 1)
+        self._pts = pts.copy()
         self._semi = spots.semi_axis[perm]
         self._crowded = spots.crowded[perm]
         self._round = spots.roundness[perm]
