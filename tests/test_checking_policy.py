@@ -554,6 +554,27 @@ CASES += [
     case(experiment.cycle_row, "cycle", raises=T, match=r"cycle must be"),
 ]
 
+from labkit import loop_vision  # noqa: E402
+from labkit.vision import frames as vision_frames  # noqa: E402
+
+CASES += [
+    case(vision_frames.CameraFrames, 1.5, raises=T, match=r"device must be an integer"),
+    case(vision_frames.CameraFrames, -1, raises=V, match=r"device must be >= 0"),
+    case(vision_frames.FolderFrames, 3, raises=T, match=r"path must be a folder"),
+    case(vision_frames.FolderFrames, ".", rate=-1.0, raises=V, match=r"rate must be > 0 frames/s"),
+    case(vision_frames.RenderedFrames, PAL, "target", lambda t: POSE, raises=T, match=r"target must be"),
+    case(vision_frames.RenderedFrames, PAL, GRID, lambda t: POSE, blur=-1.0, raises=V, match=r"blur must be >= 0 px"),
+    case(vision_frames.parse_source, 3, raises=T, match=r"spec must be a string"),
+    case(vision_frames.parse_source, "", raises=V, match=r"spec must name a source"),
+    case(loop_vision.LoopScene, "0.5", raises=T, match=r"depth must be a number in m"),
+    case(loop_vision.LoopScene, 0.5, "z", raises=V, match=r"axis must be x or y on frames"),
+    case(loop_vision.SpotMeasure, 3, raises=T, match=r"polarity must be a string"),
+    case(loop_vision.SpotMeasure, reference=(1.0, nan), raises=V, match=r"reference must be finite"),
+    case(loop_vision.SpotMeasure().offset, IMG, 3, raises=T, match=r"axis must be a string"),
+    case(loop_vision.SpotMeasure().offset, IMG, "z", raises=V, match=r"axis must be x or y on frames"),
+    case(loop_vision.loop_frames, "render", "arm", raises=T, match=r"arm must be an arm"),
+    case(loop_vision.loop_frames, "render", alter_arm.ModelArm(), axis="rz", raises=V, match=r"axis must be x or y"),
+]
 
 _REC_UNITS = {"t": "s"}
 CASES += [
