@@ -746,6 +746,42 @@ CASES += [
     case(diagrams.block_diagram, ["a", "b"], loop=True, raises=V, match=r"a loop must start with a Junction"),
 ]
 
+from labkit import identification, validation  # noqa: E402
+from labkit.recording import Recording  # noqa: E402
+
+
+def _recording(**meta):
+    """A recording of a run that did not move, in memory: enough for the checks (None drops an entry)."""
+    header = dict(source="emulator", columns=["seq", "x", "sent_x", "flags"],
+                  units={"seq": "1", "x": "m", "sent_x": "m", "flags": "1"}, T1=0.028, n=5, axis="x",
+                  controller="p", gain=0.04, step=0.01, cycles=20, lens_gain=2000.0, lens_gain_estimate=2000.0)
+    header.update(meta)
+    data = {"seq": np.arange(20.0), "x": np.zeros(20), "sent_x": np.zeros(20), "flags": np.zeros(20)}
+    return Recording("run.txt", {k: v for k, v in header.items() if v is not None}, data)
+
+
+_EXP = validation.load_experiment(_recording())
+_EST = identification.Estimate("delay", "s", 0.0375, True, 0.001, 0.0355, 0.0395, 0.0375)
+CASES += [
+    case(validation.load_experiment, 5, raises=T, match=r"source must be a path or a labkit.recording.Recording"),
+    case(validation.load_experiment, _recording(gain=None), raises=V,
+         match=r"run.txt: the header has no 'gain' \(the proportional gain K"),
+    case(validation.fit_metrics, ["a"], [1.0], raises=T, match=r"measured must hold real numbers \(a number in m\)"),
+    case(validation.fit_metrics, [1.0, 2.0, 3.0], [1.0, 2.0], raises=V,
+         match=r"measured and model must be 1-D of the same length >= 2, m, got 3 and 2"),
+    case(validation.validate, "run.txt", raises=T, match=r"experiment must be an Experiment"),
+    case(validation.validate, _EXP, lens_ratio=10.0, raises=V, match=r"lens_ratio K_l/K̂_l must be <= 4, got 10.0"),
+    case(validation.summarize, "fits", raises=T, match=r"fits must be a list of RunFit or FitMetrics"),
+    case(validation.summarize, [validation.FitMetrics(0.0, 100.0, 0.0)], raises=V,
+         match=r"fits must hold at least 2 runs for a spread, got 1"),
+    case(identification.identify, "run.txt", raises=T, match=r"experiments must be an Experiment or a non-empty list"),
+    case(identification.identify, _EXP, free=("gain",), raises=V, match=r"free parameter must be one of"),
+    case(identification.equivalent_delay, "ll", raises=T, match=r"low_level must be a labkit.models.AlterLowLevel"),
+    case(identification.equivalent_delay, LL, tau1=1.0, raises=V, match=r"tau1 must be <= 0.02 s, got 1.0"),
+    case(_EST.brackets, "0.04", raises=T, match=r"value must be a number in s"),
+    case(_EST.brackets, nan, raises=V, match=r"value must be finite \(a number in s\)"),
+]
+
 #: Callables that take arguments but can only be wrong in one way, with why.
 ONE_KIND = {
     "labkit.kinematics.KinematicsRefused": "any text is a reason",

@@ -45,6 +45,8 @@ MODULES = [
     "labkit.alter.serial_link",
     "labkit.alter.server",
     "labkit.experiment",
+    "labkit.validation",
+    "labkit.identification",
     "labkit.loop_vision",
     "labkit.geometry",
     "labkit.ibvs",
