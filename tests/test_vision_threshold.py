@@ -145,3 +145,23 @@ def test_an_unknown_threshold_is_refused_by_name(value, error):
     image = np.full((64, 64), 200, np.uint8)
     with pytest.raises(error, match="threshold"):
         detect_spots(image, threshold=value)
+
+
+def test_a_noisy_frame_is_not_cut_through_its_own_noise():
+    """σ = 8 grey levels on a whole 768×576 frame with one spot: plain paper must not
+    take a threshold of its own from the noise (it then falls apart into blobs and the
+    spot's window grows); the local threshold is then as good as the global one."""
+    from labkit import vision
+
+    camera, spot = vision.Camera.pal(), vision.DotGrid.single_spot()
+    rng = np.random.default_rng(0)
+    errors = {"local": [], "global": []}
+    for _ in range(20):
+        pose = vision.target_pose(0.5, 0.0, 0.0, 0.0, tuple(rng.uniform(-0.05, 0.05, 2)))
+        frame = vision.render(camera, spot, pose, rng=rng, noise=8.0, blur=0.8)
+        for threshold, found in errors.items():
+            spots = vision.detect_spots(frame.image, threshold=threshold)
+            assert len(spots.centroids) == 1
+            found.append(np.linalg.norm(spots.centroids[0] - frame.centres[0]))
+    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errors.items()}
+    assert rms["local"] < 0.07 and rms["local"] <= 1.2 * rms["global"]

@@ -127,7 +127,8 @@ def cuts(small, lo, hi, tile, min_contrast, dark):
     brightest levels ``lo`` and ``hi``. Otherwise a threshold per ``tile × tile`` block
     that follows the local background: half-way between the darkest and brightest
     levels of the block and its eight neighbours, where those differ by at least
-    ``min_contrast``; a block with less (plain paper, the inside of a spot larger than
+    ``min_contrast`` (or, in a noisy image, three times the spread of the plainest
+    tenth of the blocks, at most half the image's contrast); a block with less (plain paper, the inside of a spot larger than
     the neighbourhood) takes the mean of its neighbours' thresholds, spread from the
     blocks that have one; with none at all, nothing is a blob (-1 for ``dark`` spots:
     every level is above it; 255 for bright ones).
@@ -170,6 +171,15 @@ def cuts(small, lo, hi, tile, min_contrast, dark):
                 a = min(a, cmin[x])
                 b = max(b, cmax[x])
             bmin[by, bx], bmax[by, bx] = a, b
+    # The contrast a neighbourhood needs: ``min_contrast``, or more in a noisy image.
+    # Plain blocks (paper, a spot's inside) are the ones of least spread; thrice the
+    # spread at their tenth percentile is above what noise alone spans over nine of
+    # them, so that plain paper is not cut through its own noise. Where every block
+    # holds an edge (a crop around a grid) that is no noise measure: never more than
+    # half the image's contrast.
+    spread = np.sort((bmax - bmin).ravel())
+    noisy = min(3.0 * float(spread[(spread.size - 1) // 10]), (float(hi) - float(lo)) / 2)
+    floor = max(float(min_contrast), noisy)
     # Over each block's neighbourhood: along the rows of blocks, then the columns.
     rmin, rmax = bmin.copy(), bmax.copy()
     for by in range(th):
@@ -186,7 +196,7 @@ def cuts(small, lo, hi, tile, min_contrast, dark):
             for yy in range(max(by - 1, 0), min(by + 2, th)):
                 a = min(a, rmin[yy, bx])
                 b = max(b, rmax[yy, bx])
-            if b - a >= min_contrast:
+            if b - a >= floor:
                 level[by, bx] = (a + b) / 2
                 known[by, bx] = True
                 total += level[by, bx]
