@@ -143,7 +143,7 @@ class Identification:
     nfev : int
         Evaluations of the model's residuals by the optimiser.
     profile : tuple of ndarray or None
-        With ``identify(..., profile=True)`` and a free delay: the delays of a grid, s,
+        With ``identify(..., profile=True)`` and a free delay: a grid of delays (one every ``T1/32``), s,
         and the increase of the sum of squared whitened residuals over its least, in
         units of ``sigma²`` (Δχ²; below 3.84: inside a 95 % likelihood interval), the
         other parameters at their estimates.
@@ -346,7 +346,7 @@ def _result(exps, free, values, res, unpack, residuals) -> Identification:
     runs = [_run_residuals(e, p) for e in exps]
     scan = None
     if residuals is not None and "delay" in free:
-        k, grid = free.index("delay"), _delay_grid(exps[0].T1, 16)
+        k, grid = free.index("delay"), _delay_grid(exps[0].T1, 32)
         chi2 = [(np.sum(residuals(np.r_[theta[:k], d, theta[k + 1:]]) ** 2) - np.sum(res.fun ** 2)) / sigma2
                 for d in grid]
         scan = (grid, np.array(chi2))

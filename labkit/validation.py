@@ -199,8 +199,9 @@ def load_experiment(source) -> Experiment:
     path, meta = rec.path.name, rec.meta
     missing = [f"{k!r} ({what})" for k, what in _NEEDED.items() if k not in meta]
     if missing:
-        raise ValueError(f"{path}: the header has no {', '.join(missing)}: the model needs them; a recording "
-                         "of `python -m labkit run` has them")
+        them = "it" if len(missing) == 1 else "them"
+        raise ValueError(f"{path}: the header has no {', '.join(missing)}: the model needs {them}; a recording "
+                         f"of `python -m labkit run` has {them}")
 
     def get(key, check):
         return _header_value(path, meta, key, check)

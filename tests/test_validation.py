@@ -148,7 +148,7 @@ def test_the_equivalent_delay_is_what_the_fit_finds_with_other_time_constants(tm
 def test_the_delay_profile_has_its_minimum_at_the_estimate(runs):
     found = identify(runs[0], profile=True)
     delays, chi2 = found.profile
-    assert chi2.min() > -1e-6 and abs(delays[np.argmin(chi2)] - found.delay.value) < 0.028 / 16
+    assert chi2.min() > -1e-6 and abs(delays[np.argmin(chi2)] - found.delay.value) < 0.028 / 32
     assert identify(runs[0], free=("lens_ratio",)).profile is None
 
 
