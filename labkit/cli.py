@@ -21,10 +21,12 @@ reproduce [--json] [--figures DIR]
 emulate [--tcp] [--host H] [--port P] [--jitter S] [--disconnect RATE] [--faults RATE] ...
     Serve the emulated VAL-II controller in real time on a pty (the device path is
     printed on standard output) or a TCP port of localhost, until Ctrl-C.
-run [--controller p|pid] [--gain K] [--n N] [--cycles N] [--port URL] [--out FILE] [--realtime] ...
+run [--controller p|pid] [--gain K] [--n N] [--cycles N] [--port URL] [--out FILE] [--realtime] [--camera SOURCE] ...
     Run the 1-DOF visual loop through the ALTER driver (the in-process emulator by
-    default), printing the limits first and a progress line while it runs; ``--out``
-    writes the recording. Exit status 4 when the arm faulted, 130 on Ctrl-C.
+    default), printing the limits first and a progress line while it runs; ``--camera``
+    takes its measurements from frames (``render``, a folder of images, a camera) or
+    emulates them (``emulated``); ``--out`` writes the recording. Exit status 4 when
+    the arm faulted, 130 on Ctrl-C.
 
 Exit status
 -----------
