@@ -67,13 +67,14 @@ def test_an_existing_file_is_never_overwritten():
 def test_a_writer_killed_mid_run_leaves_a_recording_that_loads():
     path = _tmp("killed")
     child = textwrap.dedent(f"""
-        import itertools, sys
+        import itertools, sys, time
         from labkit.recording import RecordingWriter
         w = RecordingWriter({path!r}, ["t", "seq", "x"], {{"t": "s", "seq": "1", "x": "m"}}, "emulator")
         for k in itertools.count():
             w.append([k * 0.028, k, 1e-3 * k])
             if k == 200:
                 print("running", flush=True)
+            time.sleep(0.001)  # a loop's pace (28 times the robot's): the writer's thread keeps up
     """)
     proc = subprocess.Popen([sys.executable, "-c", child], stdout=subprocess.PIPE)
     assert proc.stdout.readline().strip() == b"running"
