@@ -119,6 +119,35 @@ def shrink_rows(f):
     return count, (f - count) // 2
 
 
+#: How many times the image's noise level a neighbourhood's darkest-to-brightest span
+#: must exceed to count as contrast: Gaussian noise spans about 6.5 σ over the 576
+#: pixels of nine 8-px blocks, and 10 σ leaves room for the shrunk image's tails.
+NOISE_SPAN = 10.0
+
+
+@njit(cache=True, error_model="numpy")
+def noise_level(small):
+    """The image's noise σ, grey levels: the median absolute difference of neighbouring
+    pixels along every other row, over 0.954 (its value for Gaussian noise, √2 · 0.6745).
+    A median: edges and texture, a minority of the pairs, barely move it."""
+    height, width = small.shape
+    counts = np.zeros(256, np.int64)
+    total = 0
+    for y in range(0, height, 2):
+        row = small[y]
+        for x in range(width - 1):
+            counts[abs(np.int64(row[x + 1]) - np.int64(row[x]))] += 1
+        total += max(width - 1, 0)
+    if total == 0:
+        return 0.0
+    seen = 0
+    for d in range(256):
+        seen += counts[d]
+        if 2 * seen >= total:
+            return d / 0.954
+    return 255 / 0.954
+
+
 @njit(cache=True, error_model="numpy")
 def cuts(small, lo, hi, tile, min_contrast, dark):
     """The threshold of each tile of the shrunk image, as whole grey levels.
@@ -127,8 +156,8 @@ def cuts(small, lo, hi, tile, min_contrast, dark):
     brightest levels ``lo`` and ``hi``. Otherwise a threshold per ``tile × tile`` block
     that follows the local background: half-way between the darkest and brightest
     levels of the block and its eight neighbours, where those differ by at least
-    ``min_contrast`` (or, in a noisy image, three times the spread of the plainest
-    tenth of the blocks, at most half the image's contrast); a block with less (plain paper, the inside of a spot larger than
+    ``min_contrast`` (or, in a noisy image, :data:`NOISE_SPAN` times its noise level,
+    :func:`noise_level`, at most half the image's contrast); a block with less (plain paper, the inside of a spot larger than
     the neighbourhood) takes the mean of its neighbours' thresholds, spread from the
     blocks that have one; with none at all, nothing is a blob (-1 for ``dark`` spots:
     every level is above it; 255 for bright ones).
@@ -171,15 +200,7 @@ def cuts(small, lo, hi, tile, min_contrast, dark):
                 a = min(a, cmin[x])
                 b = max(b, cmax[x])
             bmin[by, bx], bmax[by, bx] = a, b
-    # The contrast a neighbourhood needs: ``min_contrast``, or more in a noisy image.
-    # Plain blocks (paper, a spot's inside) are the ones of least spread; thrice the
-    # spread at their tenth percentile is above what noise alone spans over nine of
-    # them, so that plain paper is not cut through its own noise. Where every block
-    # holds an edge (a crop around a grid) that is no noise measure: never more than
-    # half the image's contrast.
-    spread = np.sort((bmax - bmin).ravel())
-    noisy = min(3.0 * float(spread[(spread.size - 1) // 10]), (float(hi) - float(lo)) / 2)
-    floor = max(float(min_contrast), noisy)
+    floor = max(float(min_contrast), min(NOISE_SPAN * noise_level(small), (float(hi) - float(lo)) / 2))
     # Over each block's neighbourhood: along the rows of blocks, then the columns.
     rmin, rmax = bmin.copy(), bmax.copy()
     for by in range(th):
