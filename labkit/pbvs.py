@@ -409,7 +409,11 @@ def _run(scene: _Scene, servo: Servo, arm, q, lift, J: int, u_max) -> _Run:
             run.stopped = f"the target left the camera's view at t = {t:.3f} s"
             break
         reference = points
-        pending = servo.error(points, W_G)
+        try:
+            pending = servo.error(points, W_G)
+        except ValueError as exc:  # the spots in view give no pose (on a line): the loop is blind
+            run.stopped = f"no pose from the spots in view at t = {t:.3f} s: {exc}"
+            break
         X_before, u_before = X, applied
         X = A2 @ X + B2 * applied
     return run

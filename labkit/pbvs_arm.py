@@ -166,7 +166,10 @@ def _loop(arm: ArmBase, scene, servo: Servo, cycles: int, progress) -> ArmRun:
                 u = servo.step(pending)
                 points = _grab(scene, C_o, None, reference)
                 if np.isfinite(points).all(axis=1).sum() >= 4:
-                    reference, pending = points, servo.error(points, W_G)
+                    try:
+                        reference, pending = points, servo.error(points, W_G)
+                    except ValueError:  # the spots in view give no pose (on a line): none new
+                        pass
                 if progress is not None and k:
                     progress(k, cycles)
             cycle = arm.step(u, (k % n + n) * arm.T1)

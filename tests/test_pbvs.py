@@ -247,3 +247,14 @@ def test_the_blur_follows_the_mean_relative_motion_over_the_exposure():
         np.testing.assert_allclose(r.points[j], expected, atol=1e-6)
     with pytest.raises(ValueError, match="exposure must be at most one tick"):
         pbvs.simulate(HD, HD, 0.05, exposure=0.03)
+
+
+def test_spots_in_view_on_a_line_stop_the_run_not_raise():
+    """An object that runs away across the image at 0.43 m/s: one row of five spots is
+    the last in view, which gives no pose; the run stops there and says why."""
+    probe = pbvs.simulate(HD, HD, 0.05, duration=0.1, kinematics_check=False)
+    d = probe.camera[0][:3, :3] @ [0, 1.0, 0]  # the camera's y on W's axes
+    away = [motion.Ramp(0.43 * d[i]) for i in range(3)] + [None] * 3
+    r = pbvs.simulate(HD, HD, 0.01, duration=2.0, motion=away, kinematics_check=False)
+    assert np.isfinite(r.points[-1]).all(axis=1).sum() == 5
+    assert r.stopped.startswith("no pose from the spots in view") and "lie on a line" in r.stopped
