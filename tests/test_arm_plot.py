@@ -15,7 +15,7 @@ from labkit.arm_plot import FAINT, draw_arm, draw_run  # noqa: E402
 from labkit.kinematics import Puma560  # noqa: E402
 
 ARM = Puma560()
-# The hand-eye transform of notebook 07: ᴳH_C, the camera a few centimetres off the flange.
+# The hand-eye transform of notebook 09: ᴳH_C, the camera a few centimetres off the flange.
 GRIPPER_H_CAM = geometry.inverse(geometry.from_pose_vector([0.02, -0.07, 0.03, 0.1, -0.2, 1.5]))
 WORLD_H_TARGET = ARM.forward(ARM.ready) @ GRIPPER_H_CAM @ vision.target_pose(0.25, 0.2)
 GRID = vision.DotGrid()

@@ -21,7 +21,7 @@ recording's header:
 Each frame carries the time at which it was captured, on the source's ``clock``, so that
 the age of a measurement made from it, and so the vision delay of a run, is measured
 rather than assumed. The environment variable :data:`CAMERA_VARIABLE` names a real camera
-for the code that reads it (``python -m labkit run``, notebook 10); no source reads it
+for the code that reads it (``python -m labkit run``, notebook 13); no source reads it
 itself.
 """
 
