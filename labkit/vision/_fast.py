@@ -119,6 +119,27 @@ def shrink_rows(f):
     return count, (f - count) // 2
 
 
+@njit(cache=True, error_model="numpy")
+def rotation_costs(points, ref, stack):
+    """Mean distance, px, between ``points[stack[r]]`` and the finite rows of ``ref``,
+    for each rotation ``r`` of a grid (NaN when no row of ``ref`` is finite)."""
+    rotations, n = stack.shape
+    cost = np.zeros(rotations)
+    known = 0
+    for k in range(n):
+        if not (np.isfinite(ref[k, 0]) and np.isfinite(ref[k, 1])):
+            continue
+        known += 1
+        for r in range(rotations):
+            du = points[stack[r, k], 0] - ref[k, 0]
+            dv = points[stack[r, k], 1] - ref[k, 1]
+            cost[r] += np.sqrt(du * du + dv * dv)
+    if known == 0:
+        cost[:] = np.nan
+        return cost
+    return cost / known
+
+
 #: How many times the image's noise level a neighbourhood's darkest-to-brightest span
 #: must exceed to count as contrast: Gaussian noise spans about 6.5 σ over the 576
 #: pixels of nine 8-px blocks, and 10 σ leaves room for the shrunk image's tails.

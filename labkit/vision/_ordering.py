@@ -168,11 +168,10 @@ def _rotation_stack(rows: int, cols: int) -> np.ndarray:
 
 def _match_rotation(points, ref, shape):
     rots = _rotations(*shape)
-    known = np.isfinite(ref).all(axis=1)
-    if not known.any():
+    cost = _fast.rotation_costs(np.ascontiguousarray(points, dtype=float), np.ascontiguousarray(ref, dtype=float),
+                                _rotation_stack(*shape))
+    if np.isnan(cost[0]):
         return rots[0], float("inf"), float("inf")
-    d = points[_rotation_stack(*shape)][:, known] - ref[known]  # every rotation at once: (rotations, known, 2)
-    cost = np.sqrt((d * d).sum(axis=2)).mean(axis=1)
     best = int(np.argmin(cost))
     return rots[best], float(cost[best]), float(np.delete(cost, best).min())
 
