@@ -4,7 +4,6 @@ import cv2
 import numpy as np
 import pytest
 
-import labkit
 from labkit.alter.arm import ModelArm, open_arm
 from labkit.alter.limits import STALE, STOPPING, Limits
 from labkit.experiment import visual_loop
@@ -13,15 +12,12 @@ from labkit.recording import load
 from labkit.sim import DEFAULT_LENS_GAIN
 from labkit.vision import Camera, DotGrid, render, target_pose
 from labkit.vision.frames import FolderFrames, RenderedFrames
+from datasets_for_tests import dataset
 
 T1 = 0.028
 WIDE = Limits(max_speed=10.0, max_accel=1e3, lower=[-1] * 6, upper=[1] * 6)
 
-try:
-    CUBE = labkit.data_path("visp-images", "cube")
-    CUBE_MISSING = ""
-except FileNotFoundError as exc:
-    CUBE, CUBE_MISSING = None, str(exc)
+CUBE, CUBE_MISSING = dataset("visp-images", "cube")
 
 
 def test_the_renderer_s_lens_gain_is_the_simulator_s():

@@ -15,7 +15,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import labkit
 from labkit.vision import Camera, DotGrid, render, target_pose
 from labkit.vision.frames import (
     CameraFrames,
@@ -26,13 +25,10 @@ from labkit.vision.frames import (
     TimedFrame,
     parse_source,
 )
+from datasets_for_tests import dataset, needs
 
-try:
-    CUBE = labkit.data_path("visp-images", "cube")
-    CUBE_MISSING = "" if CUBE.is_dir() else f"{CUBE} is not a folder"
-except FileNotFoundError as exc:
-    CUBE, CUBE_MISSING = None, str(exc)
-needs_cube = pytest.mark.skipif(bool(CUBE_MISSING), reason=f"the real images are not here: {CUBE_MISSING}")
+CUBE, CUBE_MISSING = dataset("visp-images", "cube")
+needs_cube = needs("visp-images", "cube")
 
 FPS = 25.0
 

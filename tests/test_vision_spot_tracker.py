@@ -13,7 +13,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-import labkit
 from labkit.vision import (
     Camera,
     DotGrid,
@@ -23,13 +22,10 @@ from labkit.vision import (
     render,
     target_pose,
 )
+from datasets_for_tests import dataset, needs
 
-try:
-    CUBE = labkit.data_path("visp-images", "cube")
-    CUBE_MISSING = "" if CUBE.is_dir() else f"{CUBE} is not a folder"
-except FileNotFoundError as exc:
-    CUBE, CUBE_MISSING = None, str(exc)
-needs_cube = pytest.mark.skipif(bool(CUBE_MISSING), reason=f"the real images are not here: {CUBE_MISSING}")
+CUBE, CUBE_MISSING = dataset("visp-images", "cube")
+needs_cube = needs("visp-images", "cube")
 
 #: The 12 white dots of the cube's top face in ``cube/image.0000.png``, px, clockwise
 #: from the top left. Found once with ``cv2.SimpleBlobDetector`` (white blobs of 5 px²
