@@ -13,9 +13,9 @@ What :meth:`Servo.error` does with the image points of one grab, in the paper's 
    gripper's pose reported by the robot for the instant of the grab, read as the six
    world-mode axes take it (:func:`labkit.kinematics.world_axes_step`): the origin's
    displacement, and the rotation vector of the turn. The axes add rotation vectors,
-   so once they have turned far from where they started a turn asked for moves the
-   rotation axes by a little more or less than it: the rotations' loop gain then
-   depends on how far they have turned (a few per cent at 0.35 rad).
+   so once they have turned from where they started, a turn asked for across their
+   offset is carried out about an axis off by about half the offset's angle (10° at
+   0.35 rad): the three rotation loops are then coupled.
 
 :meth:`Servo.step` then gives each of the six coordinates to its own controller (the
 paper's difference equation, §3.3), whose output is the axis's increment per T1 tick.
