@@ -140,6 +140,11 @@ def _model():
     return rtb.models.DH.Puma560()
 
 
+def _forward(q: np.ndarray) -> np.ndarray:
+    """ᵂH_G of checked joint angles (the toolbox's forward kinematics)."""
+    return np.array(_model().fkine(q).A, dtype=float)
+
+
 class Puma560:
     """The PUMA 560 arm of the paper's laboratory (§5), its kinematics only.
 
@@ -184,7 +189,7 @@ class Puma560:
         ValueError
             If it is not six finite values.
         """
-        return np.array(_model().fkine(self._joints("q", q)).A, dtype=float)
+        return _forward(self._joints("q", q))
 
     def link_frames(self, q) -> np.ndarray:
         """Every link's frame ᵂH_i for joint angles ``q``: the base, then links 1 to 6.
@@ -279,7 +284,7 @@ class Puma560:
         solution = _model().ikine_LM(SE3(H, check=False), q0=near, tol=1e-14, ilimit=200, slimit=1)
         q = np.array(solution.q, dtype=float)
         q = near + (q - near + np.pi) % (2 * np.pi) - np.pi
-        miss = np.abs(geometry.pose_vector(geometry.difference(np.array(_model().fkine(q).A, dtype=float), H))).max()
+        miss = np.abs(geometry.pose_vector(geometry.difference(_forward(q), H))).max()
         if miss > IK_TOLERANCE:
             raise KinematicsRefused(f"the pose is out of the arm's reach from these joint angles (the nearest "
                                     f"solution misses it by {miss:.2g} m or rad)")

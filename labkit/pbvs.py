@@ -209,6 +209,13 @@ class _Scene:
         offset = np.array([0.0 if m is None else float(m(np.array([t]))[0]) for m in self.motions])
         return kinematics._axes_pose(self.W_o0, offset)
 
+    def view(self, offsets: np.ndarray, t: float):
+        """ᵂH_G, ᵂH_C, ᵂH_o and the relative pose ᶜH_o with the axes at ``offsets`` at time ``t``."""
+        W_G = kinematics._axes_pose(self.W_G0, offsets)
+        W_C = W_G @ self.G_C
+        W_o = self.object_pose(t)
+        return W_G, W_C, W_o, geometry._inverse(W_C) @ W_o
+
 
 def simulate(start, desired, controller, n: int = params.N_EXPERIMENT, duration: float = 5.0, *,
              law: str = "position", vision: str = "points", camera: Camera | None = None,
@@ -380,10 +387,7 @@ def _run(scene: _Scene, servo: Servo, arm, q, lift, J: int, u_max) -> _Run:
     X_before, u_before = X, np.zeros(6)  # at rest before the start
     for j in range(J):
         t = j * servo.T2
-        W_G = kinematics._axes_pose(scene.W_G0, X[0])
-        W_C = W_G @ scene.G_C
-        W_o = scene.object_pose(t)
-        C_o = geometry._inverse(W_C) @ W_o
+        W_G, W_C, W_o, C_o = scene.view(X[0], t)
         run.states.append(X)
         run.camera.append(W_C)
         run.object.append(W_o)
@@ -431,8 +435,7 @@ def _exposure_twist(scene: _Scene, lift, X_before: np.ndarray, u_before: np.ndar
     # positions ``exposure`` before its end (the exposure is at most one tick).
     X_tick = np.einsum("nm,ma->na", lift.L[n - 1], X_before) + lift.M[n - 1][:, None] * u_before
     x = _within_ticks(scene.low_level, X_tick.T, u_before, (scene.low_level.T1 - scene.exposure,))[:, 0]
-    W_C_before = kinematics._axes_pose(scene.W_G0, x) @ scene.G_C
-    C_o_before = geometry._inverse(W_C_before) @ scene.object_pose(t - scene.exposure)
+    C_o_before = scene.view(x, t - scene.exposure)[3]
     # A camera moving at twist ξ sees ᶜH_o(t + τ) = exp(-ξτ)·ᶜH_o(t).
     return -geometry.pose_vector(C_o @ geometry._inverse(C_o_before)) / scene.exposure
 

@@ -158,8 +158,7 @@ def _loop(arm: ArmBase, scene, servo: Servo, cycles: int, progress) -> ArmRun:
         offsets = np.zeros(6)
         for k in range(cycles):
             if k % n == 0:
-                W_G = kinematics._axes_pose(scene.W_G0, offsets)
-                C_o = geometry._inverse(W_G @ scene.G_C) @ scene.W_o0
+                W_G, _, _, C_o = scene.view(offsets, k * arm.T1)
                 grabs["t"].append(k * arm.T1)
                 grabs["error"].append(geometry.pose_vector(C_o @ Hd_inv))
                 grabs["measured"].append(pending)
