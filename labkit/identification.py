@@ -24,7 +24,8 @@ A 95 % confidence interval (CI) is an interval that holds the true value in 95 %
 repeated experiments. Here standard errors and CIs come from the Jacobian at the
 solution: they assume Gaussian residuals (after whitening), a noise level estimated
 from the residuals, and a model linear enough over the interval (where the response
-changes slowly with the delay, ``profile=True`` shows the likelihood itself). They are
+changes slowly with the delay, ``profile=True`` gives the delay's profile likelihood
+and an interval from it, ``Identification.profile_interval``). They are
 clipped to the parameters' bounds.
 """
 
@@ -39,7 +40,7 @@ from labkit import _checks, params
 from labkit.models import AlterLowLevel
 from labkit.validation import LENS_RATIO_RANGE, Experiment, _check_experiment, _simulate
 
-__all__ = ["PARAMETERS", "IDENTIFIABLE", "NOMINAL", "BOUNDS", "UNITS", "Estimate", "Identification", "identify",
+__all__ = ["PARAMETERS", "IDENTIFIABLE", "NOMINAL", "BOUNDS", "UNITS", "CHI2_95", "Estimate", "Identification", "identify",
            "equivalent_delay"]
 
 #: The model's parameters that can be identified.
@@ -54,6 +55,8 @@ NOMINAL = {"delay": float(params.ALTER_DELAY), "tau1": float(params.TAU1), "tau2
 BOUNDS = {"delay": (0.001, 0.084), "tau1": (1e-4, 0.02), "tau2": (1e-4, 0.02), "lens_ratio": LENS_RATIO_RANGE}
 #: The parameters' units.
 UNITS = {"delay": "s", "tau1": "s", "tau2": "s", "lens_ratio": "1"}
+#: The 95 % point of a χ² distribution with one degree of freedom (a profile's level).
+CHI2_95 = 3.841458820694124
 #: Scale of each parameter for the optimiser (its typical change).
 _SCALE = {"delay": 1e-3, "tau1": 1e-3, "tau2": 1e-3, "lens_ratio": 1e-2}
 
@@ -143,10 +146,16 @@ class Identification:
     nfev : int
         Evaluations of the model's residuals by the optimiser.
     profile : tuple of ndarray or None
-        With ``identify(..., profile=True)`` and a free delay: a grid of delays (one every ``T1/32``), s,
-        and the increase of the sum of squared whitened residuals over its least, in
-        units of ``sigma²`` (Δχ²; below 3.84: inside a 95 % likelihood interval), the
-        other parameters at their estimates.
+        With ``identify(..., profile=True)`` and a free delay: a grid of delays (one
+        every ``T1/32``), s, and the delay's *profile*: at each, the least sum of
+        squared whitened residuals with the other free parameters re-fitted, less the
+        least of all, in units of ``sigma²`` (Δχ²; below 3.84: inside the 95 %
+        likelihood interval).
+    profile_interval : tuple of float or None
+        With the profile: the smallest interval holding every delay it does not
+        exclude at 95 % (Δχ² below 3.84), s, its ends found between the grid's points
+        by root finding (a grid end where the profile stays below). Unlike the
+        interval from the Jacobian, it does not assume the response linear in the delay.
     """
 
     delay: Estimate
@@ -164,6 +173,7 @@ class Identification:
     experiments: tuple
     nfev: int
     profile: tuple | None = None
+    profile_interval: tuple | None = None
 
     @property
     def estimates(self) -> dict:
@@ -274,8 +284,8 @@ def identify(experiments, free=IDENTIFIABLE, fixed: dict | None = None, *, profi
         Values, in their units, for parameters not fitted, or starts for those fitted
         (default: the paper's, :data:`NOMINAL`).
     profile : bool
-        Also scan the delay over the grid, the other parameters at their estimates
-        (``Identification.profile``).
+        Also compute the delay's profile over a grid, the other free parameters
+        re-fitted at each delay (``Identification.profile``, ``profile_interval``).
 
     Returns
     -------
@@ -344,16 +354,68 @@ def _result(exps, free, values, res, unpack, residuals) -> Identification:
         else:
             est[name] = Estimate(name, UNITS[name], p[name], False, math.nan, p[name], p[name], NOMINAL[name])
     runs = [_run_residuals(e, p) for e in exps]
-    scan = None
+    scan = interval = None
     if residuals is not None and "delay" in free:
-        k, grid = free.index("delay"), _delay_grid(exps[0].T1, 32)
-        chi2 = [(np.sum(residuals(np.r_[theta[:k], d, theta[k + 1:]]) ** 2) - np.sum(res.fun ** 2)) / sigma2
-                for d in grid]
-        scan = (grid, np.array(chi2))
+        grid, path = _delay_grid(exps[0].T1, 32), _Profile(residuals, free, theta)
+        costs, starts = path.scan(grid)
+        least = min(costs.min(), 2 * res.cost)
+        scan = (grid, (costs - least) / sigma2)
+        interval = path.interval(*scan, starts, least, sigma2)
     return Identification(**est, free=free, sigma=math.sqrt(sigma2), dof=dof, correlation=corr,
                           singular_values=s, residuals=tuple(r[0] for r in runs), errors=tuple(r[1] for r in runs),
                           offsets=np.array([r[2] for r in runs]), experiments=exps, nfev=int(res.nfev),
-                          profile=scan)
+                          profile=scan, profile_interval=interval)
+
+
+class _Profile:
+    """The delay's profile: the least sum of squared residuals at a delay, the other free parameters re-fitted."""
+
+    def __init__(self, residuals, free: tuple, theta: np.ndarray):
+        self.residuals, self.k = residuals, free.index("delay")
+        self.others = [name for name in free if name != "delay"]
+        self.theta = theta
+        self.bounds = tuple(np.array([BOUNDS[name][j] for name in self.others]) for j in (0, 1))
+
+    def at(self, d: float, start: np.ndarray):
+        """The least cost at delay ``d`` and the other parameters there, their fit started at ``start``."""
+        from scipy.optimize import least_squares
+
+        if not self.others:
+            return float(np.sum(self.residuals(np.array([d])) ** 2)), start
+        fit = least_squares(lambda x: self.residuals(np.insert(x, self.k, d)), np.clip(start, *self.bounds),
+                            bounds=self.bounds, x_scale=[_SCALE[name] for name in self.others], jac="2-point",
+                            xtol=1e-10, ftol=1e-10, max_nfev=50 * len(self.others))
+        return float(np.sum(fit.fun ** 2)), fit.x
+
+    def scan(self, grid: np.ndarray):
+        """The costs over ``grid`` and each point's fitted other parameters.
+
+        The grid is walked outwards from the estimate, each fit starting where its
+        neighbour's ended, so that the path follows one valley of the cost.
+        """
+        costs, starts = np.empty(grid.size), [None] * grid.size
+        centre = int(np.argmin(np.abs(grid - self.theta[self.k])))
+        for step, first, stop in ((1, centre, grid.size), (-1, centre - 1, -1)):
+            start = np.delete(self.theta, self.k)
+            for i in range(first, stop, step):
+                costs[i], start = self.at(grid[i], start)
+                starts[i] = start
+        return costs, starts
+
+    def interval(self, grid, chi2, starts, least: float, sigma2: float) -> tuple:
+        """The smallest interval holding every delay with Δχ² below :data:`CHI2_95`, its ends
+        found between grid points by root finding (a grid end where the profile stays below)."""
+        from scipy.optimize import brentq
+
+        inside = np.flatnonzero(chi2 < CHI2_95)
+        i, j = int(inside[0]), int(inside[-1])
+
+        def crossing(a, b):  # a inside, b outside; the fit at each trial starts from a's
+            return brentq(lambda d: (self.at(d, starts[a])[0] - least) / sigma2 - CHI2_95, grid[a], grid[b],
+                          xtol=1e-7)
+
+        return (float(grid[0] if i == 0 else crossing(i, i - 1)),
+                float(grid[-1] if j == grid.size - 1 else crossing(j, j + 1)))
 
 
 def equivalent_delay(low_level: AlterLowLevel, tau1: float = NOMINAL["tau1"], tau2: float = NOMINAL["tau2"]) -> float:

@@ -145,11 +145,27 @@ def test_the_equivalent_delay_is_what_the_fit_finds_with_other_time_constants(tm
     assert abs(found.delay.value - other.delay) > 1e-3
 
 
-def test_the_delay_profile_has_its_minimum_at_the_estimate(runs):
+def cost_at(run, delay):
+    """The least sum of squared whitened residuals with the delay held at ``delay``, by a separate fit."""
+    return float(np.sum(identify(run, free=("lens_ratio",), fixed={"delay": delay}).residuals[0] ** 2))
+
+
+def test_the_delay_profile_re_fits_the_other_parameters_at_each_delay(runs):
     found = identify(runs[0], profile=True)
     delays, chi2 = found.profile
     assert chi2.min() > -1e-6 and abs(delays[np.argmin(chi2)] - found.delay.value) < 0.028 / 32
+    least = float(np.sum(found.residuals[0] ** 2))
+    sigma2 = found.sigma ** 2
+    for i in (10, 40, 70):  # against a fit of the lens ratio alone with the delay held there
+        assert chi2[i] == pytest.approx((cost_at(runs[0], delays[i]) - least) / sigma2, rel=1e-3, abs=1e-3)
+    # the ends of the interval are where the profile crosses the 95 % level
+    lo, hi = found.profile_interval
+    assert lo < found.delay.value < hi
+    for end in (lo, hi):
+        assert (cost_at(runs[0], end) - least) / sigma2 == pytest.approx(3.841, abs=0.02)
+    assert found.profile_interval[0] <= TRUTH.delay <= found.profile_interval[1]
     assert identify(runs[0], free=("lens_ratio",)).profile is None
+    assert identify(runs[0]).profile_interval is None
 
 
 # --- the recordings in data/recordings ---------------------------------------------------------
@@ -174,6 +190,16 @@ def test_each_recording_is_an_emulator_run_listed_with_its_command(name):
     assert "emulator" in row and f"--out data/recordings/{name}" in row
     seed = re.search(r"--seed (\d+)", row)
     assert seed and int(seed.group(1)) == run.meta["seed"]
+
+
+def test_with_the_time_constants_free_the_delay_s_profile_holds_the_true_delay():
+    # the ticks fix only the delay's whole ticks and the fraction left at the next: a wide interval
+    run = load_experiment(labkit.data_path("recordings", "fig4b-k008-seed4.txt"))
+    found = identify(run, free=PARAMETERS, profile=True)
+    lo, hi = found.profile_interval
+    assert lo <= run.true_low_level.delay <= hi and hi - lo > 0.01
+    assert hi < 2 * run.T1  # not two whole ticks
+    assert not identify(run).delay.brackets(run.true_low_level.delay)  # τ1, τ2 held at the paper's
 
 
 @pytest.mark.parametrize("name", RECORDINGS)
