@@ -105,3 +105,38 @@ def test_a_fast_request_is_clipped_to_the_speed_and_the_acceleration_limits():
 def test_bad_limits_are_refused(make, exc, match):
     with pytest.raises(exc, match=match):
         make()
+
+
+def test_the_limits_are_described_in_their_units():
+    import re
+
+    from labkit.alter.commands import describe_limits
+
+    limits = L.Limits(max_speed=(0.05, 0.05, 0.04, 0.1, 0.1, 0.2), max_accel=2.5, lower=[-0.02] * 3 + [-0.05] * 3,
+                      upper=[0.03] * 3 + [0.05] * 3, stale_after=0.4, stop_after=1.2, absurd=50)
+    text = "\n".join(describe_limits(limits))
+    assert "50/50/40 mm/s (x, y, z), 0.1/0.1/0.2 rad/s (rx, ry, rz)" in text
+    assert "2.5 m/s² (x, y, z), 2.5 rad/s²" in text
+    box = re.findall(r"(\w+) ([+-][\d.]+)\.\.([+-][\d.]+) (mm|rad)", text)
+    assert [(a, float(lo), float(hi), u) for a, lo, hi, u in box] == \
+        [(a, -20.0, 30.0, "mm") for a in ("x", "y", "z")] + [(a, -0.05, 0.05, "rad") for a in ("rx", "ry", "rz")]
+    assert "after 0.4 s" in text and "after 1.2 s" in text and "over 50 times" in text
+
+
+@pytest.mark.parametrize("gain", [0.04, 0.08])
+def test_a_first_session_s_limits_let_the_live_step_through_and_hold_a_larger_one(gain):
+    from labkit.alter.arm import open_arm
+    from labkit.experiment import visual_loop
+
+    def step(size):
+        arm = open_arm(limits=L.FIRST_SESSION)
+        try:
+            return visual_loop(arm, size, gain, 5, 150)
+        finally:
+            arm.close()
+
+    ten = step(0.010)
+    assert not np.any(ten.flags & (L.SPEED | L.ACCEL | L.WORKSPACE)) and ten.stopped_at is None
+    assert abs(ten.x_c[-1] - 0.010) < 1e-4
+    far = step(0.050)  # a step past the box: the limiter latches and the arm stays inside
+    assert np.any(far.flags & L.WORKSPACE) and np.max(far.x_c) <= 0.020 + 1e-9

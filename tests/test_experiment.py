@@ -166,3 +166,26 @@ def _a_cycle():
     arm = ModelArm()
     with arm:
         return arm.step(np.zeros(6))
+
+
+def test_an_interrupted_run_ramps_the_arm_to_rest_and_keeps_every_cycle(tmp_path):
+    # Ctrl-C in a notebook raises KeyboardInterrupt in the loop: the arm must still stop within the limits
+    from labkit.recording import load as load_recording
+
+    limits = Limits(max_accel=0.2)  # a correction of 0.8 mm per tick takes a ramp of several ticks to stop
+    arm = open_arm(limits=limits)
+    ran = []
+    arm.observers.append(ran.append)
+
+    def progress(done, total):
+        if done >= 10:  # mid-step: the corrections are large
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        visual_loop(arm, 0.010, 0.08, 5, 300, out=tmp_path / "r.txt", progress=progress)
+    assert not arm.running and arm.stopped_cleanly
+    rec = load_recording(tmp_path / "r.txt")
+    assert len(rec) == len(ran) > 10  # the cycles run, the stop's ramp included
+    sent, dstep = rec["sent_x"], limits.max_accel[0] * arm.T1 ** 2
+    assert abs(sent[9]) > 2 * dstep and abs(sent[-1]) <= dstep + 1e-12
+    assert np.all(np.abs(np.diff(sent[9:])) <= dstep + 1e-12)

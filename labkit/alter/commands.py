@@ -236,15 +236,17 @@ def describe_limits(limits) -> list[str]:
     _checks.instance("limits", limits, Limits, "a labkit.alter.limits.Limits")
 
     def axes(values, scale, unit_t, unit_r):
-        v = np.asarray(values) * scale
-        return f"{_same(v[:3])} {unit_t} (x, y, z), {_same(v[3:])} {unit_r} (rx, ry, rz)"
+        v = np.asarray(values, dtype=float)
+        return f"{_same(scale * v[:3])} {unit_t} (x, y, z), {_same(v[3:])} {unit_r} (rx, ry, rz)"
 
-    box = ", ".join(f"{a} {lo:+.3g}..{hi:+.3g}" for a, lo, hi in zip(AXES, limits.lower, limits.upper))
+    scale = (1000.0,) * 3 + (1.0,) * 3
+    box = ", ".join(f"{a} {k * lo:+.4g}..{k * hi:+.4g} {'mm' if k > 1 else 'rad'}"
+                    for a, k, lo, hi in zip(AXES, scale, limits.lower, limits.upper))
     return [
         "limits, enforced before anything is sent:",
-        f"  speed         {axes(limits.max_speed, 1.0, 'm/s', 'rad/s')}",
+        f"  speed         {axes(limits.max_speed, 1000.0, 'mm/s', 'rad/s')}",
         f"  acceleration  {axes(limits.max_accel, 1.0, 'm/s²', 'rad/s²')}",
-        f"  workspace     {box} (m, rad, from the start; latching)",
+        f"  workspace     {box} (from the start; latching)",
         f"  vision age    zero correction after {limits.stale_after:g} s, controlled stop after "
         f"{limits.stop_after:g} s",
         f"  rejected      anything not six finite numbers, or over {limits.absurd:g} times the speed limit",
@@ -252,7 +254,7 @@ def describe_limits(limits) -> list[str]:
 
 
 def _same(v) -> str:
-    return f"{v[0]:g}" if np.all(v == v[0]) else "/".join(f"{x:g}" for x in v)
+    return f"{v[0]:.4g}" if np.all(v == v[0]) else "/".join(f"{x:.4g}" for x in v)
 
 
 class Progress:

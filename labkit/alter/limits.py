@@ -30,7 +30,7 @@ import numpy as np
 
 from labkit import _checks
 
-__all__ = ["Limits", "Limited", "Limiter", "REJECTED", "STALE", "STOPPING", "SPEED", "ACCEL", "WORKSPACE"]
+__all__ = ["Limits", "FIRST_SESSION", "Limited", "Limiter", "REJECTED", "STALE", "STOPPING", "SPEED", "ACCEL", "WORKSPACE"]
 
 #: Flags of a :class:`Limited` correction (bits, combined with ``|``).
 REJECTED, STALE, STOPPING, SPEED, ACCEL, WORKSPACE = 1, 2, 4, 8, 16, 32
@@ -278,3 +278,11 @@ def _requested(value) -> np.ndarray | None:
     if isinstance(value, (list, tuple)) and any(isinstance(v, (bool, str, bytes, complex)) for v in value):
         return None
     return arr
+
+
+#: Limits for a first session on a robot: a box of ±20 mm and ±0.05 rad around where
+#: ALTER started, 50 mm/s and 0.1 rad/s, 2 m/s² and 2 rad/s². Room for a 10 mm step
+#: under P control up to K = 0.08 (its overshoot, 2 mm, and its fastest correction,
+#: 29 mm/s, included), and little more: a controller gone wrong stops within the box.
+FIRST_SESSION = Limits(max_speed=(0.05,) * 3 + (0.1,) * 3, max_accel=2.0, lower=(-0.02,) * 3 + (-0.05,) * 3,
+                       upper=(0.02,) * 3 + (0.05,) * 3)
