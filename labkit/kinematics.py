@@ -21,8 +21,9 @@ through that origin, a rotation vector, rad. The gripper's pose after the axes h
 moved by ``offset`` from a start ᵂH_G(0) = (R0, p0) is ``(R(offset[3:])·R0, p0 +
 offset[:3])`` (:func:`world_axes_pose`). A correction ΔH_G(W) of Fig. 5 (a motion
 expressed in W, the new pose ``ΔH_G(W)·ᵂH_G``) becomes axis increments with
-:func:`world_axes_step`: its rotation vector, and the displacement it gives the
-gripper's origin. The paper's matrix and these axes agree on the rotation; reading the
+:func:`world_axes_step`: the displacement it gives the gripper's origin, and the change
+of the rotation coordinates that takes them to the corrected orientation (from axes
+that have not turned, the correction's rotation vector itself). Reading the
 translation at the gripper's origin instead of W's keeps a rotation from showing on
 the translation axes (about the robot's base, a 0.1 rad turn of a gripper 0.7 m away
 would be a 7 cm "translation").
@@ -81,7 +82,7 @@ def _axes_pose(H: np.ndarray, offset: np.ndarray) -> np.ndarray:
     return out
 
 
-def world_axes_step(correction, pose) -> np.ndarray:
+def world_axes_step(correction, pose, start=None) -> np.ndarray:
     """The world-mode axis increments of a correction ΔH_G(W) taken at ``pose``.
 
     Parameters
@@ -91,32 +92,73 @@ def world_axes_step(correction, pose) -> np.ndarray:
         ``correction · pose``.
     pose : array_like, shape (4, 4)
         The gripper's present pose ᵂH_G, m.
+    start : array_like, shape (4, 4), optional
+        ᵂH_G where the axes' offsets are zero (default ``pose``: axes that have not
+        turned since they started).
 
     Returns
     -------
     numpy.ndarray, shape (6,)
-        The origin's displacement, m, and the rotation vector, rad: from ``pose`` these
-        increments reach exactly ``correction · pose`` (:func:`world_axes_pose`).
+        The change of the six axes' coordinates (:func:`world_axes_pose` from
+        ``start``) that takes the gripper from ``pose`` to ``correction · pose``
+        exactly: the origin's displacement, m, then the change of the rotation
+        vector, rad. About a turned axis set this is not the rotation vector of the
+        correction's turn: rotation vectors add like numbers only about one axis.
 
     Raises
     ------
     TypeError
         If an argument does not hold real numbers.
     ValueError
-        If either is not a rigid transform.
+        If one is not a rigid transform.
     """
     D = geometry.as_transform("correction", correction)
     H = geometry.as_transform("pose", pose)
-    return _axes_step(D, H)
+    S = H if start is None else geometry.as_transform("start", start)
+    return _axes_step(D, H, S)
 
 
-def _axes_step(D: np.ndarray, H: np.ndarray) -> np.ndarray:
+def _axes_step(D: np.ndarray, H: np.ndarray, S: np.ndarray) -> np.ndarray:
     from labkit._rotations import rotation_vector  # compiled: the 6-DOF loop calls this every period
 
     step = np.empty(6)
     step[:3] = D[:3, :3] @ H[:3, 3] + D[:3, 3] - H[:3, 3]
-    step[3:] = rotation_vector(np.ascontiguousarray(D[:3, :3]))
+    turned = np.ascontiguousarray(H[:3, :3] @ S[:3, :3].T)  # R(r)
+    r = rotation_vector(turned)
+    step[3:] = _nearest_turn(rotation_vector(np.ascontiguousarray(D[:3, :3] @ turned)), r) - r
     return step
+
+
+def _rotation_coordinates(H: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """The world-mode axes' rotation coordinates ``r`` of pose ``H`` from the start ``S``: ``R_H = R(r)·R_S``."""
+    from labkit._rotations import rotation_vector
+
+    return rotation_vector(np.ascontiguousarray(H[:3, :3] @ S[:3, :3].T))
+
+
+def _nearest_turn(r: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Of the rotation vectors of one rotation (``r`` and the same axis a whole turn on),
+    the one nearest ``near``: the axes do not wrap at half a turn."""
+    angle = float(np.linalg.norm(r))
+    if angle < 1e-12:
+        return r
+    best = r
+    for k in (-1, 1):
+        other = r * (1 + k * 2 * np.pi / angle)
+        if np.linalg.norm(other - near) < np.linalg.norm(best - near):
+            best = other
+    return best
+
+
+def _rotation_rates(w: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The rates of the rotation coordinates ``r`` (``R = R(r)·R0``) for an angular
+    velocity ``w`` in W: ``ṙ = J(r)⁻¹·w``, J the left Jacobian of SO(3)."""
+    angle = float(np.linalg.norm(r))
+    rw = np.cross(r, w)
+    rrw = np.cross(r, rw)
+    if angle < 1e-6:  # the series: J⁻¹ = I − [r]/2 + [r]²/12 + O(|r|⁴)
+        return w - rw / 2 + rrw / 12
+    return w - rw / 2 + (1 - angle / 2 / np.tan(angle / 2)) / angle ** 2 * rrw
 
 
 class KinematicsRefused(ValueError):

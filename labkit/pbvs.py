@@ -382,7 +382,7 @@ def _run(scene: _Scene, servo: Servo, arm, q, lift, J: int, u_max) -> _Run:
     A2, B2 = lift.A2, lift.B2[:, None]
     X = np.zeros((A2.shape[0], 6))  # one column of the low level's state per axis
     Hd_inv = geometry.inverse(servo.desired)
-    servo.reset()
+    servo.reset(scene.W_G0)
     run, pending, reference = _Run(), np.zeros(6), servo.desired_points
     X_before, u_before = X, np.zeros(6)  # at rest before the start
     for j in range(J):

@@ -150,7 +150,7 @@ def _loop(arm: ArmBase, scene, servo: Servo, cycles: int, progress) -> ArmRun:
     Hd_inv = geometry.inverse(servo.desired)
     mine: list = []
     grabs = {"t": [], "error": [], "measured": []}
-    servo.reset()
+    servo.reset(scene.W_G0)
     arm.start()
     try:
         arm.observers.append(mine.append)

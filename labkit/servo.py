@@ -12,10 +12,13 @@ What :meth:`Servo.error` does with the image points of one grab, in the paper's 
 4. The correction in the stationary world frame: ΔH_G(W) = ᵂĤ_G·ΔH_G·ᴳĤ_W, with the
    gripper's pose reported by the robot for the instant of the grab, read as the six
    world-mode axes take it (:func:`labkit.kinematics.world_axes_step`): the origin's
-   displacement, and the rotation vector of the turn. The axes add rotation vectors,
-   so once they have turned from where they started, a turn asked for across their
-   offset is carried out about an axis off by about half the offset's angle (10° at
-   0.35 rad): the three rotation loops are then coupled.
+   displacement, and the change of the axes' rotation coordinates that the turn
+   needs, from where the axes started (``Servo.reset(axes_start)``). Each coordinate's error is
+   then the distance of that axis from where the measured pose says it should be,
+   whatever the other axes do: with exact calibrations and a still object, the six
+   loops are six 1-DOF loops, limits included. (The rotation vector of the turn itself
+   would do only about axes that have not turned: rotation vectors add like numbers
+   about one axis alone.)
 
 :meth:`Servo.step` then gives each of the six coordinates to its own controller (the
 paper's difference equation, §3.3), whose output is the axis's increment per T1 tick.
@@ -23,8 +26,9 @@ paper's difference equation, §3.3), whose output is the axis's increment per T1
 The image-based law (Fig. 1b) replaces steps 1–2: the camera's motion is the
 linearised one that brings the features onto the desired ones,
 ``−L̂⁺(s − s*)`` (:func:`labkit.ibvs.camera_motion`), a velocity screw that steps 3–4
-map to the gripper and the world axes as screws map (to first order, so that a turn
-asked for beyond half a turn is not read as one the other way); the controllers are
+map to the gripper and the world axes as screws map, the angular velocity to the rates
+of the axes' rotation coordinates (to first order, so that a turn asked for beyond half
+a turn is not read as one the other way); the controllers are
 the same, so the two laws differ only where the paper says they do.
 """
 
@@ -137,13 +141,27 @@ class Servo:
             self._desired_depths = ibvs.target_depths(self.desired, self.target)
         else:
             self.interaction = _checks.choice("interaction", interaction, ("current", "desired", "mean"))
-        self.pose = None
+        self.pose = self.axes_start = None
 
-    def reset(self) -> None:
-        """Forget the controllers' past and the last pose (a new run)."""
+    def reset(self, axes_start=None) -> None:
+        """Forget the controllers' past and the last pose, for a new run.
+
+        Parameters
+        ----------
+        axes_start : array_like, shape (4, 4), optional
+            ᵂH_G where the world-mode axes start the run (their offsets zero), m: the
+            rotation coordinates are counted from it. Default: from each grab's own
+            pose, which is right only while the rotation axes have not turned.
+
+        Raises
+        ------
+        TypeError, ValueError
+            If ``axes_start`` is not a rigid transform.
+        """
+        start = None if axes_start is None else geometry.as_transform("axes_start", axes_start)
         for c in self.controllers:
             c.reset()
-        self.pose = None
+        self.pose, self.axes_start = None, start
 
     def camera_correction(self, points) -> np.ndarray:
         """ΔH_C: the camera's motion, in its own frame, that the image asks for.
@@ -182,8 +200,8 @@ class Servo:
         Returns
         -------
         numpy.ndarray, shape (6,)
-            ΔH_G(W) as world-mode axis increments: m along W's axes, then the rotation
-            vector, rad (:data:`AXES`).
+            ΔH_G(W) as world-mode axis increments: m along W's axes, then the change
+            of the axes' rotation coordinates from :attr:`axes_start`, rad (:data:`AXES`).
 
         Raises
         ------
@@ -192,9 +210,11 @@ class Servo:
             transform.
         """
         W_G = geometry.as_transform("world_H_gripper", world_H_gripper)
+        S = W_G if self.axes_start is None else self.axes_start
         if self.law == "image":
-            return self._twist_on_axes(self._image_motion(points), W_G)
-        return self._on_axes(self.camera_correction(points), W_G)
+            return self._twist_on_axes(self._image_motion(points), W_G, S)
+        return self._on_axes(self.camera_correction(points), W_G, S)
+
 
     def _image_motion(self, points) -> np.ndarray:
         """The image law's camera motion −L̂⁺(s − s*), a 6-vector in the camera frame."""
@@ -205,14 +225,15 @@ class Servo:
         return self._ibvs.camera_motion(s, self._desired_features[seen], Z, desired_depths=Z,
                                         interaction=self.interaction)
 
-    def _twist_on_axes(self, twist: np.ndarray, W_G: np.ndarray) -> np.ndarray:
+    def _twist_on_axes(self, twist: np.ndarray, W_G: np.ndarray, S: np.ndarray) -> np.ndarray:
         """Steps 3–4 for the image law's motion, to first order (the velocity screw's map):
         a rotation asked for beyond half a turn stays what it is, not a turn the other way."""
         R_GC, p_GC = self.gripper_H_camera[:3, :3], self.gripper_H_camera[:3, 3]
         w_G = R_GC @ twist[3:]
         v_G = R_GC @ twist[:3] + np.cross(p_GC, w_G)  # the gripper's origin, off the camera's
         R_WG = W_G[:3, :3]
-        return np.concatenate([R_WG @ v_G, R_WG @ w_G])
+        r = kinematics._rotation_coordinates(W_G, S)
+        return np.concatenate([R_WG @ v_G, kinematics._rotation_rates(R_WG @ w_G, r)])
 
     def pose_error(self, cam_H_obj, world_H_gripper) -> np.ndarray:
         """The six coordinates for a pose measured by another estimator.
@@ -234,7 +255,7 @@ class Servo:
         TypeError
             If an argument does not hold real numbers.
         ValueError
-            If either is not a rigid transform, or the servo follows the image-based law
+            If a pose is not a rigid transform, or the servo follows the image-based law
             (which takes no pose).
         """
         if self.law == "image":
@@ -242,12 +263,12 @@ class Servo:
         H = geometry.as_transform("cam_H_obj", cam_H_obj)
         W_G = geometry.as_transform("world_H_gripper", world_H_gripper)
         self.pose = H
-        return self._on_axes(H @ self._Hd_inv, W_G)
+        return self._on_axes(H @ self._Hd_inv, W_G, W_G if self.axes_start is None else self.axes_start)
 
-    def _on_axes(self, dH_C: np.ndarray, W_G: np.ndarray) -> np.ndarray:
+    def _on_axes(self, dH_C: np.ndarray, W_G: np.ndarray, S: np.ndarray) -> np.ndarray:
         """Steps 3–4 of the module docstring: ΔH_C to the world-mode axes' coordinates."""
         dH_G = self.gripper_H_camera @ dH_C @ self._C_G
-        return kinematics._axes_step(W_G @ dH_G @ geometry._inverse(W_G), W_G)
+        return kinematics._axes_step(W_G @ dH_G @ geometry._inverse(W_G), W_G, S)
 
     def step(self, error) -> np.ndarray:
         """The six controllers' outputs for this T2 instant.

@@ -724,6 +724,8 @@ CASES += [
     case(pbvs_arm.run, alter_arm.ModelArm(), _HD, _HD, 0.05, cycles=0, raises=V, match=r"cycles must be >= 1"),
     case(_SERVO.step, ["a"] * 6, raises=T, match=r"error must hold"),
     case(_SERVO.step, [0.0] * 5, raises=V, match=r"error must hold 6 values \(m and rad\)"),
+    case(servo.Servo(_HD, 0.05).reset, "H", raises=T, match=r"axes_start must hold"),
+    case(servo.Servo(_HD, 0.05).reset, np.diag([1.0, 1.0, 2.0, 1.0]), raises=V, match=r"axes_start's rotation block"),
 ]
 
 from labkit import widgets  # noqa: E402

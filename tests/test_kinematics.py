@@ -108,6 +108,43 @@ def test_world_axes_increments_of_a_correction_reach_the_corrected_pose():
         np.testing.assert_allclose(step[3:], geometry.pose_vector(D)[3:], atol=1e-12)
 
 
+def test_on_turned_axes_the_increments_are_those_of_the_axes_own_coordinates():
+    """Once the rotation axes have turned, the correction's rotation vector is not the
+    change of their coordinates; with the axes' start given, the increments reach the
+    corrected pose from the axes' present offsets."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        S = geometry.from_pose_vector(np.r_[rng.uniform(-0.8, 0.8, 3), rng.uniform(-2, 2, 3)])
+        offset = np.r_[rng.uniform(-0.1, 0.1, 3), rng.uniform(-1, 1, 3)]
+        H = world_axes_pose(S, offset)
+        D = geometry.from_pose_vector(np.r_[rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.5, 0.5, 3)])
+        step = world_axes_step(D, H, S)
+        np.testing.assert_allclose(world_axes_pose(S, offset + step), D @ H, atol=1e-12)
+        # the reference: the rotation vector of the corrected orientation relative to the start, by scipy
+        goal = Rotation.from_matrix((D @ H)[:3, :3] @ S[:3, :3].T).as_rotvec()
+        np.testing.assert_allclose(offset[3:] + step[3:], goal, atol=1e-12)
+    # past half a turn the coordinates go on instead of wrapping
+    S = np.eye(4)
+    H = world_axes_pose(S, [0, 0, 0, 0, 0, 3.1])
+    turn = geometry.from_pose_vector([0, 0, 0, 0, 0, 0.1])
+    np.testing.assert_allclose(world_axes_step(turn, H, S)[3:], [0, 0, 0.1], atol=1e-12)
+
+
+def test_the_rates_of_the_rotation_coordinates_are_the_angular_velocity_mapped_by_the_inverse_jacobian():
+    from scipy.spatial.transform import Rotation
+
+    from labkit.kinematics import _rotation_rates
+
+    rng = np.random.default_rng(6)
+    for r in (np.zeros(3), np.array([1e-8, 0, 0]), *rng.uniform(-1.5, 1.5, (5, 3))):
+        w, h = rng.normal(size=3), 1e-6
+        ahead = (Rotation.from_rotvec(h * w) * Rotation.from_rotvec(r)).as_rotvec()
+        behind = (Rotation.from_rotvec(-h * w) * Rotation.from_rotvec(r)).as_rotvec()
+        np.testing.assert_allclose(_rotation_rates(w, r), (ahead - behind) / (2 * h), atol=1e-8)
+
+
 def test_a_turn_about_the_gripper_shows_on_the_rotation_axes_only():
     H = geometry.from_pose_vector([0.6, -0.2, 0.4, 0.3, 2.0, -0.5])
     turn = geometry.transform(geometry.from_pose_vector([0, 0, 0, 0.1, -0.05, 0.2])[:3, :3])

@@ -54,29 +54,38 @@ def test_a_rotation_about_one_axis_is_the_one_dof_loop_even_when_large(angle):
     np.testing.assert_allclose(r.axes1[:, 3 + k], one.x_c1, atol=1e-12)
 
 
-def test_the_rotation_axes_stop_being_independent_when_a_large_turn_saturates_them():
-    """Translations need ``final - present`` whatever the rotation, so their axes stay
-    the 1-DOF loop; rotation vectors add only about a fixed axis. A speed limit clips
-    the larger rotation longer, the axis of the turn wanders, and the rotation axes
-    leave the 1-DOF loop, by more for a larger turn."""
+@pytest.mark.parametrize("angle", [0.01, 0.3])
+def test_each_axis_stays_the_one_dof_loop_when_a_large_turn_saturates_it(angle):
+    """The servo gives each rotation axis the change of its own coordinate that the
+    measured pose asks for, so a speed limit that clips one axis longer than another
+    leaves every axis its 1-DOF loop, the limit included."""
+    limit = (0.1, 0.2)
+    r = pbvs.simulate(_start(0.01, 0, 0, angle, 0, 2 * angle), HD, 0.05, n=5, duration=8.0, speed_limit=limit)
+    assert r.stopped is None and np.abs(r.final_error).max() < 1e-5
+    clipped = np.abs(r.command[:, 3:]) > limit[1] * 0.028
+    assert clipped.any() == (angle > 0.1)  # the large turn is clipped, on some axes longer than others
+    goal = r.measured[1]  # each axis's share of the correction: the first measurement
+    for i in range(6):
+        one = sim.simulate(goal[i], 0.05, n=5, duration=8.0, speed_limit=limit[i >= 3])
+        np.testing.assert_allclose(r.axes1[:, i], one.x_c1, atol=1e-12)
 
-    def deviation(angle):
-        r = pbvs.simulate(_start(0.01, 0, 0, angle, 0, 2 * angle), HD, 0.05, n=5, duration=8.0,
-                          speed_limit=(0.1, 0.2))
-        assert r.stopped is None and np.abs(r.final_error).max() < 1e-5
-        final = r.axes1[-1]
-        out = []
-        for i in range(6):
-            one = sim.simulate(final[i], 0.05, n=5, duration=8.0, speed_limit=0.1 if i < 3 else 0.2)
-            out.append(np.abs(one.x_c1 - r.axes1[:, i]).max())
-        return np.array(out), final
 
-    small, _ = deviation(0.01)
-    assert small.max() < 1e-12
-    large, final = deviation(0.3)
-    assert large[:3].max() < 1e-12
-    assert large[3] / abs(final[3]) > 1e-3 and large[5] / abs(final[5]) > 1e-2
-    assert large[4] > 1e-4  # an axis with nothing to do is dragged along, by 0.1 mrad or more
+def test_a_hand_eye_rotation_error_couples_the_axes():
+    """A wrong ᴳĤ_C turns every correction: a step along one axis moves the others on
+    the way, in proportion to the error, and the loop still ends at the goal."""
+
+    def dragged(angle):
+        hand_eye = geometry.from_pose_vector([0, 0, 0, angle, 0, angle]) @ r0.gripper_H_camera
+        r = pbvs.simulate(_start(0.02, 0, 0, 0, 0, 0), HD, 0.05, n=5, duration=8.0, hand_eye_estimate=hand_eye)
+        assert np.abs(r.final_error).max() < 1e-6
+        x_axis = np.argmax(np.abs(r.measured[1][:3]))
+        others = [i for i in range(6) if i != x_axis]
+        return np.abs(r.axes1[:, others] - r.axes1[-1, others]).max()
+
+    r0 = pbvs.simulate(_start(0.02, 0, 0, 0, 0, 0), HD, 0.05, n=5, duration=8.0)
+    assert dragged(0.0) < 1e-12
+    small, large = dragged(0.01), dragged(0.02)
+    assert small > 1e-5 and large == pytest.approx(2 * small, rel=0.1)
 
 
 def test_a_ramp_of_the_object_is_followed_on_its_axis_as_in_one_dof():
@@ -210,16 +219,21 @@ def test_a_pose_from_another_estimator_gives_the_same_coordinates():
 
 
 def test_the_image_law_maps_its_motion_as_the_pose_chain_does_to_first_order_and_never_wraps():
+    from labkit.kinematics import world_axes_pose
+
     servo = Servo(HD, 0.05, law="image")
     W_G = geometry.from_pose_vector([0.6, -0.15, 0.65, 0.2, 1.5, -0.1])
+    turned_from = geometry.from_pose_vector([0.5, -0.1, 0.6, 0.0, 1.2, 0.3])
+    turned = world_axes_pose(turned_from, [0.02, 0.0, -0.01, 0.3, -0.4, 0.2])  # axes that have turned
     rng = np.random.default_rng(3)
-    for _ in range(5):
-        d = rng.normal(0, 1e-4, 6)
-        first_order = servo._twist_on_axes(d, W_G)
-        exact = servo._on_axes(geometry.from_pose_vector(d), W_G)
-        np.testing.assert_allclose(first_order, exact, atol=1e-7)  # second order in 1e-4
+    for pose, start in ((W_G, W_G), (turned, turned_from)):
+        for _ in range(5):
+            d = rng.normal(0, 1e-4, 6)
+            first_order = servo._twist_on_axes(d, pose, start)
+            exact = servo._on_axes(geometry.from_pose_vector(d), pose, start)
+            np.testing.assert_allclose(first_order, exact, atol=1e-7)  # second order in 1e-4
     # 4 rad about the optical axis: a turn past half a turn stays one.
-    far = servo._twist_on_axes(np.array([0, 0, 0, 0, 0, 4.0]), W_G)
+    far = servo._twist_on_axes(np.array([0, 0, 0, 0, 0, 4.0]), W_G, W_G)
     axis = W_G[:3, :3] @ servo.gripper_H_camera[:3, :3] @ [0, 0, 1.0]
     np.testing.assert_allclose(far[3:], 4.0 * axis, atol=1e-12)
 

@@ -62,7 +62,7 @@ def frames(n: int = N_PERIODS, seed: int = SEED):
 
 def _periods(images, grippers, detect, servo) -> float:
     """Seconds per period of one pass over the sequence."""
-    servo.reset()
+    servo.reset(grippers[0])
     start = time.perf_counter()
     for image, W_G in zip(images, grippers):
         servo.step(servo.error(detect(image), W_G))
@@ -88,7 +88,7 @@ def measure(n: int = N_PERIODS, rounds: int = ROUNDS, seed: int = SEED) -> dict:
         return _periods(images, grippers, lambda img: tracker.update(img).points, position)
 
     def opencv_pass():
-        position.reset()
+        position.reset(grippers[0])
         start = time.perf_counter()
         for image, W_G in zip(images, grippers):
             found, centres = cv2.findCirclesGrid(image, (5, 5), flags=cv2.CALIB_CB_SYMMETRIC_GRID)
