@@ -249,8 +249,8 @@ def visual_loop(arm, x_o, controller, n: int = params.N_EXPERIMENT, cycles: int 
     writer = None
     mine_observers = [cycles_run.append]
     controller.reset()
-    arm.start()
     try:
+        arm.start()  # inside: an interrupt taken as START completes still stops the arm
         if out is not None:
             header = _header(arm, n, AXES[k_axis], controller, vision)
             writer = RecordingWriter(out, COLUMNS, UNITS, arm.source, **{**header, **meta})

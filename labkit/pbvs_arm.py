@@ -151,8 +151,8 @@ def _loop(arm: ArmBase, scene, servo: Servo, cycles: int, progress) -> ArmRun:
     mine: list = []
     grabs = {"t": [], "error": [], "measured": []}
     servo.reset(scene.W_G0)
-    arm.start()
     try:
+        arm.start()  # inside: an interrupt taken as START completes still stops the arm
         arm.observers.append(mine.append)
         pending, reference, u = np.zeros(6), servo.desired_points, np.zeros(6)
         offsets = np.zeros(6)

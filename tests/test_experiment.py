@@ -189,3 +189,18 @@ def test_an_interrupted_run_ramps_the_arm_to_rest_and_keeps_every_cycle(tmp_path
     sent, dstep = rec["sent_x"], limits.max_accel[0] * arm.T1 ** 2
     assert abs(sent[9]) > 2 * dstep and abs(sent[-1]) <= dstep + 1e-12
     assert np.all(np.abs(np.diff(sent[9:])) <= dstep + 1e-12)
+
+
+def test_an_interrupt_taken_as_the_arm_starts_still_stops_it():
+    # the driver defers Ctrl-C during START and raises it once the arm is running
+    arm = open_arm()
+    started = arm.start
+
+    def start_then_interrupt():
+        started()
+        raise KeyboardInterrupt
+
+    arm.start = start_then_interrupt
+    with pytest.raises(KeyboardInterrupt):
+        visual_loop(arm, 0.010, 0.04, 5, 50)
+    assert not arm.running and arm.stopped_cleanly

@@ -51,3 +51,17 @@ def test_bad_arguments_are_refused_before_the_arm_moves():
     with pytest.raises(TypeError, match="progress must be callable"):
         pbvs_arm.run(arm, START, HD, 0.05, progress=3)
     assert not arm.running and arm.counters["sent"] == 0
+
+
+def test_an_interrupt_taken_as_the_arm_starts_still_stops_it():
+    arm = open_arm(limits=WIDE)
+    started = arm.start
+
+    def start_then_interrupt():
+        started()
+        raise KeyboardInterrupt
+
+    arm.start = start_then_interrupt
+    with pytest.raises(KeyboardInterrupt):
+        pbvs_arm.run(arm, START, HD, 0.05, n=5, cycles=50)
+    assert not arm.running
