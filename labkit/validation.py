@@ -163,6 +163,18 @@ def _header_value(path, meta, key, check):
         raise ValueError(f"{path}: header {key}: {exc}") from None
 
 
+def _flag_names(flags: int) -> str:
+    """A cycle's flags in words (:mod:`labkit.alter.limits`, :mod:`labkit.alter.arm`)."""
+    from labkit.alter import arm, limits
+
+    names = {limits.REJECTED: "rejected", limits.STALE: "stale vision", limits.STOPPING: "stopping",
+             limits.SPEED: "speed-limited", limits.ACCEL: "acceleration-limited", limits.WORKSPACE: "workspace",
+             arm.MISSED: "not acknowledged", arm.OVERRUN: "a late tick", arm.LINK_FAILED: "link failed",
+             arm.REFUSED: "refused by the controller"}
+    said = [name for bit, name in names.items() if flags & bit]
+    return ", ".join(said) if said else "unknown"
+
+
 def load_experiment(source) -> Experiment:
     """Read a recording as the experiment it describes, ready for the model.
 
@@ -245,8 +257,8 @@ def _rows(rec, path, axis, cycles):
         raise ValueError(f"{path}: cycle {k} is numbered {seq[k]:.0f} after {seq[k - 1]:.0f}: cycles are missing")
     if np.any(flags != 0):
         k = int(np.flatnonzero(flags != 0)[0])
-        raise ValueError(f"{path}: cycle {k} has flags {flags[k]:g} (limited, refused or missed): the model "
-                         "has no limits, faults or refusals; compare only runs without them")
+        raise ValueError(f"{path}: cycle {k} has flags {flags[k]:g} ({_flag_names(int(flags[k]))}): the model "
+                         "has no limits, faults, refusals or late ticks; compare only runs without them")
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(sent))):
         raise ValueError(f"{path}: the positions or corrections on {axis} are not all finite")
     # START's reading of the position is not recorded: where the arm rested before it moved stands for it

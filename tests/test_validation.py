@@ -251,7 +251,7 @@ def test_a_run_shorter_than_its_header_or_with_flagged_cycles_is_refused(tmp_pat
     row[-1] = "8.0"  # speed-limited
     lines[body[30]] = " ".join(row) + "\n"
     flagged.write_text("".join(lines))
-    with pytest.raises(ValueError, match=r"cycle 30 has flags 8 \(limited, refused or missed\)"):
+    with pytest.raises(ValueError, match=r"cycle 30 has flags 8 \(speed-limited\)"):
         load_experiment(flagged)
 
 
