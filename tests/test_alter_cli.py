@@ -22,6 +22,23 @@ def labkit(*args, timeout=120):
     return subprocess.run([sys.executable, "-m", "labkit", *args], capture_output=True, text=True, timeout=timeout)
 
 
+class _Result:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def labkit_here(capsys, *args):
+    """``python -m labkit ARGS`` in this process (for errors found before anything runs)."""
+    from labkit.cli import main
+
+    try:
+        code = main(list(args))
+    except SystemExit as exit_:  # argparse's refusals
+        code = exit_.code
+    out, err = capsys.readouterr()
+    return _Result(code, out, err)
+
+
 def start(*args):
     return subprocess.Popen([sys.executable, "-m", "labkit", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
@@ -55,10 +72,10 @@ def test_a_run_with_faults_on_the_in_process_emulator_records_every_cycle(tmp_pa
     assert "2000/2000 cycles" in result.stderr  # the progress line
 
 
-def test_a_run_never_overwrites_a_recording(tmp_path):
+def test_a_run_never_overwrites_a_recording(tmp_path, capsys):
     out = tmp_path / "run.txt"
     out.write_text("precious\n")
-    result = labkit("run", "--cycles", "10", "--out", str(out))
+    result = labkit_here(capsys, "run", "--cycles", "10", "--out", str(out))
     assert result.returncode == 2 and "never overwritten" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and out.read_text() == "precious\n"
 
@@ -71,8 +88,8 @@ def test_a_run_never_overwrites_a_recording(tmp_path):
     (["--ramp", "2"], "--ramp: ramp must be <= 1 m/s"),
     (["--lens-ratio", "0"], "--lens-ratio: lens_ratio must be >= 0.25"),
 ])
-def test_bad_options_are_one_line_errors(args, message):
-    result = labkit("run", *args)
+def test_bad_options_are_one_line_errors(args, message, capsys):
+    result = labkit_here(capsys, "run", *args)
     assert result.returncode == 2 and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
 
@@ -255,7 +272,7 @@ def test_a_short_real_time_run_on_rendered_frames_on_a_pty(tmp_path):
     (["--realtime", "--camera", "camera:97"], "cannot open the camera 97"),
     (["--camera", "/nonexistent-labkit-folder"], "none of them"),
 ])
-def test_a_source_that_cannot_be_used_is_a_one_line_error(args, message):
-    result = labkit("run", "--cycles", "10", *args)
+def test_a_source_that_cannot_be_used_is_a_one_line_error(args, message, capsys):
+    result = labkit_here(capsys, "run", "--cycles", "10", *args)
     assert result.returncode == 2 and message in result.stderr, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
