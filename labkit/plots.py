@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import matplotlib.pyplot as plt
+import numpy as np
 from matplotlib.axes import Axes
 
 from labkit import _checks
@@ -35,7 +36,7 @@ def _run(result, show_object: bool) -> None:
 
 
 def plot_multirate(result, ax=None, title: str | None = None, show_object: bool = True):
-    """Continuous camera motion with its T1 and T2 samples in one axes.
+    """Continuous camera motion with its T1 and T2 samples in one axes, positions in mm.
 
     Parameters
     ----------
@@ -69,13 +70,15 @@ def plot_multirate(result, ax=None, title: str | None = None, show_object: bool 
     _run(result, show_object)
     if ax is None:
         _, ax = plt.subplots()
+    mm = 1000.0  # positions are drawn in mm, the course's unit for them
     if show_object:
-        ax.plot(result.t, result.x_o, color="0.6", lw=1, ls="--", label="object $x_o(t)$")
-    ax.plot(result.t, result.x_c, color="C0", lw=1.2, label="camera $x_c(t)$ (continuous)")
-    ax.plot(result.t1, result.x_c1, ".", color="C1", ms=3, label=f"T1 samples ({1000 * result.T1:g} ms)")
-    ax.plot(result.t2, result.x_c2, "o", mfc="none", color="C3", ms=6, label=f"T2 samples (n = {result.n})")
+        ax.plot(result.t, mm * np.asarray(result.x_o), color="0.6", lw=1, ls="--", label="object $x_o(t)$")
+    ax.plot(result.t, mm * np.asarray(result.x_c), color="C0", lw=1.2, label="camera $x_c(t)$ (continuous)")
+    ax.plot(result.t1, mm * np.asarray(result.x_c1), ".", color="C1", ms=3, label=f"T1 samples ({1000 * result.T1:g} ms)")
+    ax.plot(result.t2, mm * np.asarray(result.x_c2), "o", mfc="none", color="C3", ms=6,
+            label=f"T2 samples (n = {result.n})")
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("position (m)")
+    ax.set_ylabel("position (mm)")
     if title:
         ax.set_title(title)
     ax.legend(loc="best")

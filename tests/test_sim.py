@@ -235,9 +235,13 @@ def test_plot_draws_the_three_kinds_of_samples():
     import matplotlib
 
     matplotlib.use("Agg")
-    ax = sim.simulate(1.0, 0.05, duration=2.0).plot(show_object=False)
+    r = sim.simulate(0.01, 0.05, duration=2.0)
+    ax = r.plot(show_object=False)
     labels = [l.get_label() for l in ax.get_lines()]
     assert len(labels) == 3 and any("T1" in l for l in labels) and any("T2" in l for l in labels)
+    # positions in mm, as every figure of the course
+    assert ax.get_ylabel() == "position (mm)"
+    np.testing.assert_allclose(ax.get_lines()[1].get_ydata(), 1000 * r.x_c1)
 
 
 def test_default_lens_gain_is_that_of_the_default_camera_at_48_cm():
