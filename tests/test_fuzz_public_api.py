@@ -532,6 +532,7 @@ ENTRIES += [
     ("servo.Servo.error", _SERVOS["position"].error, dict(points=_SERVO_POINTS, world_H_gripper=POSE_OF)),
     ("servo.Servo.error[image]", _SERVOS["image"].error, dict(points=_SERVO_POINTS, world_H_gripper=POSE_OF)),
     ("servo.Servo.step", _SERVOS["position"].step, dict(error=float_arrays(6, -0.1, 0.1))),
+    ("servo.Servo.reset", servo.Servo(_SERVO_POSE, 0.05).reset, dict(axes_start=POSE_OF)),
     ("pbvs.simulate", pbvs.simulate,
      dict(start=_RUN_POSES, desired=st.just(_SERVO_POSE), controller=st.sampled_from([0.05, 0.1]),
           n=st.integers(1, 9), duration=finite(0.03, 0.3), law=st.sampled_from(servo.LAWS),
