@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from arms_for_tests import interrupted_as_it_starts
 from labkit import motion, sim
 from labkit.alter import emulator as em
 from labkit.alter.arm import PORT_VARIABLE, AlterFault, ModelArm, open_arm
@@ -193,14 +194,7 @@ def test_an_interrupted_run_ramps_the_arm_to_rest_and_keeps_every_cycle(tmp_path
 
 def test_an_interrupt_taken_as_the_arm_starts_still_stops_it():
     # the driver defers Ctrl-C during START and raises it once the arm is running
-    arm = open_arm()
-    started = arm.start
-
-    def start_then_interrupt():
-        started()
-        raise KeyboardInterrupt
-
-    arm.start = start_then_interrupt
+    arm = interrupted_as_it_starts(open_arm())
     with pytest.raises(KeyboardInterrupt):
         visual_loop(arm, 0.010, 0.04, 5, 50)
     assert not arm.running and arm.stopped_cleanly

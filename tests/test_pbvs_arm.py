@@ -5,6 +5,7 @@ stops the run safely, with the reason."""
 import numpy as np
 import pytest
 
+from arms_for_tests import interrupted_as_it_starts
 from labkit import geometry, pbvs, pbvs_arm, vision
 from labkit.alter.arm import ModelArm, open_arm
 from labkit.alter.driver import AlterDriver, InProcessLink
@@ -54,14 +55,7 @@ def test_bad_arguments_are_refused_before_the_arm_moves():
 
 
 def test_an_interrupt_taken_as_the_arm_starts_still_stops_it():
-    arm = open_arm(limits=WIDE)
-    started = arm.start
-
-    def start_then_interrupt():
-        started()
-        raise KeyboardInterrupt
-
-    arm.start = start_then_interrupt
+    arm = interrupted_as_it_starts(open_arm(limits=WIDE))
     with pytest.raises(KeyboardInterrupt):
         pbvs_arm.run(arm, START, HD, 0.05, n=5, cycles=50)
     assert not arm.running
