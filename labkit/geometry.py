@@ -37,6 +37,7 @@ __all__ = ["as_transform", "transform", "inverse", "compose", "apply", "pose_vec
 ORTHONORMAL_TOLERANCE = 1e-5
 #: Most poses :func:`average` takes at once (a bound on the work and memory).
 MAX_POSES = 1_000_000
+_I3 = np.eye(3)
 
 
 def as_transform(name: str, value) -> np.ndarray:
@@ -74,8 +75,9 @@ def as_transform(name: str, value) -> np.ndarray:
 
 
 def _rotation_block(name: str, R: np.ndarray) -> None:
-    off = float(np.abs(R.T @ R - np.eye(3)).max())
-    det = float(np.linalg.det(R))
+    off = float(np.abs(R.T @ R - _I3).max())
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)  # np.linalg.det costs far more
     if not (off <= ORTHONORMAL_TOLERANCE and abs(det - 1.0) <= ORTHONORMAL_TOLERANCE):
         raise ValueError(f"{name}'s rotation block must be orthonormal with determinant +1 (within "
                          f"{ORTHONORMAL_TOLERANCE:g}); got |RᵀR - I| = {off:.3g} and det R = {det:.6g}")

@@ -139,6 +139,9 @@ def _rotation_coordinates(H: np.ndarray, S: np.ndarray) -> np.ndarray:
 def _nearest_turn(r: np.ndarray, near: np.ndarray) -> np.ndarray:
     """Of the rotation vectors of one rotation (``r`` and the same axis a whole turn on),
     the one nearest ``near``: the axes do not wrap at half a turn."""
+    d = r - near
+    if float(d @ d) < np.pi ** 2:  # another turn is 2π away from r: farther from near than r is
+        return r
     angle = float(np.linalg.norm(r))
     if angle < 1e-12:
         return r
