@@ -161,11 +161,10 @@ class LoopRun:
         if ax is None:
             _, ax = plt.subplots(figsize=(7, 3.5))
         ax.step(self.t + self.T1, self.x_o * 1e3, where="post", color="0.5", lw=1, label="object")
-        if model is not None:
-            ax.plot(model.t, model.x_c * 1e3, lw=1, label="model (labkit.sim)")
-        # hollow markers over the line: where they agree, both stay visible
-        ax.plot(self.t + self.T1, self.x_c * 1e3, "o", ms=4, mfc="none", mew=0.8,
+        ax.plot(self.t + self.T1, self.x_c * 1e3, "o", ms=3.5, mfc="none", mew=0.7, color="C1",
                 label=f"acknowledged ({self.source})")
+        if model is not None:  # a thin dark line over the markers: dense markers would hide it
+            ax.plot(model.t, model.x_c * 1e3, color="k", lw=1.0, zorder=3, label="model (labkit.sim)")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("camera position (mm)")
         ax.legend(loc="lower right")
