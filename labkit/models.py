@@ -466,8 +466,7 @@ def reduced_plant(
     n : int
         Rate ratio ``T2/T1``, 3…9 (§3.2).
     exact : bool
-        ``False`` (default): the rounded form ``((n-1)z+1)/(z(z-1))``, the paper's
-        ``(4z+1)/(z(z-1))`` at n = 5 (§4.1) carried to other n (the paper gives only n = 5).
+        ``False`` (default): the rounded ``((n-1)z+1)/(z(z-1))``, the paper's at n = 5 (§4.1), carried to other n.
         ``True``: the exact resampling of the chain of :class:`AlterLowLevel`
         (integrator, transport delay, arm), derived by lifting its T1 model.
     low_level : AlterLowLevel, optional
