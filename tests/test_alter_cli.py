@@ -18,8 +18,15 @@ T1 = 0.028
 MAX_ACCEL = 5.0  # the default limit, m/s²
 
 
+def _default_interrupt():
+    # A shell's background job starts with SIGINT ignored, and so would the child: the tests
+    # that send it Ctrl-C, or look for the note on an ignored one, need the terminal's default.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def labkit(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "labkit", *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "labkit", *args], capture_output=True, text=True, timeout=timeout,
+                          preexec_fn=_default_interrupt)
 
 
 class _Result:
@@ -41,7 +48,7 @@ def labkit_here(capsys, *args):
 
 def start(*args):
     return subprocess.Popen([sys.executable, "-m", "labkit", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_interrupt)
 
 
 def wait_for_rows(path: Path, rows: int, proc, timeout=60.0):
@@ -131,6 +138,19 @@ def test_ctrl_c_ramps_to_zero_leaves_alter_and_keeps_the_recording(tmp_path):
     sent = rec["sent_x"][ramp[0] - 1:]
     assert np.all(np.abs(np.diff(sent)) <= MAX_ACCEL * T1 ** 2 + 1e-12)
     assert abs(sent[-1]) <= MAX_ACCEL * T1 ** 2 and abs(sent[0]) > abs(sent[-1])
+
+
+def test_a_run_that_ignores_ctrl_c_says_how_to_stop_it(tmp_path):
+    def ignore_interrupt():  # as a shell starts a background job
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    proc = subprocess.Popen([sys.executable, "-m", "labkit", "run", "--cycles", "10", "--out", str(tmp_path / "r.txt")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=ignore_interrupt)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    note = [line for line in stdout.splitlines() if "ignores Ctrl-C" in line]
+    assert note and f"kill {proc.pid}" in note[0]
+    assert "ignores Ctrl-C" not in labkit("run", "--cycles", "10", "--out", str(tmp_path / "s.txt")).stdout
 
 
 def test_sigterm_stops_a_run_as_ctrl_c_does(tmp_path):

@@ -369,6 +369,9 @@ def run(args, out) -> int:
     if port is None and args.arm:
         where += f", with the {args.arm} arm's kinematics behind its axes"
     out(f"arm: {where}" + (f" (from ${PORT_VARIABLE})" if port and not args.port else ""))
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:  # a shell's background job: Ctrl-C never arrives
+        out(f"note: this process ignores Ctrl-C (started in the background?); stop the run with "
+            f"`kill {os.getpid()}` (SIGTERM), which ramps to zero as Ctrl-C does")
     for line in describe_limits(arm.limits):
         out(line)
     synthetic = " (synthetic images)" if getattr(frames, "kind", "") == "renderer" else ""
