@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from labkit import motion, sim
-from labkit.alter.limits import STOPPING
+from labkit.alter.limits import STOPPING, WORKSPACE
 from labkit.recording import load
 
 T1 = 0.028
@@ -99,6 +99,17 @@ def test_bad_options_are_one_line_errors(args, message, capsys):
     result = labkit_here(capsys, "run", *args)
     assert result.returncode == 2 and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+
+
+def test_a_first_session_s_limits_are_printed_and_hold_a_step_past_their_box(tmp_path, capsys):
+    out = tmp_path / "far.txt"
+    result = labkit_here(capsys, "run", "--limits", "first-session", "--step", "0.05", "--cycles", "200",
+                         "--camera", "emulated", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "x -20..+20 mm" in result.stdout and "50 mm/s (x, y, z)" in result.stdout
+    rec = load(out)
+    x = rec["x"] - rec["x"][0]
+    assert np.max(x) <= 0.020 + 1e-9 and np.any(rec["flags"].astype(int) & WORKSPACE)  # latched: the arm stays inside
 
 
 def test_a_ramp_with_a_wrong_lens_gain_estimate_runs_as_the_simulator_says(tmp_path):

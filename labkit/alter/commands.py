@@ -130,6 +130,9 @@ def add_run(sub, func) -> None:
     p.add_argument("--out", default=None, metavar="FILE", help="write the recording to FILE (never overwritten)")
     p.add_argument("--baud", type=int, default=230_400, metavar="BIT/S",
                    help="a serial line's baud rate (default 230400; a cycle's frames need 116429 at least)")
+    p.add_argument("--limits", choices=("default", "first-session"), default="default",
+                   help="the PC side's limits: the driver's defaults (a ±0.5 m box, 0.5 m/s) or "
+                        "labkit.alter.limits.FIRST_SESSION (±20 mm, 50 mm/s) for a first run on a robot")
     p.add_argument("--max-missed", type=int, default=5, metavar="K",
                    help="acknowledgements missing in a row that start a controlled stop (default 5)")
     p.add_argument("--camera", default=None, metavar="SOURCE",
@@ -458,16 +461,19 @@ def _open_run(args, port, meta):
     from labkit.alter.serial_link import SerialLink
     from labkit.alter.server import EmulatorProcess
 
+    from labkit.alter.limits import FIRST_SESSION
+
     server = None
+    limits = FIRST_SESSION if args.limits == "first-session" else None
     try:
         if port is None:  # the emulator, configured here: its configuration goes into the recording
             emulator = _emulator(args)
             meta["emulator"] = emulator.describe()
             if args.realtime:
                 server = EmulatorProcess(*_emulator_options(args))
-                return AlterDriver(SerialLink(server.url), max_missed=args.max_missed), server
-            return open_arm(emulator=emulator, max_missed=args.max_missed), None
-        return open_arm(port, max_missed=args.max_missed, baudrate=args.baud), None
+                return AlterDriver(SerialLink(server.url), limits=limits, max_missed=args.max_missed), server
+            return open_arm(emulator=emulator, limits=limits, max_missed=args.max_missed), None
+        return open_arm(port, limits=limits, max_missed=args.max_missed, baudrate=args.baud), None
     except (OSError, ValueError) as exc:
         if server is not None:
             server.stop()
