@@ -164,14 +164,10 @@ def _header_value(path, meta, key, check):
 
 
 def _flag_names(flags: int) -> str:
-    """A cycle's flags in words (:mod:`labkit.alter.limits`, :mod:`labkit.alter.arm`)."""
-    from labkit.alter import arm, limits
+    """A cycle's flags in words (:data:`labkit.alter.arm.FLAG_NAMES`)."""
+    from labkit.alter.arm import FLAG_NAMES
 
-    names = {limits.REJECTED: "rejected", limits.STALE: "stale vision", limits.STOPPING: "stopping",
-             limits.SPEED: "speed-limited", limits.ACCEL: "acceleration-limited", limits.WORKSPACE: "workspace",
-             arm.MISSED: "not acknowledged", arm.OVERRUN: "a late tick", arm.LINK_FAILED: "link failed",
-             arm.REFUSED: "refused by the controller"}
-    said = [name for bit, name in names.items() if flags & bit]
+    said = [name for bit, name in FLAG_NAMES.items() if flags & bit]
     return ", ".join(said) if said else "unknown"
 
 

@@ -30,10 +30,10 @@ import numpy as np
 
 from labkit import _checks, params
 from labkit.alter import PORT_VARIABLE
-from labkit.alter.limits import Limiter, Limits, _requested
+from labkit.alter.limits import ACCEL, REJECTED, SPEED, STALE, STOPPING, WORKSPACE, Limiter, Limits, _requested
 from labkit.models import AlterLowLevel
 
-__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "deferred_interrupts", "MISSED", "OVERRUN", "LINK_FAILED", "REFUSED",
+__all__ = ["AlterFault", "Cycle", "ArmBase", "ModelArm", "open_arm", "deferred_interrupts", "MISSED", "OVERRUN", "LINK_FAILED", "REFUSED", "FLAG_NAMES",
            "MAX_STOP_TICKS", "PORT_VARIABLE"]
 
 #: Flag of a :class:`Cycle` whose correction was not acknowledged within its tick (the
@@ -47,6 +47,11 @@ LINK_FAILED = 256
 #: arm cannot make (beyond a joint limit, near the wrist singularity, out of reach): it
 #: was not applied, and a controlled stop began.
 REFUSED = 512
+#: Each flag of a :class:`Cycle` in words: the limiter's (:mod:`labkit.alter.limits`) and the arm's.
+FLAG_NAMES = {REJECTED: "rejected", STALE: "stale vision", STOPPING: "stopping", SPEED: "speed-limited",
+              ACCEL: "accel-limited", WORKSPACE: "workspace",
+              MISSED: "not acknowledged", OVERRUN: "a late tick", LINK_FAILED: "link failed",
+              REFUSED: "refused by the controller"}
 
 #: Ticks a controlled stop may take: enough to ramp any correction the limits allow.
 MAX_STOP_TICKS = 10_000

@@ -527,10 +527,10 @@ def _summary(args, arm, loop, status, out) -> int:
         if loop.stopped_at is not None:
             k = loop.stopped_at
             out(f"controlled stop from cycle {k} (t = {loop.t[k]:.2f} s): {loop.stop_reason}")
+        from labkit.alter.arm import FLAG_NAMES
         from labkit.alter.limits import ACCEL, REJECTED, SPEED
 
-        limited = [(name, int(np.count_nonzero(loop.flags & bit)))
-                   for name, bit in (("rejected", REJECTED), ("speed-limited", SPEED), ("accel-limited", ACCEL))]
+        limited = [(FLAG_NAMES[bit], int(np.count_nonzero(loop.flags & bit))) for bit in (REJECTED, SPEED, ACCEL)]
         out("cycles " + ", ".join(f"{name} {count}" for name, count in limited))
         if loop.vision_source != "emulated":
             first = loop.vision_age[loop.n::loop.n]  # each measurement's age when first used
