@@ -123,9 +123,9 @@ def _axes_step(D: np.ndarray, H: np.ndarray, S: np.ndarray) -> np.ndarray:
 
     step = np.empty(6)
     step[:3] = D[:3, :3] @ H[:3, 3] + D[:3, 3] - H[:3, 3]
-    turned = np.ascontiguousarray(H[:3, :3] @ S[:3, :3].T)  # R(r)
-    r = rotation_vector(turned)
-    step[3:] = _nearest_turn(rotation_vector(np.ascontiguousarray(D[:3, :3] @ turned)), r) - r
+    r = _rotation_coordinates(H, S)
+    goal = rotation_vector(np.ascontiguousarray(D[:3, :3] @ H[:3, :3] @ S[:3, :3].T))  # the corrected R(r)
+    step[3:] = _nearest_turn(goal, r) - r
     return step
 
 
